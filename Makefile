@@ -1,0 +1,44 @@
+# spacebot: `make reproduce` and `make test` set up .venv by themselves.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export MPLBACKEND := Agg
+export PYTHONHASHSEED := 0
+
+.PHONY: setup test test-fast notebooks reproduce bench lint clean
+
+$(STAMP): requirements.txt pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+## Every test: the library's, then every notebook under nbval.
+test: $(STAMP)
+	$(PY) -m pytest -q tests
+	@if ls notebooks/*.ipynb >/dev/null 2>&1; then \
+	  $(PY) -m pytest -q --nbval-lax --nbval-current-env notebooks; \
+	fi
+
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -x tests
+
+## Re-execute the notebooks in place (so the committed ones show results).
+notebooks: $(STAMP)
+	$(PY) -m jupyter nbconvert --to notebook --execute --inplace notebooks/*.ipynb
+
+## The paper's example end to end, figures and summary in results/.
+reproduce: $(STAMP)
+	$(PY) -m spacebot reproduce --out results
+
+bench: $(STAMP)
+	$(PY) benchmarks/run.py --out benchmarks/results
+
+lint: $(STAMP)
+	$(PY) -m ruff check spacebot tests
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

@@ -1,0 +1,5 @@
+# The example line of shared/DESIGN.md's command-line contract.
+path:
+  line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}
+elbow_sign: 1
+limits: {jet_force_N: 10.0, motor_torque_Nm: 15.0}

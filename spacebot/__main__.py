@@ -1,0 +1,5 @@
+import sys
+
+from spacebot.cli import main
+
+sys.exit(main())

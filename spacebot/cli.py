@@ -1,0 +1,143 @@
+"""The command line: ``python -m spacebot plan|simulate|size|reproduce ...``.
+
+The contract (shared/DESIGN.md): ``--json`` prints one JSON object on stdout;
+any problem exits non-zero with one line on stderr naming it, no traceback.
+Set SPACEBOT_DEBUG=1 to see tracebacks of unexpected errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+
+import numpy as np
+
+from spacebot.errors import ConfigError, SpacebotError
+
+_logger = logging.getLogger("spacebot")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as for every other problem
+        self.exit(2, f"spacebot: error: {message}\n")
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be >= 2, got {value}")
+    return value
+
+
+def _plan(args):
+    from spacebot.planning import LoadTask, PlanPath
+
+    problem = LoadTask(args.task, num_points=args.grid_points)
+    options = {}
+    if args.solver is not None:
+        if args.method != "convex":
+            raise ConfigError("--solver applies to --method convex only")
+        options["solver"] = args.solver
+    plan = PlanPath(problem, args.method, **options)
+    if args.save:
+        plan.Save(args.save)
+    if args.csv:
+        plan.SaveFeedforwardCsv(args.csv)
+    summary = plan.Summary()
+    summary["task"] = os.fspath(args.task)
+    if args.json:
+        return summary
+    lines = [
+        f"{summary['method']}: {summary['time_s']:.4f} s over "
+        f"{summary['path_length_m']:.4f} m ({summary['grid_points']} grid points)",
+        f"  status: {summary['status']}",
+        "  peak jet forces [N]: "
+        + ", ".join(f"{v:.3f}" for v in summary["peak_jet_force_N"]),
+        "  peak joint torques [N m]: "
+        + ", ".join(f"{v:.3f}" for v in summary["peak_joint_torque_Nm"]),
+        f"  binding: {', '.join(summary['binding']) or 'none'}",
+    ]
+    return "\n".join(lines)
+
+
+def _not_yet(name):
+    def run(args):
+        raise SpacebotError(f"'{name}' is not available in this version yet")
+
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from spacebot.planning import METHODS
+
+    parser = _Parser(prog="spacebot", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    plan = sub.add_parser("plan", help="plan the fastest motion along a task's path")
+    plan.add_argument("task", help="task YAML file")
+    plan.add_argument("--method", choices=METHODS, default="bdg")
+    plan.add_argument("--grid-points", type=_positive_int, default=1000)
+    plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
+    plan.add_argument("--save", default=None, help="write the plan to this .npz")
+    plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
+    plan.add_argument("--json", action="store_true", help="print one JSON object")
+    plan.set_defaults(run=_plan)
+
+    for name in ("simulate", "size", "reproduce", "check"):
+        extra = sub.add_parser(name, help=f"{name} (see README)")
+        extra.add_argument("rest", nargs="*")
+        extra.add_argument("--json", action="store_true")
+        extra.set_defaults(run=_not_yet(name))
+    return parser
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(message)s", stream=sys.stderr,
+    )
+    try:
+        out = args.run(args)
+    except SpacebotError as e:
+        print(f"spacebot: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("spacebot: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # an unexpected failure: still one line
+        if os.environ.get("SPACEBOT_DEBUG"):
+            raise
+        print(
+            f"spacebot: internal error: {type(e).__name__}: {' '.join(str(e).split())}",
+            file=sys.stderr,
+        )
+        return 3
+    if isinstance(out, dict):
+        if getattr(args, "json", False):
+            print(json.dumps(_jsonable(out), indent=None))
+        else:
+            print(json.dumps(_jsonable(out), indent=2))
+    elif out is not None:
+        print(out)
+    return 0

@@ -1,0 +1,218 @@
+"""Path-projected dynamics: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
+
+Along a path the base is held still by the jets (v_base = 0, v'_base = 0), so
+the generalized forces are Drake's floating-base inverse dynamics at
+v = [0, q' S'] and v' = [0, q'' S'^2 + q' S''] (the paper's eq. 3).  Inverse
+dynamics is linear in v' and, at fixed q, quadratic in v, so
+
+    m = ID(q, v = 0, v' = [0, q'])          (the mass matrix times q')
+    b = ID(q, v = [0, q'], v' = [0, q''])   (M q'' plus the Coriolis terms)
+
+give T = m S'' + b S'^2 exactly.  The base rows (a wrench on the base) become jet
+forces through the allocation, T* = [jet forces (nj), motor torques (na)].
+
+The limits are canonical arrays (toppra style): at grid point k,
+
+    lower[k] + lower_slope[k] S' <= m[k] S'' + b[k] S'^2 <= upper[k] + upper_slope[k] S'
+
+with the slopes non-zero only for motors with a torque-speed line,
+tau_max (1 - |q'_j S'| / free_speed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Optional
+
+import numpy as np
+from pydrake.multibody.tree import MultibodyForces
+
+from spacebot.errors import ConfigError
+from spacebot.kinematics import (
+    DEFAULT_SINGULARITY_TOLERANCE,
+    PathKinematics,
+    SolvePathKinematics,
+)
+from spacebot.model import SpaceRobot
+from spacebot.paths import Path
+from spacebot.schema import check_positive_limit
+
+_logger = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class PathDynamics:
+    """The dynamics and limits of a path on N grid points, K = nj + na limits.
+
+    s: grid (N,) [m or rad].  kinematics: q, q', q'' at the grid.
+    m, b: (N, K), in N or N m per (m/s^2) and per (m/s)^2.
+    lower, upper: (N, K) limits [N, N m]; lower_slope, upper_slope: (N, K) their
+    change per unit S' (zero unless a motor has a torque-speed line).
+    limit_names: (K,) the jets' then the motors' names.
+    """
+
+    s: np.ndarray
+    kinematics: PathKinematics
+    m: np.ndarray
+    b: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    lower_slope: np.ndarray
+    upper_slope: np.ndarray
+    limit_names: list[str]
+    num_jets: int
+    system_file: str
+    model_signature: str
+
+    @property
+    def num_points(self) -> int:
+        return len(self.s)
+
+    @property
+    def velocity_dependent(self) -> bool:
+        """True when some limit depends on S' (eq. 8)."""
+        return bool(np.any(self.lower_slope) or np.any(self.upper_slope))
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1] - self.s[0])
+
+    def Tstar(self, sdot, sddot) -> np.ndarray:
+        """T* (N, K) at S' (N,) and S'' (N,)."""
+        sdot = np.asarray(sdot, dtype=float)
+        sddot = np.asarray(sddot, dtype=float)
+        return self.m * sddot[:, None] + self.b * (sdot**2)[:, None]
+
+    def Limits(self, sdot) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits (N, K) at path speeds S' (N,)."""
+        sdot = np.asarray(sdot, dtype=float)[:, None]
+        return self.lower + self.lower_slope * sdot, self.upper + self.upper_slope * sdot
+
+    def WithLimits(
+        self,
+        jet_force_N: Optional[float] = None,
+        motor_torque_Nm: Optional[float] = None,
+    ) -> "PathDynamics":
+        """A copy with symmetric jet and/or motor limits replaced.
+
+        A motor torque-speed line keeps its shape: its slope scales with the
+        new stall torque.
+        """
+        check_positive_limit("limits", "jet_force_N", jet_force_N)
+        check_positive_limit("limits", "motor_torque_Nm", motor_torque_Nm)
+        lower, upper = self.lower.copy(), self.upper.copy()
+        lower_slope, upper_slope = self.lower_slope.copy(), self.upper_slope.copy()
+        nj = self.num_jets
+        if jet_force_N is not None:
+            lower[:, :nj], upper[:, :nj] = -jet_force_N, jet_force_N
+        if motor_torque_Nm is not None:
+            scale = motor_torque_Nm / upper[:, nj:]
+            lower_slope[:, nj:] *= scale
+            upper_slope[:, nj:] *= scale
+            lower[:, nj:], upper[:, nj:] = -motor_torque_Nm, motor_torque_Nm
+        return dataclasses.replace(
+            self, lower=lower, upper=upper, lower_slope=lower_slope,
+            upper_slope=upper_slope,
+        )
+
+
+def model_signature(robot: SpaceRobot) -> str:
+    """A short text that identifies the model a plan was made for."""
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    masses = [
+        plant.get_body(i).get_mass(context) for i in plant.GetBodyIndices(
+            robot.base_body.model_instance()
+        )
+    ]
+    parts = [robot.system_file, ",".join(f"{m:.12g}" for m in masses)]
+    parts += [f"{x:.12g}" for x in robot.allocation.ravel()]
+    return "|".join(parts)
+
+
+def CalcPathDynamics(
+    robot: SpaceRobot,
+    kinematics: PathKinematics,
+    jet_force_N: Optional[float] = None,
+    motor_torque_Nm: Optional[float] = None,
+) -> PathDynamics:
+    """m*, b* and the limits of T* at the kinematics' grid points.
+
+    jet_force_N, motor_torque_Nm: symmetric limits that replace the model's.
+    """
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    forces = MultibodyForces(plant)
+    N, na, nj = len(kinematics.s), robot.num_arm_joints, robot.num_jets
+    nv = plant.num_velocities()
+    base = slice(robot.base_v_start, robot.base_v_start + 6)
+    arm = robot.arm_v_indices
+    pinv = robot.allocation_pseudo_inverse
+    m = np.empty((N, nj + na))
+    b = np.empty((N, nj + na))
+    v = np.zeros(nv)
+    vdot = np.zeros(nv)
+    zeros = np.zeros(nv)
+    q_full = robot.FullPositions(np.zeros(na))
+    for k in range(N):
+        q_full[robot.arm_q_indices] = kinematics.q[k]
+        plant.SetPositions(context, q_full)
+        plant.SetVelocities(context, zeros)
+        vdot[arm] = kinematics.dq[k]
+        tau_m = plant.CalcInverseDynamics(context, vdot, forces)
+        v[arm] = kinematics.dq[k]
+        vdot[arm] = kinematics.ddq[k]
+        plant.SetVelocities(context, v)
+        tau_b = plant.CalcInverseDynamics(context, vdot, forces)
+        for out, tau in ((m, tau_m), (b, tau_b)):
+            out[k, :nj] = pinv @ robot.BaseWrenchAboutCm(tau[base], np.eye(3))
+            out[k, nj:] = tau[arm]
+    for name, value in (("jet_force_N", jet_force_N), ("motor_torque_Nm", motor_torque_Nm)):
+        check_positive_limit("limits", name, value)
+    jet_lo = robot.jet_min_N if jet_force_N is None else np.full(nj, -jet_force_N)
+    jet_hi = robot.jet_max_N if jet_force_N is None else np.full(nj, jet_force_N)
+    tau_max = robot.motor_max_Nm if motor_torque_Nm is None else np.full(na, motor_torque_Nm)
+    lower = np.tile(np.concatenate([jet_lo, -tau_max]), (N, 1))
+    upper = np.tile(np.concatenate([jet_hi, tau_max]), (N, 1))
+    lower_slope = np.zeros((N, nj + na))
+    upper_slope = np.zeros((N, nj + na))
+    slope = tau_max / robot.motor_free_speed_rad_s * np.abs(kinematics.dq)
+    upper_slope[:, nj:] = -slope
+    lower_slope[:, nj:] = slope
+    return PathDynamics(
+        s=kinematics.s,
+        kinematics=kinematics,
+        m=m,
+        b=b,
+        lower=lower,
+        upper=upper,
+        lower_slope=lower_slope,
+        upper_slope=upper_slope,
+        limit_names=robot.limit_names,
+        num_jets=nj,
+        system_file=robot.system_file,
+        model_signature=model_signature(robot),
+    )
+
+
+def uniform_grid(length: float, num_points: int) -> np.ndarray:
+    """N uniform grid points on [0, length]."""
+    if not (isinstance(num_points, (int, np.integer)) and num_points >= 2):
+        raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
+    return np.linspace(0.0, length, int(num_points))
+
+
+def MakePathDynamics(
+    robot: SpaceRobot,
+    path: Path,
+    num_points: int = 1000,
+    elbow_sign: int = 1,
+    jet_force_N: Optional[float] = None,
+    motor_torque_Nm: Optional[float] = None,
+    singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
+) -> PathDynamics:
+    """Kinematics and dynamics of a path on a uniform grid of num_points."""
+    s = uniform_grid(path.length, num_points)
+    kinematics = SolvePathKinematics(robot, path, s, elbow_sign, singularity_tolerance)
+    return CalcPathDynamics(robot, kinematics, jet_force_N, motor_torque_Nm)

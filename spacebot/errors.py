@@ -1,0 +1,26 @@
+"""The exception types of spacebot: one per kind of problem.
+
+Every error a user can cause is one of these, with a message that names the
+problem (file, key, value, or the point of the path).  The CLI prints the
+message on one line and exits non-zero.
+"""
+
+
+class SpacebotError(Exception):
+    """Base class of every error spacebot raises on purpose."""
+
+
+class ConfigError(SpacebotError, ValueError):
+    """A model, system, task or motion file, or an argument, is malformed."""
+
+
+class UnreachableError(SpacebotError):
+    """A point of the path lies outside the arm's workspace."""
+
+
+class SingularityError(SpacebotError):
+    """The path passes through (or too near) a kinematic singularity."""
+
+
+class InfeasibleError(SpacebotError):
+    """The limits do not allow the requested motion (path, time or sizing)."""

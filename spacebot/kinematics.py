@@ -1,0 +1,256 @@
+"""Inverse kinematics along a path: q(S), q'(S), q''(S) for the arm.
+
+The base is held at the identity pose, so the world frame W coincides with
+the spacecraft frame B and task paths (p_BE) are world positions.
+
+q(S) comes from the closed form of the paper's arm (a roll joint followed by a
+planar two-link arm) or, for any non-redundant arm, from Newton's method with
+continuation along S.  The derivatives are exact, from Drake's Jacobian J and
+bias acceleration J'q':  J q' = P',  J q'' = P'' - J'q'.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.solvers import Solve
+
+from spacebot.errors import ConfigError, SingularityError, UnreachableError
+from spacebot.model import SpaceRobot
+from spacebot.paths import Path
+
+_logger = logging.getLogger(__name__)
+
+DEFAULT_SINGULARITY_TOLERANCE = 1e-2
+"""Distance [m] of the wrist from the roll axis, and |sin phi6|, below which
+a path point counts as singular (and the smallest singular value of J [m/rad]
+for the Newton solver)."""
+
+
+@dataclasses.dataclass
+class PathKinematics:
+    """Joint motion along a path at grid points S (N,).
+
+    q, dq, ddq: joint angles [rad] and their derivatives with respect to S, each
+    (N, na).  p_BE: the end effector by forward kinematics (N, 3) [m].
+    """
+
+    s: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    p_BE: np.ndarray
+
+
+class _ArmKinematics:
+    """One reusable context for the arm's forward kinematics and Jacobians."""
+
+    def __init__(self, robot: SpaceRobot):
+        self.robot = robot
+        self.plant = robot.plant
+        self.context = self.plant.CreateDefaultContext()
+        self.frame_W = self.plant.world_frame()
+        self.frame_E = robot.end_effector_frame
+        self.cols = robot.arm_v_indices
+
+    def set(self, q_arm, v_arm=None):
+        self.plant.SetPositions(self.context, self.robot.FullPositions(q_arm))
+        if v_arm is not None:
+            self.plant.SetVelocities(self.context, self.robot.FullVelocities(v_arm))
+
+    def position(self):
+        return self.plant.CalcPointsPositions(
+            self.context, self.frame_E, np.zeros(3), self.frame_W
+        )[:, 0]
+
+    def jacobian(self):
+        J = self.plant.CalcJacobianTranslationalVelocity(
+            self.context, JacobianWrtVariable.kV, self.frame_E, np.zeros(3),
+            self.frame_W, self.frame_W,
+        )
+        return J[:, self.cols]
+
+    def bias(self):
+        return self.plant.CalcBiasTranslationalAcceleration(
+            self.context, JacobianWrtVariable.kV, self.frame_E, np.zeros(3),
+            self.frame_W, self.frame_W,
+        )[:, 0]
+
+    def frame_origin(self, frame):
+        return self.plant.CalcPointsPositions(
+            self.context, frame, np.zeros(3), self.frame_W
+        )[:, 0]
+
+
+def _paper_closed_form(robot, kin: _ArmKinematics, points, elbow_sign, tol):
+    """The paper's arm: roll phi4 about X, then a planar arm in (phi5, phi6)."""
+    if robot.num_arm_joints != 3:
+        raise ConfigError("paper_closed_form inverse kinematics needs 3 arm joints")
+    kin.set(np.zeros(3))
+    j4, j5, j6 = robot.arm_joints
+    p_M = kin.frame_origin(j4.frame_on_child())
+    L1 = np.linalg.norm(kin.frame_origin(j6.frame_on_child()) - p_M)
+    L2 = np.linalg.norm(kin.position() - kin.frame_origin(j6.frame_on_child()))
+    d = points.p - p_M
+    h = np.hypot(d[:, 1], d[:, 2])  # distance of E from the roll axis
+    r2 = d[:, 0] ** 2 + h**2
+    c6 = (r2 - L1**2 - L2**2) / (2 * L1 * L2)
+    bad = np.flatnonzero(np.abs(c6) > 1.0)
+    if bad.size:
+        k = int(bad[0])
+        raise UnreachableError(
+            f"path point S = {points.s[k]:.6g} m, p_BE = "
+            f"{np.round(points.p[k], 6).tolist()} is out of reach (distance "
+            f"{np.sqrt(r2[k]):.6g} m from the shoulder; reach {abs(L1 - L2):.6g}.."
+            f"{L1 + L2:.6g} m)"
+        )
+    phi6 = elbow_sign * np.arccos(np.clip(c6, -1.0, 1.0))
+    _check_singular(points.s, h, "the wrist is on the phi4 axis (distance", "m)", tol)
+    _check_singular(
+        points.s, np.abs(np.sin(phi6)), "the arm is stretched or folded (|sin phi6|",
+        ")", tol,
+    )
+    phi4 = np.unwrap(np.arctan2(d[:, 1], -d[:, 2]))
+    phi5 = np.unwrap(
+        np.arctan2(h, d[:, 0]) - np.arctan2(L2 * np.sin(phi6), L1 + L2 * np.cos(phi6))
+    )
+    return np.column_stack([phi4, phi5, phi6])
+
+
+def _check_singular(s, measure, what, unit, tol):
+    bad = np.flatnonzero(measure < tol)
+    if bad.size:
+        k = int(bad[np.argmin(measure[bad])])
+        raise SingularityError(
+            f"path passes through a singularity at S = {s[k]:.6g}: {what} "
+            f"{measure[k]:.3g} {unit} < tolerance {tol:g}"
+        )
+
+
+def _initial_guess(robot, kin, p0, elbow_sign):
+    """A first IK solution by Drake's InverseKinematics, on the elbow branch."""
+    plant = robot.plant
+    best = None
+    rng = np.random.default_rng(0)
+    for trial in range(20):
+        ik = InverseKinematics(plant, with_joint_limits=True)
+        ik.AddPositionConstraint(
+            robot.end_effector_frame, np.zeros(3), plant.world_frame(), p0, p0
+        )
+        q_var = ik.q()
+        seed = robot.FullPositions(rng.uniform(-np.pi, np.pi, robot.num_arm_joints))
+        prog = ik.get_mutable_prog()
+        base = slice(robot.base_q_start, robot.base_q_start + 7)
+        prog.AddBoundingBoxConstraint(seed[base], seed[base], q_var[base])
+        result = Solve(prog, seed)
+        if result.is_success():
+            q_arm = robot.ArmPositions(result.GetSolution(q_var))
+            if np.sign(q_arm[-1]) == elbow_sign:
+                return q_arm
+            best = q_arm if best is None else best
+    if best is None:
+        raise UnreachableError(
+            f"path point S = 0, p_BE = {np.round(p0, 6).tolist()} is out of reach "
+            "(Drake's InverseKinematics found no solution)"
+        )
+    raise UnreachableError(
+        f"no solution with elbow_sign {elbow_sign:+d} at S = 0, p_BE = "
+        f"{np.round(p0, 6).tolist()}"
+    )
+
+
+def _newton(robot, kin, points, elbow_sign, tol, q_guess=None):
+    """Newton's method with continuation along S, using Drake's Jacobian."""
+    if robot.num_arm_joints != 3:
+        raise ConfigError(
+            f"a task-space path needs a 3-joint arm (non-redundant), this one has "
+            f"{robot.num_arm_joints}; give a joint_spline path instead"
+        )
+    q = np.zeros((len(points.s), 3))
+    if q_guess is None:
+        q_k = _initial_guess(robot, kin, points.p[0], elbow_sign)
+    else:
+        q_k = np.asarray(q_guess, dtype=float)
+    for k in range(len(points.s)):
+        if k > 0:  # predictor: first-order step along the path
+            kin.set(q[k - 1])
+            q_k = q[k - 1] + np.linalg.solve(kin.jacobian(), points.dp[k - 1]) * (
+                points.s[k] - points.s[k - 1]
+            )
+        for _ in range(50):
+            kin.set(q_k)
+            error = points.p[k] - kin.position()
+            if np.linalg.norm(error) < 1e-12:
+                break
+            J = kin.jacobian()
+            sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
+            if sigma_min < tol:
+                raise SingularityError(
+                    f"path passes through a singularity at S = {points.s[k]:.6g}: "
+                    f"smallest singular value of J {sigma_min:.3g} < tolerance {tol:g}"
+                )
+            q_k = q_k + np.linalg.solve(J, error)
+        else:
+            raise UnreachableError(
+                f"path point S = {points.s[k]:.6g}, p_BE = "
+                f"{np.round(points.p[k], 6).tolist()}: Newton's method did not "
+                "converge (out of reach?)"
+            )
+        q[k] = q_k
+    return q
+
+
+def SolvePathKinematics(
+    robot: SpaceRobot,
+    path: Path,
+    s: np.ndarray,
+    elbow_sign: int = 1,
+    singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
+    q_guess: np.ndarray | None = None,
+) -> PathKinematics:
+    """q(S), q'(S), q''(S) of the arm at grid points s (N,) along path.
+
+    q_guess (na,): for the Newton solver, a start near the wanted IK branch
+    at S = 0 (default: Drake's InverseKinematics on the elbow_sign branch).
+    """
+    points = path.Evaluate(s)
+    kin = _ArmKinematics(robot)
+    na = robot.num_arm_joints
+    if path.space == "joint":
+        if points.p.shape[1] != na:
+            raise ConfigError(
+                f"joint path waypoints have {points.p.shape[1]} angles, the arm has "
+                f"{na} joints"
+            )
+        q, dq, ddq = points.p, points.dp, points.ddp
+        p_BE = np.empty((len(s), 3))
+        for k in range(len(s)):
+            kin.set(q[k])
+            p_BE[k] = kin.position()
+        return PathKinematics(points.s, q, dq, ddq, p_BE)
+
+    if robot.config.inverse_kinematics == "paper_closed_form":
+        q = _paper_closed_form(robot, kin, points, elbow_sign, singularity_tolerance)
+    else:
+        q = _newton(robot, kin, points, elbow_sign, singularity_tolerance, q_guess)
+    dq = np.empty_like(q)
+    ddq = np.empty_like(q)
+    p_BE = np.empty((len(points.s), 3))
+    for k in range(len(points.s)):
+        kin.set(q[k])
+        p_BE[k] = kin.position()
+        J = kin.jacobian()
+        dq[k] = np.linalg.solve(J, points.dp[k])
+        kin.set(q[k], dq[k])
+        ddq[k] = np.linalg.solve(J, points.ddp[k] - kin.bias())
+    residual = np.max(np.linalg.norm(p_BE - points.p, axis=1))
+    if residual > 1e-9:
+        raise ConfigError(
+            f"{robot.system_file}: inverse kinematics misses the path by "
+            f"{residual:.3g} m; is inverse_kinematics right for this arm?"
+        )
+    return PathKinematics(points.s, q, dq, ddq, p_BE)

@@ -1,0 +1,253 @@
+"""The paper's method: Bobrow-Dubowsky-Gibson switching points in the phase plane.
+
+Integrate maximum S'' forward from the start and minimum S'' backward from the
+end; between where they meet the Limit Curve, find the switching points on the
+curve and integrate backward (minimum S'') and forward (maximum S'') from each.
+The optimal profile is the lowest of all these curves (as in Pham's TOPP).
+
+The integration is exact for the discrete model every spacebot planner shares
+(see `spacebot.planning.plan`): with x = S'^2 and S'' constant on each
+interval, x_{k+1} = x_k + 2 ds_k S''_k and the limits hold at (S'_k, S''_k).
+
+* Forward, maximum S'':  x_{k+1} = x_k + 2 ds_k S''_max(k, S'_k)  (explicit).
+* Backward, minimum S'': x_k solves x_k + 2 ds_k S''_min(k, S'_k) = x_{k+1}.
+  S''_min is the maximum of the lower bounds L_i(y), each a quadratic in y = S'
+  with a non-negative linear term, so y^2 + 2 ds S''_min(y) is the maximum of
+  increasing functions and its inverse is the minimum of their inverses: one
+  quadratic root per limit.
+
+Any curve integrated this way from a point of the Limit Curve bounds every
+feasible profile from above (the step maps are monotone), so taking the lowest
+of them never cuts the optimum; the switching points make sure that curves
+cover the whole path.  Discrete switching points are where
+h_k = x_m[k] + 2 ds_k S''*_k - x_m[k+1] (the Limit Curve's own step against the
+step a trajectory on it would take) changes sign from + to -: tangent points,
+discontinuities of the curve and singular points (the binding m*_i crossing
+zero, where S''* jumps) all show up this way.  Grid points that no curve covers
+are seeded as extra switching points until every point is covered.
+
+No library implements this algorithm for user-supplied T* bounds with
+velocity-dependent limits on a shared grid (toppra uses reachability analysis
+instead), so it is written here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+
+import numpy as np
+
+from spacebot.errors import InfeasibleError
+from spacebot.planning.limit_curve import (
+    AccelerationBounds,
+    CalcBoundCoefficients,
+    CalcLimitCurve,
+)
+from spacebot.planning.plan import Plan
+from spacebot.planning.problem import PathProblem
+
+_logger = logging.getLogger(__name__)
+
+# Relative slack for "on or below the Limit Curve" in the floating-point steps.
+_CURVE_SLACK = 1e-9
+
+
+class _Integrator:
+    def __init__(self, problem: PathProblem):
+        dyn = problem.dynamics
+        self.s = dyn.s
+        self.ds = np.diff(dyn.s)
+        self.coeffs = CalcBoundCoefficients(dyn)
+        self.curve = CalcLimitCurve(dyn, self.coeffs)
+        self.ym = self.curve.sdot
+        self.N = len(dyn.s)
+        # The last interval's S'' must also respect the limits at the end
+        # point, where S' is the end speed: one constant bound pair more.
+        amin_end, amax_end = AccelerationBounds(
+            self.coeffs, self.N - 1, np.array([problem.end_speed])
+        )
+        extra_lo = np.tile([-np.inf, 0.0, 0.0], (self.N, 1, 1))
+        extra_up = np.tile([np.inf, 0.0, 0.0], (self.N, 1, 1))
+        extra_lo[self.N - 2, 0, 0] = amin_end[0]
+        extra_up[self.N - 2, 0, 0] = amax_end[0]
+        self.coeffs = dataclasses.replace(
+            self.coeffs,
+            lower=np.concatenate([self.coeffs.lower, extra_lo], axis=1),
+            upper=np.concatenate([self.coeffs.upper, extra_up], axis=1),
+        )
+        lower = self.coeffs.lower
+        self.lower_ok = np.isfinite(lower[..., 0])
+        self.lower = [lower[k][self.lower_ok[k]] for k in range(self.N)]
+
+    def amax(self, k, y):
+        return AccelerationBounds(self.coeffs, k, np.array([y]))[1][0]
+
+    def astar(self):
+        """S'' on the Limit Curve at every grid point (N,)."""
+        ym = np.where(np.isfinite(self.ym), self.ym, 0.0)
+        amin, amax = AccelerationBounds(self.coeffs, np.arange(self.N), ym)
+        return np.where(np.isfinite(amax), amax, amin)
+
+    def forward(self, k0, y0, stop_below_curve=True):
+        """Max-S'' curve from (k0, y0): y (N,) with nan outside its domain."""
+        y = np.full(self.N, np.nan)
+        y[k0] = y0
+        for k in range(k0, self.N - 1):
+            a = self.amax(k, y[k])
+            x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
+            if not np.isfinite(x_next) or x_next < 0:
+                break  # stops: cannot move on (or no upper bound)
+            y_next = math.sqrt(x_next)
+            if stop_below_curve and y_next > self.ym[k + 1] * (1 + _CURVE_SLACK):
+                break  # hits the Limit Curve
+            y[k + 1] = min(y_next, self.ym[k + 1])
+        return y
+
+    def backward(self, k0, y0):
+        """Min-S'' curve ending at (k0, y0), integrated towards the start.
+
+        Returns (y, reached_zero): reached_zero is True when the curve would
+        need S' < 0 (the motion cannot be brought to this state).
+        """
+        y = np.full(self.N, np.nan)
+        y[k0] = y0
+        for k in range(k0 - 1, -1, -1):
+            x_next = y[k + 1] ** 2
+            c = self.lower[k]
+            if c.shape[0] == 0:
+                break
+            two_ds = 2.0 * self.ds[k]
+            # Roots of y^2 + 2 ds L_i(y) = x_next for every lower bound i; the
+            # step's solution is the smallest root where the maximum of them,
+            # y^2 + 2 ds S''_min(y), equals x_next.
+            A = 1.0 + two_ds * c[:, 2]
+            B = two_ds * c[:, 1]
+            C = two_ds * c[:, 0] - x_next
+            disc = B * B - 4.0 * A * C
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+                q = -0.5 * (B + np.where(B >= 0, sq, -sq))
+                roots = np.concatenate([q / A, C / q])
+            ym = self.ym[k]
+            roots = roots[np.isfinite(roots) & (roots >= 0)]
+            if np.isfinite(ym):
+                g_top = ym * ym + two_ds * np.max(
+                    c[:, 0] + c[:, 1] * ym + c[:, 2] * ym * ym
+                )
+                if g_top <= x_next * (1 + _CURVE_SLACK):
+                    break  # the curve passes above the Limit Curve here
+                roots = roots[roots <= ym * (1 + _CURVE_SLACK)]
+            if roots.size == 0:
+                return y, True
+            g = roots**2 + two_ds * np.max(
+                c[None, :, 0] + c[None, :, 1] * roots[:, None]
+                + c[None, :, 2] * (roots**2)[:, None], axis=1
+            )
+            valid = roots[np.abs(g - x_next) <= 1e-9 * max(1.0, x_next)]
+            if valid.size == 0:
+                return y, True
+            y[k] = min(float(valid.min()), ym)
+        return y, False
+
+
+def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
+    """The time-optimal plan by the switching-point algorithm.
+
+    Supports limits that depend on S' (eq. 8) and non-zero start and end
+    speeds.  Raises InfeasibleError when the path cannot be traversed.
+    """
+    started = time.perf_counter()
+    it = _Integrator(problem)
+    N, ym = it.N, it.ym
+    if not np.all(np.isfinite(ym[:-1]) | np.isinf(ym[:-1])):
+        raise InfeasibleError("the Limit Curve is not defined everywhere")
+    zero = np.flatnonzero(ym[1:-1] <= 0)
+    if zero.size:
+        k = int(zero[0]) + 1
+        raise InfeasibleError(
+            f"the limits allow no motion at S = {it.s[k]:.6g} (Limit Curve is zero; "
+            f"binding {', '.join(it.curve.BindingNames(k))})"
+        )
+    for name, k, speed in (("start", 0, problem.start_speed), ("end", N - 1,
+                                                               problem.end_speed)):
+        if speed > ym[k] * (1 + 1e-12):
+            raise InfeasibleError(
+                f"the {name} speed {speed:.6g} m/s is above the Limit Curve "
+                f"({ym[k]:.6g} m/s at S = {it.s[k]:.6g})"
+            )
+    curves = []
+    forward = it.forward(0, problem.start_speed)
+    if np.isnan(forward[1]) and problem.start_speed == 0:
+        raise InfeasibleError(
+            "the path cannot be started: no positive S'' is allowed at S = 0"
+        )
+    curves.append(forward)
+    backward, zero_hit = it.backward(N - 1, problem.end_speed)
+    if zero_hit:
+        raise InfeasibleError(
+            "the path cannot be traversed: the end state cannot be reached "
+            "(deceleration limits)"
+        )
+    curves.append(backward)
+
+    # Discrete switching points: sign change of h from + to -.
+    x_m = np.where(np.isfinite(ym), ym**2, np.inf)
+    astar = it.astar()
+    with np.errstate(invalid="ignore"):
+        h = x_m[:-1] + 2.0 * it.ds * astar[:-1] - x_m[1:]
+    finite = np.isfinite(h)
+    candidates = [
+        k for k in range(1, N - 1)
+        if finite[k - 1] and finite[k] and h[k - 1] > 0 and h[k] <= 0
+    ]
+
+    def add_switch(k):
+        f = it.forward(k, ym[k])
+        b, _ = it.backward(k, ym[k])
+        curves.append(np.where(np.isnan(f), b, f))
+
+    for k in candidates:
+        add_switch(k)
+    seeded = 0
+    while True:
+        stack = np.vstack(curves)
+        covered = np.any(~np.isnan(stack), axis=0)
+        profile = np.nanmin(np.where(np.isnan(stack), np.inf, stack), axis=0)
+        if covered.all():
+            break
+        uncovered = np.flatnonzero(~covered)
+        k = int(uncovered[np.argmin(x_m[uncovered])])
+        if not np.isfinite(ym[k]) or seeded >= max_switches:
+            raise InfeasibleError(
+                f"the switching-point search left S = {it.s[k]:.6g} uncovered "
+                "(no finite Limit Curve there)"
+            )
+        add_switch(k)
+        seeded += 1
+    profile = np.minimum(profile, ym)
+    profile[0], profile[-1] = problem.start_speed, problem.end_speed
+    interior_zero = np.flatnonzero(profile[1:-1] <= 0)
+    if interior_zero.size:
+        k = int(interior_zero[0]) + 1
+        raise InfeasibleError(
+            f"the path cannot be traversed: the fastest profile stops at "
+            f"S = {it.s[k]:.6g}"
+        )
+    elapsed = time.perf_counter() - started
+    plan = Plan.FromSpeeds(
+        problem, profile, method="bdg",
+        status=(
+            f"optimal (switching points: {len(candidates)} found, {seeded} seeded)"
+        ),
+        info={
+            "plan_time_s": elapsed,
+            "switching_points": [float(it.s[k]) for k in candidates],
+            "seeded_switches": seeded,
+            "limit_curve": it.curve,
+        },
+    )
+    _logger.info("bdg: %.6g s in %.3g s of planning", plan.duration, elapsed)
+    return plan

@@ -1,0 +1,171 @@
+"""Convex time-optimal planning with Drake's MathematicalProgram (SOCP).
+
+Decision variables on the shared grid (`spacebot.planning.plan`):
+x_k = S'^2 (N), a_k = S'' (N-1), c_k <= sqrt(x_k) (N) and t_k (N-1), with
+
+    minimise   sum_k t_k
+    subject to x_{k+1} - x_k = 2 ds_k a_k                    (kinematics)
+               lo <= m_k a_k + b_k x_k <= hi    k = 0..N-2   (limits at k)
+               lo <= m_{N-1} a_{N-2} + b_{N-1} x_{N-1} <= hi (limits at the end)
+               c_k^2 <= x_k                                   (rotated cones)
+               t_k (c_k + c_{k+1}) >= 2 ds_k                  (rotated cones)
+               x_0, x_{N-1} given
+
+t_k >= 2 ds_k / (sqrt x_k + sqrt x_{k+1}) is the interval's time at constant
+S'', so the optimum equals the switching-point profile on the same grid.  The
+linear constraints are assembled as one sparse matrix; only position-dependent
+limits fit this program.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from pydrake.solvers import (
+    ClarabelSolver,
+    CsdpSolver,
+    GurobiSolver,
+    IpoptSolver,
+    MathematicalProgram,
+    MosekSolver,
+    ScsSolver,
+    SnoptSolver,
+)
+
+from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.planning.limit_curve import CalcLimitCurve
+from spacebot.planning.plan import Plan
+from spacebot.planning.problem import PathProblem
+
+_logger = logging.getLogger(__name__)
+
+_SOLVERS = {
+    cls.id().name(): cls
+    for cls in (ClarabelSolver, ScsSolver, MosekSolver, GurobiSolver, CsdpSolver,
+                IpoptSolver, SnoptSolver)
+}
+DEFAULT_SOLVER = ClarabelSolver.id().name()
+
+
+def MakeSolver(name: str):
+    """A Drake solver by its name ("Clarabel", "SCS", "Mosek", ...)."""
+    cls = _SOLVERS.get(name)
+    if cls is None:
+        lowered = {k.lower(): k for k in _SOLVERS}
+        cls = _SOLVERS.get(lowered.get(str(name).lower(), ""))
+    if cls is None:
+        raise ConfigError(
+            f"unknown solver {name!r}; known: {', '.join(sorted(_SOLVERS))}"
+        )
+    solver = cls()
+    if not solver.available() or not solver.enabled():
+        raise ConfigError(f"solver {name!r} is not available in this Drake build")
+    return solver
+
+
+def _limit_rows(dyn, N):
+    """Sparse rows of m a + b x for the limits at k = 0..N-1 (a_{N-2} at N-1)."""
+    K = dyn.m.shape[1]
+    rows = np.arange(N * K)
+    k = np.repeat(np.arange(N), K)
+    a_index = np.minimum(k, N - 2)
+    x_cols = k
+    a_cols = N + a_index
+    data = np.concatenate([dyn.b.ravel(), dyn.m.ravel()])
+    A = sp.csc_matrix(
+        (data, (np.concatenate([rows, rows]), np.concatenate([x_cols, a_cols]))),
+        shape=(N * K, 2 * N - 1),
+    )
+    return A, dyn.lower.ravel(), dyn.upper.ravel()
+
+
+def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
+    """The time-optimal plan as a second-order cone program.
+
+    Raises ConfigError for velocity-dependent limits or an unknown solver, and
+    InfeasibleError when the path cannot be traversed.
+    """
+    dyn = problem.dynamics
+    if dyn.velocity_dependent:
+        raise ConfigError(
+            "the convex planner takes position-dependent limits only; this task's "
+            "motor torque-speed lines depend on S' (use --method bdg)"
+        )
+    chosen = MakeSolver(solver)
+    started = time.perf_counter()
+    N = dyn.num_points
+    ds = np.diff(dyn.s)
+    curve = CalcLimitCurve(dyn)
+    for name, k, speed in (("start", 0, problem.start_speed),
+                           ("end", N - 1, problem.end_speed)):
+        if speed > curve.sdot[k] * (1 + 1e-12):
+            raise InfeasibleError(
+                f"the {name} speed {speed:.6g} m/s is above the Limit Curve "
+                f"({curve.sdot[k]:.6g} m/s at S = {dyn.s[k]:.6g})"
+            )
+
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(N, "x")
+    a = prog.NewContinuousVariables(N - 1, "a")
+    c = prog.NewContinuousVariables(N, "c")
+    t = prog.NewContinuousVariables(N - 1, "t")
+    xa = np.concatenate([x, a])
+    # Kinematics: x_{k+1} - x_k - 2 ds_k a_k = 0.
+    k = np.arange(N - 1)
+    A_kin = sp.csc_matrix(
+        (
+            np.concatenate([np.ones(N - 1), -np.ones(N - 1), -2.0 * ds]),
+            (np.concatenate([k, k, k]), np.concatenate([k + 1, k, N + k])),
+        ),
+        shape=(N - 1, 2 * N - 1),
+    )
+    prog.AddLinearEqualityConstraint(A_kin, np.zeros(N - 1), xa)
+    A_lim, lo, hi = _limit_rows(dyn, N)
+    prog.AddLinearConstraint(A_lim, lo, hi, xa)
+    x_upper = np.where(np.isfinite(curve.x), curve.x, np.inf)
+    x_lower = np.zeros(N)
+    x_lower[0] = x_upper[0] = problem.start_speed**2
+    x_lower[-1] = x_upper[-1] = problem.end_speed**2
+    prog.AddBoundingBoxConstraint(x_lower, x_upper, x)
+    prog.AddBoundingBoxConstraint(0.0, np.inf, c)
+    # c_k^2 <= x_k * 1:  z = [x_k, 1, c_k] in the rotated Lorentz cone.
+    A_c = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    b_c = np.array([0.0, 1.0, 0.0])
+    for i in range(N):
+        prog.AddRotatedLorentzConeConstraint(A_c, b_c, [x[i], c[i]])
+    # t_k (c_k + c_{k+1}) >= 2 ds_k:  z = [t_k, c_k + c_{k+1}, sqrt(2 ds_k)].
+    A_t = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
+    for i in range(N - 1):
+        b_t = np.array([0.0, 0.0, np.sqrt(2.0 * ds[i])])
+        prog.AddRotatedLorentzConeConstraint(A_t, b_t, [t[i], c[i], c[i + 1]])
+    prog.AddLinearCost(np.ones(N - 1), 0.0, t)
+    built = time.perf_counter()
+    result = chosen.Solve(prog)
+    solved = time.perf_counter()
+    if not result.is_success():
+        raise InfeasibleError(
+            f"the path cannot be traversed within the limits ({chosen.solver_id().name()}"
+            f": {result.get_solution_result().name})"
+        )
+    x_opt = np.maximum(result.GetSolution(x), 0.0)
+    x_opt = np.minimum(x_opt, x_upper)
+    plan = Plan.FromSpeeds(
+        problem,
+        np.sqrt(x_opt),
+        method="convex",
+        status=f"optimal ({chosen.solver_id().name()}: "
+        f"{result.get_solution_result().name})",
+        info={
+            "plan_time_s": solved - started,
+            "build_time_s": built - started,
+            "solve_time_s": solved - built,
+            "solver": chosen.solver_id().name(),
+            "objective_s": float(result.get_optimal_cost()),
+            "limit_curve": curve,
+        },
+    )
+    _logger.info("convex: %.6g s in %.3g s", plan.duration, solved - started)
+    return plan

@@ -1,0 +1,154 @@
+"""The Limit Curve S'_m(S) (the paper's eq. 10) and the acceleration bounds.
+
+At grid point k each limit i reads
+
+    lo_i + lo'_i S' <= m_i S'' + b_i S'^2 <= hi_i + hi'_i S'
+
+so, for m_i != 0, it bounds S'' between two quadratics in y = S':
+L_i(y) <= S'' <= U_i(y).  S''_min = max_i L_i, S''_max = min_i U_i.  The Limit
+Curve is the smallest y > 0 at which some pair crosses, L_i(y) = U_j(y): a
+quadratic root per pair, computed in closed form for all K^2 pairs at all grid
+points at once.  A limit with m_i = 0 (a dynamic singularity) bounds S'
+directly, lo_i <= b_i y^2 <= hi_i, and joins the minimum the same way.
+
+For limits without velocity dependence the crossing of a pair is linear in
+x = S'^2 and this is the exact solution of the two-variable LP
+"max x s.t. lo <= m a + b x <= hi".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from spacebot.dynamics import PathDynamics
+
+# |m_i| below this fraction of the largest |m| of that limit on the path counts
+# as zero (the limit then bounds S' alone).
+SINGULAR_M_FRACTION = 1e-10
+
+
+@dataclasses.dataclass
+class BoundCoefficients:
+    """S'' bounds as quadratics in y = S' at every grid point.
+
+    lower: (N, K, 3) coefficients c0 + c1 y + c2 y^2 of L_i (-inf rows where
+    limit i is singular); upper likewise for U_i.  singular: (N, K) bool.
+    Singular limits: lo_i + lo'_i y - b_i y^2 <= 0 and b_i y^2 - hi_i - hi'_i y <= 0.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    singular: np.ndarray
+    b: np.ndarray
+    lo: np.ndarray
+    lo_slope: np.ndarray
+    hi: np.ndarray
+    hi_slope: np.ndarray
+
+
+def CalcBoundCoefficients(dyn: PathDynamics) -> BoundCoefficients:
+    """The quadratic S'' bounds of every limit at every grid point."""
+    m, b = dyn.m, dyn.b
+    scale = np.maximum(np.max(np.abs(m), axis=0, keepdims=True), 1e-300)
+    singular = np.abs(m) <= SINGULAR_M_FRACTION * scale
+    safe_m = np.where(singular, 1.0, m)
+    positive = m > 0
+    # For m > 0 the lower bound comes from lo, for m < 0 from hi.
+    lo_c0 = np.where(positive, dyn.lower, dyn.upper)
+    lo_c1 = np.where(positive, dyn.lower_slope, dyn.upper_slope)
+    up_c0 = np.where(positive, dyn.upper, dyn.lower)
+    up_c1 = np.where(positive, dyn.upper_slope, dyn.lower_slope)
+    lower = np.stack([lo_c0 / safe_m, lo_c1 / safe_m, -b / safe_m], axis=-1)
+    upper = np.stack([up_c0 / safe_m, up_c1 / safe_m, -b / safe_m], axis=-1)
+    lower[singular] = [-np.inf, 0.0, 0.0]
+    upper[singular] = [np.inf, 0.0, 0.0]
+    return BoundCoefficients(
+        lower, upper, singular, b, dyn.lower, dyn.lower_slope, dyn.upper,
+        dyn.upper_slope,
+    )
+
+
+def _first_positive_root(c0, c1, c2):
+    """Smallest y > 0 where c0 + c1 y + c2 y^2 reaches 0 from c0 < 0 (inf: never).
+
+    Where c0 >= 0 already (infeasible at rest) the answer is 0.
+    """
+    c0, c1, c2 = np.broadcast_arrays(c0, c1, c2)
+    out = np.full(c0.shape, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        disc = c1 * c1 - 4.0 * c2 * c0
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        q = -0.5 * (c1 + np.where(c1 >= 0, sq, -sq))
+        r1 = np.where(c2 != 0, q / c2, np.inf)
+        r2 = np.where(q != 0, c0 / q, np.inf)
+        roots = np.stack([r1, r2])
+        roots = np.where((roots > 0) & np.isfinite(roots) & (disc >= 0), roots, np.inf)
+        first = roots.min(axis=0)
+    out = np.where(np.isfinite(c0), first, np.inf)
+    out = np.where(c0 >= 0, 0.0, out)
+    return out
+
+
+@dataclasses.dataclass
+class LimitCurve:
+    """S'_m at grid points (N,) [m/s], with the pair of limits that define it.
+
+    binding: (N, 2) indices (i, j) into limit_names; S''_min comes from limit i
+    and S''_max from limit j at S'_m (i == j: the limit alone, e.g. a
+    torque-speed line or a singular limit).  -1 where the curve is unbounded.
+    """
+
+    s: np.ndarray
+    sdot: np.ndarray
+    binding: np.ndarray
+    limit_names: list[str]
+
+    @property
+    def x(self) -> np.ndarray:
+        """S'_m^2 (N,)."""
+        return self.sdot**2
+
+    def BindingNames(self, k: int) -> tuple[str, str]:
+        i, j = self.binding[k]
+        return (self.limit_names[i], self.limit_names[j]) if i >= 0 else ("", "")
+
+
+def CalcLimitCurve(dyn: PathDynamics, coeffs: BoundCoefficients | None = None) -> LimitCurve:
+    """The Limit Curve of the paper's eq. (10), exactly, at every grid point."""
+    c = CalcBoundCoefficients(dyn) if coeffs is None else coeffs
+    N, K = dyn.m.shape
+    # Pairs: L_i(y) - U_j(y) <= 0 for all i, j.  Shape (N, K, K).
+    d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
+    pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
+    pair = np.where(np.isnan(pair), np.inf, pair)
+    # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0.
+    sing_lo = _first_positive_root(c.lo, c.lo_slope, -c.b)
+    sing_hi = _first_positive_root(-c.hi, -c.hi_slope, c.b)
+    sing = np.where(c.singular, np.minimum(sing_lo, sing_hi), np.inf)
+    flat = pair.reshape(N, K * K)
+    best_pair = np.argmin(flat, axis=1)
+    y_pair = flat[np.arange(N), best_pair]
+    best_sing = np.argmin(sing, axis=1)
+    y_sing = sing[np.arange(N), best_sing]
+    sdot = np.minimum(y_pair, y_sing)
+    binding = np.stack([best_pair // K, best_pair % K], axis=1)
+    use_sing = y_sing < y_pair
+    binding[use_sing] = np.stack([best_sing, best_sing], axis=1)[use_sing]
+    binding[~np.isfinite(sdot)] = -1
+    return LimitCurve(dyn.s, sdot, binding, list(dyn.limit_names))
+
+
+def AccelerationBounds(coeffs: BoundCoefficients, k, sdot):
+    """S''_min and S''_max at grid points k (int or (M,)) and speeds S' (M,).
+
+    Returns (amin, amax); amin > amax where the state lies above the Limit Curve.
+    """
+    lo = coeffs.lower[k]
+    up = coeffs.upper[k]
+    y = np.asarray(sdot, dtype=float)[..., None]
+    with np.errstate(invalid="ignore"):
+        amin = np.max(lo[..., 0] + lo[..., 1] * y + lo[..., 2] * y * y, axis=-1)
+        amax = np.min(up[..., 0] + up[..., 1] * y + up[..., 2] * y * y, axis=-1)
+    return amin, amax

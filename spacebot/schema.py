@@ -1,0 +1,289 @@
+"""Configuration schemas: dataclasses loaded with Drake's ``yaml_load_typed``.
+
+Every file spacebot reads (system files, task files) is described here, once.
+Unknown keys are errors; missing required fields and non-physical values are
+reported naming the file, the key and the value.
+"""
+
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+
+from spacebot.errors import ConfigError
+
+MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+"""The ``models/`` folder, which is the Drake package ``spacebot``."""
+
+PACKAGE_XML = MODELS_DIR / "package.xml"
+DEFAULT_SYSTEM_URL = "package://spacebot/paper_system.yaml"
+REFERENCE_TASK_URL = "package://spacebot/tasks/reference.yaml"
+
+_NAN = math.nan
+
+
+@dataclasses.dataclass
+class JetConfig:
+    """One reaction jet: a line of action fixed in the base frame B."""
+
+    # A name for logs and plots.
+    name: str = ""
+    # A point on the jet's line of action, in B [m] (which point does not matter).
+    p_BJ: list[float] = dataclasses.field(default_factory=list)
+    # The direction of positive force, in B (any non-zero length; normalised).
+    direction_B: list[float] = dataclasses.field(default_factory=list)
+    # Force limits along direction_B [N]; min < 0 < max for a bidirectional jet.
+    min_force_N: float = _NAN
+    max_force_N: float = _NAN
+
+
+@dataclasses.dataclass
+class MotorConfig:
+    """An optional torque-speed line for one joint motor (the paper's eq. 8).
+
+    |tau| <= tau_max (1 - |omega| / free_speed_rad_s), with tau_max the effort
+    limit of the joint in the SDFormat file.
+    """
+
+    # The arm joint this motor drives (a name in SystemConfig.arm_joints).
+    joint: str = ""
+    # The no-load speed of the motor [rad/s]; .inf for no speed dependence.
+    free_speed_rad_s: float = math.inf
+
+
+@dataclasses.dataclass
+class SystemConfig:
+    """A space manipulator: robot model, arm, end effector and jets."""
+
+    # The SDFormat robot, as a package:// URL or a path relative to this file.
+    model: str = ""
+    # The spacecraft body; it must have no joint to the world (free floating).
+    base_body: str = ""
+    # The arm's joints, base to tip (revolute, each with an actuator).
+    arm_joints: list[str] = dataclasses.field(default_factory=list)
+    # The end-effector frame E; task paths give p_BE.
+    end_effector_frame: str = ""
+    # "paper_closed_form" (roll + planar two-link arm) or "newton" (any arm).
+    inverse_kinematics: str = "newton"
+    # The reaction jets, in the order of T*.
+    jets: list[JetConfig] = dataclasses.field(default_factory=list)
+    # Optional torque-speed lines of the joint motors.
+    motors: list[MotorConfig] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class LinePathConfig:
+    """A straight line for the end effector, p_BE from start to end [m]."""
+
+    start: list[float] = dataclasses.field(default_factory=list)
+    end: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class ArcPathConfig:
+    """A circular arc: from `start`, about the axis through `center`."""
+
+    # Centre of the circle, in B [m].
+    center: list[float] = dataclasses.field(default_factory=list)
+    # First point of the arc, in B [m].
+    start: list[float] = dataclasses.field(default_factory=list)
+    # Axis of rotation (right hand), in B; normalised; must be normal to start-center.
+    axis: list[float] = dataclasses.field(default_factory=list)
+    # Swept angle [rad], > 0.
+    angle_rad: float = _NAN
+
+
+@dataclasses.dataclass
+class SplinePathConfig:
+    """A C2 cubic spline through waypoints of p_BE [m]."""
+
+    waypoints: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class JointSplinePathConfig:
+    """A C2 cubic spline through waypoints of the arm's joint angles [rad]."""
+
+    waypoints: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class PathConfig:
+    """Exactly one of the path kinds."""
+
+    line: Optional[LinePathConfig] = None
+    arc: Optional[ArcPathConfig] = None
+    spline: Optional[SplinePathConfig] = None
+    joint_spline: Optional[JointSplinePathConfig] = None
+
+
+@dataclasses.dataclass
+class LimitsConfig:
+    """Overrides of the model's actuator limits (symmetric, magnitudes)."""
+
+    # |F_i| <= jet_force_N for every jet [N]; None keeps the system file's.
+    jet_force_N: Optional[float] = None
+    # |tau_j| <= motor_torque_Nm for every motor [N m]; None keeps the model's.
+    motor_torque_Nm: Optional[float] = None
+
+
+@dataclasses.dataclass
+class TaskConfig:
+    """A task: a path for the end effector (or the joints) and its limits."""
+
+    path: PathConfig = dataclasses.field(default_factory=PathConfig)
+    # Sign of phi6 on the inverse-kinematics branch (+1 or -1).
+    elbow_sign: int = 1
+    limits: LimitsConfig = dataclasses.field(default_factory=LimitsConfig)
+    # The system, as a package:// URL or a path relative to the task file.
+    system: str = DEFAULT_SYSTEM_URL
+    # Path speed dS/dt at the start and at the end [m/s] (>= 0).
+    start_speed: float = 0.0
+    end_speed: float = 0.0
+
+
+def resolve_url(url: str, relative_to: Optional[Path] = None) -> Path:
+    """Returns the file behind a ``package://spacebot/...`` URL or a path.
+
+    Relative paths are taken relative to ``relative_to`` (a folder).
+    """
+    if url.startswith("package://"):
+        from pydrake.multibody.parsing import PackageMap
+
+        package_map = PackageMap.MakeEmpty()
+        package_map.AddPackageXml(str(PACKAGE_XML))
+        try:
+            return Path(package_map.ResolveUrl(url))
+        except RuntimeError as e:
+            raise ConfigError(f"cannot resolve {url!r}: {e}") from None
+    path = Path(url)
+    if not path.is_absolute() and relative_to is not None:
+        path = relative_to / path
+    return path
+
+
+def _load(schema, filename: Path):
+    filename = Path(filename)
+    if not filename.is_file():
+        raise ConfigError(f"{filename}: no such file")
+    try:
+        return yaml_load_typed(schema=schema, filename=os.fspath(filename))
+    except (RuntimeError, ValueError, TypeError) as e:
+        message = " ".join(str(e).split())
+        raise ConfigError(f"{filename}: {message}") from None
+    except Exception as e:  # yaml.YAMLError and friends from the YAML reader.
+        message = " ".join(str(e).split())
+        raise ConfigError(f"{filename}: malformed YAML: {message}") from None
+
+
+def _vector(filename, key, value, size=3) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,):
+        raise ConfigError(
+            f"{filename}: {key} must have {size} numbers, got {list(value)!r}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"{filename}: {key} must be finite, got {list(value)!r}")
+    return array
+
+
+def _require(filename, key, value):
+    if value in ("", None) or (isinstance(value, list) and not value):
+        raise ConfigError(f"{filename}: required key {key!r} is missing")
+
+
+def load_system_config(filename: "os.PathLike | str") -> SystemConfig:
+    """Loads and checks a system file (schema: `SystemConfig`)."""
+    filename = resolve_url(os.fspath(filename))
+    config = _load(SystemConfig, filename)
+    for key in ("model", "base_body", "arm_joints", "end_effector_frame", "jets"):
+        _require(filename, key, getattr(config, key))
+    if config.inverse_kinematics not in ("paper_closed_form", "newton"):
+        raise ConfigError(
+            f"{filename}: inverse_kinematics must be 'paper_closed_form' or "
+            f"'newton', got {config.inverse_kinematics!r}"
+        )
+    for i, jet in enumerate(config.jets):
+        where = f"jets[{i}]"
+        _require(filename, f"{where}.name", jet.name)
+        _vector(filename, f"{where}.p_BJ", jet.p_BJ)
+        direction = _vector(filename, f"{where}.direction_B", jet.direction_B)
+        if np.linalg.norm(direction) < 1e-9:
+            raise ConfigError(
+                f"{filename}: {where}.direction_B has zero length: {jet.direction_B!r}"
+            )
+        for key in ("min_force_N", "max_force_N"):
+            value = getattr(jet, key)
+            if not math.isfinite(value):
+                raise ConfigError(
+                    f"{filename}: {where}.{key} is missing or not finite ({value!r})"
+                )
+        if not jet.max_force_N > 0:
+            raise ConfigError(
+                f"{filename}: {where}.max_force_N must be positive, got "
+                f"{jet.max_force_N!r}"
+            )
+        if not jet.min_force_N < 0:
+            raise ConfigError(
+                f"{filename}: {where}.min_force_N must be negative (bidirectional "
+                f"jet), got {jet.min_force_N!r}"
+            )
+    for i, motor in enumerate(config.motors):
+        if motor.joint not in config.arm_joints:
+            raise ConfigError(
+                f"{filename}: motors[{i}].joint {motor.joint!r} is not one of "
+                f"arm_joints {config.arm_joints!r}"
+            )
+        if not motor.free_speed_rad_s > 0:
+            raise ConfigError(
+                f"{filename}: motors[{i}].free_speed_rad_s must be positive, got "
+                f"{motor.free_speed_rad_s!r}"
+            )
+    return config
+
+
+def check_positive_limit(where: str, key: str, value: Optional[float]) -> None:
+    """Raises ConfigError unless value is None or a positive finite number."""
+    if value is None:
+        return
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{where}: {key} must be a positive number, got {value!r}")
+
+
+def load_task_config(filename: "os.PathLike | str") -> TaskConfig:
+    """Loads and checks a task file (schema: `TaskConfig`)."""
+    filename = resolve_url(os.fspath(filename))
+    config = _load(TaskConfig, filename)
+    check_task_config(config, where=str(filename))
+    if not config.system.startswith("package://"):
+        config.system = os.fspath(resolve_url(config.system, filename.parent))
+    return config
+
+
+def check_task_config(config: TaskConfig, where: str = "task") -> None:
+    """Checks a task's values; raises ConfigError naming the key and value."""
+    kinds = [
+        name
+        for name in ("line", "arc", "spline", "joint_spline")
+        if getattr(config.path, name) is not None
+    ]
+    if len(kinds) != 1:
+        raise ConfigError(
+            f"{where}: path must have exactly one of line, arc, spline, "
+            f"joint_spline; got {kinds or 'none'}"
+        )
+    if config.elbow_sign not in (1, -1):
+        raise ConfigError(
+            f"{where}: elbow_sign must be +1 or -1, got {config.elbow_sign!r}"
+        )
+    check_positive_limit(where, "limits.jet_force_N", config.limits.jet_force_N)
+    check_positive_limit(where, "limits.motor_torque_Nm", config.limits.motor_torque_Nm)
+    for key in ("start_speed", "end_speed"):
+        value = getattr(config, key)
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
