@@ -172,7 +172,9 @@ def CalcPathDynamics(
         check_positive_limit("limits", name, value)
     jet_lo = robot.jet_min_N if jet_force_N is None else np.full(nj, -jet_force_N)
     jet_hi = robot.jet_max_N if jet_force_N is None else np.full(nj, jet_force_N)
-    tau_max = robot.motor_max_Nm if motor_torque_Nm is None else np.full(na, motor_torque_Nm)
+    tau_max = (
+        robot.motor_max_Nm if motor_torque_Nm is None else np.full(na, motor_torque_Nm)
+    )
     lower = np.tile(np.concatenate([jet_lo, -tau_max]), (N, 1))
     upper = np.tile(np.concatenate([jet_hi, tau_max]), (N, 1))
     lower_slope = np.zeros((N, nj + na))

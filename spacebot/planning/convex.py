@@ -74,12 +74,17 @@ def _limit_rows(dyn, N):
     a_index = np.minimum(k, N - 2)
     x_cols = k
     a_cols = N + a_index
-    data = np.concatenate([dyn.b.ravel(), dyn.m.ravel()])
+    # Scale each row by its limit so that every bound is O(1): limits that
+    # differ by orders of magnitude (a huge jet limit beside a motor limit)
+    # would otherwise cost the interior-point solver its accuracy.
+    scale = 1.0 / np.maximum(np.maximum(np.abs(dyn.lower), np.abs(dyn.upper)), 1e-300)
+    scale = np.where(np.isfinite(scale), scale, 1.0).ravel()
+    data = np.concatenate([dyn.b.ravel() * scale, dyn.m.ravel() * scale])
     A = sp.csc_matrix(
         (data, (np.concatenate([rows, rows]), np.concatenate([x_cols, a_cols]))),
         shape=(N * K, 2 * N - 1),
     )
-    return A, dyn.lower.ravel(), dyn.upper.ravel()
+    return A, dyn.lower.ravel() * scale, dyn.upper.ravel() * scale
 
 
 def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:

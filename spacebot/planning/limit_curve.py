@@ -115,7 +115,9 @@ class LimitCurve:
         return (self.limit_names[i], self.limit_names[j]) if i >= 0 else ("", "")
 
 
-def CalcLimitCurve(dyn: PathDynamics, coeffs: BoundCoefficients | None = None) -> LimitCurve:
+def CalcLimitCurve(
+    dyn: PathDynamics, coeffs: BoundCoefficients | None = None
+) -> LimitCurve:
     """The Limit Curve of the paper's eq. (10), exactly, at every grid point."""
     c = CalcBoundCoefficients(dyn) if coeffs is None else coeffs
     N, K = dyn.m.shape
