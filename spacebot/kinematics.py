@@ -99,7 +99,9 @@ def _paper_closed_form(robot, kin: _ArmKinematics, points, elbow_sign, tol):
     h = np.hypot(d[:, 1], d[:, 2])  # distance of E from the roll axis
     r2 = d[:, 0] ** 2 + h**2
     c6 = (r2 - L1**2 - L2**2) / (2 * L1 * L2)
-    bad = np.flatnonzero(np.abs(c6) > 1.0)
+    # Round-off may put a point at full stretch a few 1e-16 beyond |c6| = 1:
+    # that is the stretched-arm singularity below, not out of reach.
+    bad = np.flatnonzero(np.abs(c6) > 1.0 + 1e-12)
     if bad.size:
         k = int(bad[0])
         raise UnreachableError(
@@ -149,7 +151,9 @@ def _initial_guess(robot, kin, p0, elbow_sign):
         result = Solve(prog, seed)
         if result.is_success():
             q_arm = robot.ArmPositions(result.GetSolution(q_var))
-            if np.sign(q_arm[-1]) == elbow_sign:
+            # The branch is the sign of phi6 as an angle (phi6 = 4.4 rad is
+            # the elbow of -1.9 rad): the sign of sin(phi6).
+            if np.sign(np.sin(q_arm[-1])) == elbow_sign:
                 return q_arm
             best = q_arm if best is None else best
     if best is None:

@@ -168,11 +168,45 @@ class Plan:
         state = self.Evaluate(t)
         return PiecewisePolynomial.CubicHermite(t, state["q"].T, state["qdot"].T)
 
-    def FeedforwardTrajectory(self, samples_per_interval: int = 1) -> PiecewisePolynomial:
-        """T*(t) as a first-order-hold Drake trajectory (K rows)."""
-        t = _refine(self.t, samples_per_interval)
-        state = self.Evaluate(t)
-        return PiecewisePolynomial.FirstOrderHold(t, state["Tstar"].T)
+    def FeedforwardTrajectory(self, hold_s: float = 0.0) -> PiecewisePolynomial:
+        """T*(t) (K rows: jet forces [N], joint torques [N m]) as a Drake
+        piecewise cubic with breaks at the grid times.
+
+        T* jumps where S'' does (at the grid times), so each interval gets its
+        own cubic, interpolating the exact T* at four times inside it (left
+        end, thirds, right end); the interpolation error is O(dt^4) of an
+        interval dt, far below the planner's discretisation error.  After the
+        plan a segment of zeros of length hold_s follows (the arm at rest).
+        """
+        n = len(self.s) - 1
+        fractions = np.linspace(0.0, 1.0, 4)
+        dt = np.diff(self.t)
+        k = np.repeat(np.arange(n), 4)
+        tau = np.tile(fractions, n) * dt[k]
+        a = self.sddot[k]
+        s = np.minimum(self.s[k] + self.sdot[k] * tau + 0.5 * a * tau**2, self.s[k + 1])
+        sdot = np.maximum(self.sdot[k] + a * tau, 0.0)
+        if self.problem is None:
+            raise ConfigError("this plan has no problem attached (load it with one)")
+        dyn = self.problem.DynamicsAt(s)
+        values = dyn.Tstar(sdot, a).reshape(n, 4, -1)
+        # Cubic through the 4 samples in the normalised time r = tau / dt.
+        vander = np.vander(fractions, 4, increasing=True)
+        coeffs = np.linalg.solve(vander, values)  # (n, 4, K), r^0..r^3
+        scale = dt[:, None] ** -np.arange(4)[None, :]  # to powers of tau
+        coeffs = coeffs * scale[:, :, None]
+        from pydrake.polynomial import Polynomial
+
+        K = values.shape[2]
+        pieces = [
+            np.array([[Polynomial(list(coeffs[i, :, r]))] for r in range(K)])
+            for i in range(n)
+        ]
+        breaks = list(self.t)
+        if hold_s > 0:
+            pieces.append(np.array([[Polynomial([0.0])] for _ in range(K)]))
+            breaks.append(self.t[-1] + hold_s)
+        return PiecewisePolynomial(pieces, breaks)
 
     def Save(self, filename: "str | os.PathLike") -> None:
         """Writes the plan's arrays to a .npz file (atomically)."""
@@ -249,6 +283,5 @@ def _refine(t: np.ndarray, n: int) -> np.ndarray:
 def _polynomial_from_coefficients(breaks, coeffs) -> PiecewisePolynomial:
     from pydrake.polynomial import Polynomial
 
-    polys = [[[Polynomial(c[0])]] for c in coeffs]
     polys = [np.array([[Polynomial(list(c[0]))]]) for c in coeffs]
     return PiecewisePolynomial(polys, list(breaks))
