@@ -117,6 +117,31 @@ class PathDynamics:
         )
 
 
+def IntervalConstraints(dyn: PathDynamics) -> PathDynamics:
+    """The limits of every interval as 2K rows in (S'_k, S''_k), k = 0..N-1.
+
+    Row block 1 is the limit at the interval's left end, m_k a + b_k x_k.
+    Row block 2 is the limit at its right end, m_{k+1} a + b_{k+1} x_{k+1}, with
+    x_{k+1} = x_k + 2 ds_k a:  (m_{k+1} + 2 ds_k b_{k+1}) a + b_{k+1} x_k.  Its
+    torque-speed slope belongs to S'_{k+1}: the switching-point integrator
+    evaluates it there (the Limit Curve of these rows takes S'_k).  The last
+    grid point, which starts no interval, repeats its own limits.
+    """
+    ds = np.diff(dyn.s)
+    nxt = lambda a: np.concatenate([a[1:], a[-1:]])  # noqa: E731
+    two_ds = np.concatenate([2.0 * ds, [0.0]])[:, None]
+    return dataclasses.replace(
+        dyn,
+        m=np.hstack([dyn.m, nxt(dyn.m) + two_ds * nxt(dyn.b)]),
+        b=np.hstack([dyn.b, nxt(dyn.b)]),
+        lower=np.hstack([dyn.lower, nxt(dyn.lower)]),
+        upper=np.hstack([dyn.upper, nxt(dyn.upper)]),
+        lower_slope=np.hstack([dyn.lower_slope, nxt(dyn.lower_slope)]),
+        upper_slope=np.hstack([dyn.upper_slope, nxt(dyn.upper_slope)]),
+        limit_names=list(dyn.limit_names) * 2,
+    )
+
+
 def model_signature(robot: SpaceRobot) -> str:
     """A short text that identifies the model a plan was made for."""
     plant = robot.plant

@@ -156,36 +156,26 @@ def test_agrees_with_drake_toppra(robot):
     assert convex.duration == pytest.approx(drake, rel=AGREEMENT)
 
 
-def test_grid_refinement_converges(robot):
-    """Halving the grid spacing changes the time by less each time (first
-    order, as the discretisation is, on the line task)."""
-    line = LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8])
+@pytest.mark.parametrize("task", ["line", "reference"])
+def test_grid_refinement_converges(robot, task):
+    """Halving the grid spacing changes the time by less each time: about half
+    as much (the discretisation is first order), from above (the discrete plan
+    keeps the limits at both ends of every interval, so it is conservative)."""
+    path = {
+        "line": LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8]),
+        "reference": SplinePath(
+            [[2.0, 1.0, -0.4], [2.6, 0.6, -0.9], [3.0, -0.1, -0.8], [2.9, -0.5, -0.5]]
+        ),
+    }[task]
     times = [
-        PlanBdg(MakePathProblem(robot, line, n)).duration
+        PlanBdg(MakePathProblem(robot, path, n)).duration
         for n in (126, 251, 501, 1001, 2001)
     ]
-    changes = np.abs(np.diff(times))
-    assert np.all(np.diff(changes) < 0), times
-    # First order: each change about half the previous one.
-    np.testing.assert_allclose(changes[1:] / changes[:-1], 0.5, atol=0.15)
-    print("grid refinement times (line):", times)
-
-
-def test_grid_refinement_reference_task(robot):
-    """On the reference task the forward and backward first-order errors nearly
-    cancel and a singular switching point (m* of jet 1 crosses zero at
-    S = 2.197 m) dominates: the changes are already below 2e-5 relative and
-    shrink from N = 1001 on."""
-    path = SplinePath(
-        [[2.0, 1.0, -0.4], [2.6, 0.6, -0.9], [3.0, -0.1, -0.8], [2.9, -0.5, -0.5]]
-    )
-    times = [
-        PlanBdg(MakePathProblem(robot, path, n)).duration for n in (501, 1001, 2001, 4001)
-    ]
-    changes = np.abs(np.diff(times))
-    assert np.all(changes / times[-1] < 2e-5), times
-    assert changes[2] < changes[1], times
-    print("grid refinement times (reference):", times)
+    changes = np.diff(times)
+    assert np.all(changes < 0), times
+    assert np.all(np.diff(np.abs(changes)) < 0), times
+    np.testing.assert_allclose(changes[1:] / changes[:-1], 0.5, atol=0.1)
+    print(f"grid refinement times ({task}):", times)
 
 
 def test_conventional_is_slower(plans):

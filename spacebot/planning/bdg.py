@@ -7,7 +7,10 @@ The optimal profile is the lowest of all these curves (as in Pham's TOPP).
 
 The integration is exact for the discrete model every spacebot planner shares
 (see `spacebot.planning.plan`): with x = S'^2 and S'' constant on each
-interval, x_{k+1} = x_k + 2 ds_k S''_k and the limits hold at (S'_k, S''_k).
+interval, x_{k+1} = x_k + 2 ds_k S''_k and the limits hold at both ends of
+each interval, which are linear constraints in (S'_k, S''_k)
+(`spacebot.dynamics.IntervalConstraints`).  The Limit Curve used here is the
+one of those interval constraints; it lies on or below eq. (10)'s.
 
 * Forward, maximum S'':  x_{k+1} = x_k + 2 ds_k S''_max(k, S'_k)  (explicit).
 * Backward, minimum S'': x_k solves x_k + 2 ds_k S''_min(k, S'_k) = x_{k+1}.
@@ -33,13 +36,13 @@ instead), so it is written here.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
 
 import numpy as np
 
+from spacebot.dynamics import IntervalConstraints
 from spacebot.errors import InfeasibleError
 from spacebot.planning.limit_curve import (
     AccelerationBounds,
@@ -60,30 +63,32 @@ class _Integrator:
         dyn = problem.dynamics
         self.s = dyn.s
         self.ds = np.diff(dyn.s)
-        self.coeffs = CalcBoundCoefficients(dyn)
-        self.curve = CalcLimitCurve(dyn, self.coeffs)
+        # Both ends of every interval, as constraints in (S'_k, S''_k).
+        intervals = IntervalConstraints(dyn)
+        self.coeffs = CalcBoundCoefficients(intervals)
+        self.curve = CalcLimitCurve(intervals, self.coeffs)
+        self.curve.limit_names = list(dyn.limit_names) * 2
         self.ym = self.curve.sdot
         self.N = len(dyn.s)
-        # The last interval's S'' must also respect the limits at the end
-        # point, where S' is the end speed: one constant bound pair more.
-        amin_end, amax_end = AccelerationBounds(
-            self.coeffs, self.N - 1, np.array([problem.end_speed])
-        )
-        extra_lo = np.tile([-np.inf, 0.0, 0.0], (self.N, 1, 1))
-        extra_up = np.tile([np.inf, 0.0, 0.0], (self.N, 1, 1))
-        extra_lo[self.N - 2, 0, 0] = amin_end[0]
-        extra_up[self.N - 2, 0, 0] = amax_end[0]
-        self.coeffs = dataclasses.replace(
-            self.coeffs,
-            lower=np.concatenate([self.coeffs.lower, extra_lo], axis=1),
-            upper=np.concatenate([self.coeffs.upper, extra_up], axis=1),
-        )
+        self.K = dyn.m.shape[1]
+        self.velocity_dependent = dyn.velocity_dependent
+        # Right-end rows: their speed term belongs to S'_{k+1}, not S'_k.
+        right_end = np.zeros(2 * self.K, dtype=bool)
+        right_end[self.K:] = True
         lower = self.coeffs.lower
         self.lower_ok = np.isfinite(lower[..., 0])
         self.lower = [lower[k][self.lower_ok[k]] for k in range(self.N)]
+        self.lower_right = [right_end[self.lower_ok[k]] for k in range(self.N)]
 
-    def amax(self, k, y):
-        return AccelerationBounds(self.coeffs, k, np.array([y]))[1][0]
+    def amax(self, k, y, y_next=None):
+        """S''_max on interval k from S'_k = y (and S'_{k+1} = y_next for the
+        speed term of the right-end limits; default y)."""
+        up = self.coeffs.upper[k]
+        y_rows = np.full(up.shape[0], y)
+        if y_next is not None:
+            y_rows[self.K:] = y_next
+        with np.errstate(invalid="ignore"):
+            return float(np.min(up[:, 0] + up[:, 1] * y_rows + up[:, 2] * y * y))
 
     def astar(self):
         """S'' on the Limit Curve at every grid point (N,)."""
@@ -98,6 +103,13 @@ class _Integrator:
         for k in range(k0, self.N - 1):
             a = self.amax(k, y[k])
             x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
+            if self.velocity_dependent:
+                # Fixed point for the right-end limits' speed S'_{k+1}.
+                for _ in range(8):
+                    if not np.isfinite(x_next) or x_next < 0:
+                        break
+                    a = self.amax(k, y[k], math.sqrt(x_next))
+                    x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
             if not np.isfinite(x_next) or x_next < 0:
                 break  # stops: cannot move on (or no upper bound)
             y_next = math.sqrt(x_next)
@@ -120,6 +132,11 @@ class _Integrator:
             if c.shape[0] == 0:
                 break
             two_ds = 2.0 * self.ds[k]
+            # The right-end limits' speed term is at S'_{k+1}, known here.
+            right = self.lower_right[k]
+            c = c.copy()
+            c[right, 0] += c[right, 1] * y[k + 1]
+            c[right, 1] = 0.0
             # Roots of y^2 + 2 ds L_i(y) = x_next for every lower bound i; the
             # step's solution is the smallest root where the maximum of them,
             # y^2 + 2 ds S''_min(y), equals x_next.

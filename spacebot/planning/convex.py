@@ -4,9 +4,9 @@ Decision variables on the shared grid (`spacebot.planning.plan`):
 x_k = S'^2 (N), a_k = S'' (N-1), c_k <= sqrt(x_k) (N) and t_k (N-1), with
 
     minimise   sum_k t_k
-    subject to x_{k+1} - x_k = 2 ds_k a_k                    (kinematics)
-               lo <= m_k a_k + b_k x_k <= hi    k = 0..N-2   (limits at k)
-               lo <= m_{N-1} a_{N-2} + b_{N-1} x_{N-1} <= hi (limits at the end)
+    subject to x_{k+1} - x_k = 2 ds_k a_k                        (kinematics)
+               lo <= m_k a_k + b_k x_k <= hi               (interval k, left end)
+               lo <= m_{k+1} a_k + b_{k+1} x_{k+1} <= hi   (interval k, right end)
                c_k^2 <= x_k                                   (rotated cones)
                t_k (c_k + c_{k+1}) >= 2 ds_k                  (rotated cones)
                x_0, x_{N-1} given
@@ -35,6 +35,7 @@ from pydrake.solvers import (
     SnoptSolver,
 )
 
+from spacebot.dynamics import IntervalConstraints
 from spacebot.errors import ConfigError, InfeasibleError
 from spacebot.planning.limit_curve import CalcLimitCurve
 from spacebot.planning.plan import Plan
@@ -66,12 +67,15 @@ def MakeSolver(name: str):
     return solver
 
 
-def _limit_rows(dyn, N):
-    """Sparse rows of m a + b x for the limits at k = 0..N-1 (a_{N-2} at N-1)."""
+def _limit_rows(dyn, N, right_end):
+    """Sparse rows of m_k a + b_k x_k for the limits at grid points k with the
+    S'' of the interval on their right (right_end False; the last point takes
+    the last interval's) or on their left (right_end True; the first point
+    takes the first interval's)."""
     K = dyn.m.shape[1]
     rows = np.arange(N * K)
     k = np.repeat(np.arange(N), K)
-    a_index = np.minimum(k, N - 2)
+    a_index = np.maximum(k - 1, 0) if right_end else np.minimum(k, N - 2)
     x_cols = k
     a_cols = N + a_index
     # Scale each row by its limit so that every bound is O(1): limits that
@@ -103,7 +107,7 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
     started = time.perf_counter()
     N = dyn.num_points
     ds = np.diff(dyn.s)
-    curve = CalcLimitCurve(dyn)
+    curve = CalcLimitCurve(IntervalConstraints(dyn))
     for name, k, speed in (("start", 0, problem.start_speed),
                            ("end", N - 1, problem.end_speed)):
         if speed > curve.sdot[k] * (1 + 1e-12):
@@ -128,8 +132,9 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
         shape=(N - 1, 2 * N - 1),
     )
     prog.AddLinearEqualityConstraint(A_kin, np.zeros(N - 1), xa)
-    A_lim, lo, hi = _limit_rows(dyn, N)
-    prog.AddLinearConstraint(A_lim, lo, hi, xa)
+    for right_end in (False, True):
+        A_lim, lo, hi = _limit_rows(dyn, N, right_end)
+        prog.AddLinearConstraint(A_lim, lo, hi, xa)
     x_upper = np.where(np.isfinite(curve.x), curve.x, np.inf)
     x_lower = np.zeros(N)
     x_lower[0] = x_upper[0] = problem.start_speed**2
@@ -157,6 +162,13 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
         )
     x_opt = np.maximum(result.GetSolution(x), 0.0)
     x_opt = np.minimum(x_opt, x_upper)
+    # The interior-point tolerance leaves limits exceeded by ~1e-6.  T* is
+    # linear in (x, a), so scaling the profile's x by 1/u for the largest use u
+    # removes the excess exactly and lengthens the time by sqrt(u) (~1e-6).
+    trial = Plan.FromSpeeds(problem, np.sqrt(x_opt), "convex", "")
+    use = float(np.max(trial.LimitUse()))
+    if use > 1.0 and problem.start_speed == 0 and problem.end_speed == 0:
+        x_opt = x_opt / use
     plan = Plan.FromSpeeds(
         problem,
         np.sqrt(x_opt),

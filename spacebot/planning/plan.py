@@ -6,8 +6,11 @@ constant S'' on every interval, so on interval k (t_k <= t <= t_{k+1})
     S(t) = s_k + S'_k tau + S''_k tau^2 / 2,   tau = t - t_k,
 
 with S'_{k+1}^2 = S'_k^2 + 2 S''_k (s_{k+1} - s_k) and
-t_{k+1} - t_k = 2 (s_{k+1} - s_k) / (S'_k + S'_{k+1}).  The limits hold at every
-grid point k with (S'_k, S''_k), the toppra convention.
+t_{k+1} - t_k = 2 (s_{k+1} - s_k) / (S'_k + S'_{k+1}).  The limits hold at both
+ends of every interval: at grid point k with (S'_k, S''_k) and at grid point
+k+1 with (S'_{k+1}, S''_k).  So T* is within its limits on both sides of every
+grid point, and inside an interval (where x = S'^2 is linear in S) it departs
+from them only by the curvature of m*(S), b*(S): O(ds^2), not O(ds).
 """
 
 from __future__ import annotations
@@ -88,21 +91,40 @@ class Plan:
         """S'' at each grid point (N,): the interval's to its right (last: left)."""
         return np.concatenate([self.sddot, self.sddot[-1:]])
 
+    @property
+    def sddot_before_grid(self) -> np.ndarray:
+        """S'' just before each grid point (N,): the interval to its left
+        (first: right)."""
+        return np.concatenate([self.sddot[:1], self.sddot])
+
     def TstarAtGrid(self) -> np.ndarray:
         """T* (N, K) at the grid points with (S'_k, S''_k)."""
         return self._dyn().Tstar(self.sdot, self.sddot_at_grid)
+
+    def TstarBeforeGrid(self) -> np.ndarray:
+        """T* (N, K) at the grid points with (S'_k, S''_{k-1})."""
+        return self._dyn().Tstar(self.sdot, self.sddot_before_grid)
+
+    def PeakTstar(self) -> np.ndarray:
+        """Largest |T*| (K,) over the grid points, on both sides of each."""
+        return np.maximum(
+            np.abs(self.TstarAtGrid()).max(axis=0), np.abs(self.TstarBeforeGrid()).max(axis=0)
+        )
 
     def LimitsAtGrid(self):
         """(lower, upper) limits (N, K) at the grid speeds."""
         return self._dyn().Limits(self.sdot)
 
     def LimitUse(self) -> np.ndarray:
-        """Demand over capability (N, K): T*/hi where T* > 0, T*/lo where < 0."""
-        T = self.TstarAtGrid()
+        """Demand over capability (N, K): T*/hi where T* > 0, T*/lo where < 0,
+        the larger of the two sides of each grid point."""
         lo, hi = self.LimitsAtGrid()
-        with np.errstate(divide="ignore", invalid="ignore"):
-            use = np.where(T >= 0, T / hi, T / lo)
-        return np.where(np.isfinite(use), use, np.inf)
+        uses = []
+        for T in (self.TstarAtGrid(), self.TstarBeforeGrid()):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                use = np.where(T >= 0, T / hi, T / lo)
+            uses.append(np.where(np.isfinite(use), use, np.inf))
+        return np.maximum(*uses)
 
     def BindingLimits(self, tolerance: float = 1e-4) -> list[str]:
         """Names of the limits reached (within tolerance) somewhere on the plan."""
@@ -257,7 +279,7 @@ class Plan:
 
     def Summary(self) -> dict:
         """The plan's key numbers, as plain Python (for JSON)."""
-        T = self.TstarAtGrid()
+        peak = self.PeakTstar()
         nj = self.problem.dynamics.num_jets
         return {
             "method": self.method,
@@ -265,8 +287,8 @@ class Plan:
             "time_s": self.duration,
             "path_length_m": float(self.s[-1] - self.s[0]),
             "grid_points": int(len(self.s)),
-            "peak_jet_force_N": np.max(np.abs(T[:, :nj]), axis=0).tolist(),
-            "peak_joint_torque_Nm": np.max(np.abs(T[:, nj:]), axis=0).tolist(),
+            "peak_jet_force_N": peak[:nj].tolist(),
+            "peak_joint_torque_Nm": peak[nj:].tolist(),
             "binding": self.BindingLimits(),
             "plan_time_s": self.info.get("plan_time_s"),
         }

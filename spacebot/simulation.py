@@ -1,0 +1,525 @@
+"""Verification by simulation: the plan fed forward into the full nonlinear model.
+
+`MakeSimulationDiagram` builds, in Drake's order (plant, parse, finalize,
+controllers, build):
+
+    plan T*(t) ──► jet feedforward ──►(+)──► Saturation ──► Propeller jets ──► plant
+                                      ▲
+    plant state ──► BaseHoldController (PD on base pose, through the allocation)
+    plan T*(t) ──► joint torques (+ optional joint PD) ──► Saturation ──► plant
+
+The simulated plant may differ from the planning model (modelling errors: body
+masses and inertias, jet misalignment and force scale) and its jets may be
+weaker than the plan assumes (jets-short) or silent (jets-off).
+`Simulate` runs it and returns a `SimulationResult` with the logged arrays and
+the metrics of DESIGN.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from typing import Optional
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant, Propeller, PropellerInfo
+from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Demultiplexer,
+    Gain,
+    LogVectorOutput,
+    MatrixGain,
+    Saturation,
+    TrajectorySource,
+)
+from scipy.spatial import cKDTree
+
+from spacebot.dynamics import model_signature
+from spacebot.errors import ConfigError
+from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
+from spacebot.planning.plan import Plan
+
+_logger = logging.getLogger(__name__)
+
+VARIANTS = ("nominal", "model-error", "jets-off", "jets-short")
+
+
+@dataclasses.dataclass
+class SimulationOptions:
+    """How to simulate a plan.  Fractions are relative (0.03 = 3 %)."""
+
+    # Feed the plan's jet forces forward (False: jets-off).
+    jet_feedforward: bool = True
+    # PD control of the base pose through the jets.
+    attitude_control: bool = False
+    # Bandwidth [rad/s] and damping ratio of the base PD loop; gains follow from
+    # the simulated base's mass and inertia (Kp = I w^2, Kd = 2 zeta I w).
+    attitude_bandwidth_rad_s: float = 4.0
+    attitude_damping: float = 1.0
+    # Optional PD tracking of the planned joint angles [N m/rad, N m s/rad].
+    joint_kp: float = 0.0
+    joint_kd: float = 0.0
+    # Simulated jets saturate at the plan's jet limits times this (jets-short:
+    # 1/1.2, the plan asks 20 % more than the jets can give).
+    jet_capability_scale: float = 1.0
+    # Errors of the simulated plant against the planning model: per body name,
+    # a fraction on its mass and rotational inertia.
+    body_errors: dict = dataclasses.field(default_factory=dict)
+    # Seeded random errors within +- this fraction on every body's mass and
+    # inertia (independently), added to body_errors.
+    random_error_fraction: float = 0.0
+    seed: int = 0
+    # Jet misalignment: each simulated jet's direction tilted by this angle
+    # [rad] about a seeded random axis normal to it.
+    jet_misalignment_rad: float = 0.0
+    # Simulated jet force per unit command (1: exact).
+    jet_force_scale: float = 1.0
+    # Time simulated after the plan ends, arm at rest [s].
+    hold_s: float = 0.5
+    # Integrator accuracy (Drake's error-controlled RK3) and log period [s].
+    accuracy: float = 1e-9
+    log_period_s: float = 2e-3
+
+    def check(self):
+        for key in ("attitude_bandwidth_rad_s", "attitude_damping", "joint_kp",
+                    "joint_kd", "random_error_fraction", "jet_misalignment_rad",
+                    "hold_s"):
+            value = getattr(self, key)
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigError(f"simulation option {key} must be >= 0, got {value!r}")
+        for key in ("jet_capability_scale", "jet_force_scale", "accuracy",
+                    "log_period_s"):
+            value = getattr(self, key)
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"simulation option {key} must be > 0, got {value!r}")
+        if self.random_error_fraction >= 1:
+            raise ConfigError("simulation option random_error_fraction must be < 1")
+        for name, value in self.body_errors.items():
+            if not (np.isfinite(value) and value > -1):
+                raise ConfigError(f"body error of {name!r} must be > -1, got {value!r}")
+
+
+def VariantOptions(variant: str, **overrides) -> SimulationOptions:
+    """The options of a named variant (DESIGN.md's command-line contract).
+
+    nominal: feedforward alone.  model-error: seeded random +-3 % errors on
+    every body's mass and inertia, with PD attitude control.  jets-off: no jet
+    feedforward, no control.  jets-short: the plan asks 20 % more jet force
+    than the simulated jets give.
+    """
+    presets = {
+        "nominal": {},
+        "model-error": {"random_error_fraction": 0.03, "attitude_control": True},
+        "jets-off": {"jet_feedforward": False},
+        "jets-short": {"jet_capability_scale": 1.0 / 1.2},
+    }
+    if variant not in presets:
+        raise ConfigError(
+            f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}"
+        )
+    options = SimulationOptions(**{**presets[variant], **overrides})
+    options.check()
+    return options
+
+
+class BaseHoldController(LeafSystem):
+    """PD on the base pose: wrench about the base centre of mass -> jet commands.
+
+    Input ``state`` (plant state); output ``jet_commands`` (nj) [N].
+    The error is taken against the base's initial pose X_WB0.
+    """
+
+    def __init__(self, robot: SpaceRobot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0):
+        super().__init__()
+        self._robot = robot
+        self._context = robot.plant.CreateDefaultContext()
+        self._gains = (np.asarray(kp_rot), np.asarray(kd_rot), kp_pos, kd_pos)
+        self._R_WB0 = X_WB0.rotation()
+        self._p_WBcm0 = X_WB0.multiply(robot.p_BBcm_B)
+        nx = robot.plant.num_multibody_states()
+        self._state = self.DeclareVectorInputPort("state", nx)
+        self.DeclareVectorOutputPort("jet_commands", robot.num_jets, self._calc)
+
+    def _calc(self, context, output):
+        robot, plant = self._robot, self._robot.plant
+        x = self._state.Eval(context)
+        plant.SetPositionsAndVelocities(self._context, x)
+        X_WB = plant.EvalBodyPoseInWorld(self._context, robot.base_body)
+        V_WB = plant.EvalBodySpatialVelocityInWorld(self._context, robot.base_body)
+        R_WB = X_WB.rotation()
+        p_WBcm = X_WB.multiply(robot.p_BBcm_B)
+        w_W = V_WB.rotational()
+        v_WBcm = V_WB.Shift(R_WB.multiply(robot.p_BBcm_B)).translational()
+        kp_rot, kd_rot, kp_pos, kd_pos = self._gains
+        error = (R_WB.multiply(self._R_WB0.inverse())).ToAngleAxis()
+        theta_W = error.axis() * error.angle()
+        R_BW = R_WB.inverse().matrix()
+        M_B = -kp_rot * (R_BW @ theta_W) - kd_rot * (R_BW @ w_W)
+        F_B = R_BW @ (-kp_pos * (p_WBcm - self._p_WBcm0) - kd_pos * v_WBcm)
+        output.SetFromVector(robot.JetForcesFromBaseWrench(np.concatenate([M_B, F_B])))
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """Logged arrays (M samples) and metrics of one simulation.
+
+    t (M,) [s]; base_position (M, 3): displacement of the base centre of mass
+    in W [m]; base_angles (M, 3): the paper's (phi1, phi2, phi3) [rad];
+    base_rotation (M,): rotation angle from the start [rad]; q (M, na) [rad];
+    p_BE (M, 3) end effector in B [m]; path_error (M,) its distance from the
+    path [m]; jet_feedforward, jet_feedback, jet_applied (M, nj) [N];
+    joint_torque (M, na) [N m]; momentum (M, 6): [L about the system centre of
+    mass; p] in W.
+    """
+
+    variant: str
+    options: SimulationOptions
+    t: np.ndarray
+    base_position: np.ndarray
+    base_angles: np.ndarray
+    base_rotation: np.ndarray
+    q: np.ndarray
+    p_BE: np.ndarray
+    path_error: np.ndarray
+    jet_feedforward: np.ndarray
+    jet_feedback: np.ndarray
+    jet_applied: np.ndarray
+    jet_capability_N: np.ndarray
+    joint_torque: np.ndarray
+    momentum: np.ndarray
+    plan_duration_s: float
+    wall_time_s: float
+
+    @property
+    def max_base_displacement_m(self) -> float:
+        return float(np.max(np.linalg.norm(self.base_position, axis=1)))
+
+    @property
+    def max_base_rotation_rad(self) -> float:
+        return float(np.max(self.base_rotation))
+
+    @property
+    def max_path_error_m(self) -> float:
+        return float(np.max(self.path_error))
+
+    @property
+    def max_jet_demand_over_capability(self) -> float:
+        demand = np.abs(self.jet_feedforward + self.jet_feedback)
+        return float(np.max(demand / self.jet_capability_N))
+
+    @property
+    def real_time_factor(self) -> float:
+        return float(self.t[-1] / self.wall_time_s)
+
+    def Summary(self) -> dict:
+        """The metrics, as plain Python (for JSON)."""
+        ff = np.abs(self.jet_feedforward).max()
+        fb = np.abs(self.jet_feedback).max()
+        return {
+            "variant": self.variant,
+            "max_base_displacement_m": self.max_base_displacement_m,
+            "max_base_rotation_rad": self.max_base_rotation_rad,
+            "max_path_error_m": self.max_path_error_m,
+            "max_jet_demand_over_capability": self.max_jet_demand_over_capability,
+            "peak_feedforward_jet_force_N": float(ff),
+            "peak_feedback_jet_force_N": float(fb),
+            "simulated_time_s": float(self.t[-1]),
+            "plan_time_s": self.plan_duration_s,
+            "real_time_factor": self.real_time_factor,
+        }
+
+
+def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
+    plant = robot.plant
+    errors = dict(options.body_errors)
+    rng = np.random.default_rng(options.seed)
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(robot.base_body.model_instance())]
+    names = {b.name() for b in bodies}
+    unknown = set(errors) - names
+    if unknown:
+        raise ConfigError(f"body_errors names unknown bodies {sorted(unknown)}")
+    for body in bodies:
+        M = body.CalcSpatialInertiaInBodyFrame(context)
+        if M.get_mass() == 0:
+            continue
+        f_mass = errors.get(body.name(), 0.0)
+        f_inertia = errors.get(body.name(), 0.0)
+        if options.random_error_fraction:
+            p = options.random_error_fraction
+            f_mass += rng.uniform(-p, p)
+            f_inertia += rng.uniform(-p, p)
+        mass = M.get_mass() * (1 + f_mass)
+        p_BoBcm = M.get_com()
+        I = M.Shift(p_BoBcm).CalcRotationalInertia().CopyToFullMatrix3() * (1 + f_inertia)
+        I_Bcm = RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+        new = SpatialInertia.MakeFromCentralInertia(mass, p_BoBcm, I_Bcm)
+        body.SetSpatialInertiaInBodyFrame(context, new)
+
+
+def _jet_infos(robot: SpaceRobot, options: SimulationOptions) -> list[PropellerInfo]:
+    if options.jet_misalignment_rad == 0 and options.jet_force_scale == 1:
+        return robot.PropellerInfos()
+    rng = np.random.default_rng(options.seed + 1)
+    infos = []
+    for p_BcmJ, u in zip(robot.p_BcmJ_B, robot.u_B):
+        axis = np.cross(u, rng.normal(size=3))
+        axis /= np.linalg.norm(axis)
+        tilt = RotationMatrix.MakeFromOneVector(axis, 0)  # noqa: F841 (frame)
+        from pydrake.common.eigen_geometry import AngleAxis
+
+        R = RotationMatrix(AngleAxis(options.jet_misalignment_rad, axis))
+        u_sim = R.multiply(u)
+        X_BP = RigidTransform(
+            RotationMatrix.MakeFromOneVector(u_sim, 2), p_BcmJ + robot.p_BBcm_B
+        )
+        infos.append(
+            PropellerInfo(robot.base_body.index(), X_BP,
+                          thrust_ratio=options.jet_force_scale, moment_ratio=0.0)
+        )
+    return infos
+
+
+class _Diagram:
+    """The built diagram with its kept ports, logs and simulated robot."""
+
+
+def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
+                          system=None) -> _Diagram:
+    """The Drake diagram that simulates plan (see the module docstring).
+
+    system: the simulated robot's system file (default: the plan's).  A plan
+    made for another model is refused.
+    """
+    options.check()
+    if plan.problem is None:
+        raise ConfigError("the plan has no problem attached; load it with its task")
+    planning_robot = plan.problem.robot
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(time_step=0.0))
+    robot = AddSpaceRobot(
+        plant, planning_robot.config if system is None else system
+    )
+    if model_signature(robot).split("|", 1)[1] != plan.problem.dynamics.model_signature.split(
+        "|", 1
+    )[1]:
+        raise ConfigError(
+            "the plan was made for another model than the simulated one "
+            f"({plan.problem.dynamics.system_file} vs {robot.system_file})"
+        )
+    nj, na = robot.num_jets, robot.num_arm_joints
+    feedforward = builder.AddSystem(
+        TrajectorySource(plan.FeedforwardTrajectory(hold_s=options.hold_s))
+    )
+    split = builder.AddSystem(Demultiplexer([nj, na]))
+    builder.Connect(feedforward.get_output_port(), split.get_input_port())
+    jet_ff = split.get_output_port(0)
+    if not options.jet_feedforward:
+        zero = builder.AddSystem(Gain(0.0, nj))
+        builder.Connect(jet_ff, zero.get_input_port())
+        jet_ff = zero.get_output_port()
+    # Feedback.
+    if options.attitude_control:
+        context = plant.CreateDefaultContext()
+        _apply_errors(robot, context, dataclasses.replace(options))  # sizes the gains
+        w, zeta = options.attitude_bandwidth_rad_s, options.attitude_damping
+        M_base = robot.base_body.CalcSpatialInertiaInBodyFrame(context)
+        I_base = np.diag(M_base.Shift(M_base.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
+        mass = plant.CalcTotalMass(context)
+        controller = builder.AddSystem(
+            BaseHoldController(
+                robot, I_base * w**2, 2 * zeta * I_base * w, mass * w**2,
+                2 * zeta * mass * w, RigidTransform(),
+            )
+        )
+        builder.Connect(plant.get_state_output_port(), controller.get_input_port())
+        jet_fb = controller.get_output_port()
+    else:
+        jet_fb = builder.AddSystem(ConstantVectorSource(np.zeros(nj))).get_output_port()
+    total = builder.AddSystem(Adder(2, nj))
+    builder.Connect(jet_ff, total.get_input_port(0))
+    builder.Connect(jet_fb, total.get_input_port(1))
+    limits_lo, limits_hi = plan.problem.dynamics.lower[0], plan.problem.dynamics.upper[0]
+    cap_lo = limits_lo[:nj] * options.jet_capability_scale
+    cap_hi = limits_hi[:nj] * options.jet_capability_scale
+    jet_sat = builder.AddSystem(Saturation(cap_lo, cap_hi))
+    builder.Connect(total.get_output_port(), jet_sat.get_input_port())
+    jets = builder.AddSystem(Propeller(_jet_infos(robot, options)))
+    builder.Connect(jet_sat.get_output_port(), jets.get_command_input_port())
+    builder.Connect(plant.get_body_poses_output_port(), jets.get_body_poses_input_port())
+    builder.Connect(jets.get_spatial_forces_output_port(),
+                    plant.get_applied_spatial_force_input_port())
+    # Motors: feedforward (+ joint PD), saturated at the motor limits.
+    tau_port = split.get_output_port(1)
+    if options.joint_kp or options.joint_kd:
+        joint_pd = builder.AddSystem(
+            _JointPd(robot, plan, options.joint_kp, options.joint_kd, options.hold_s)
+        )
+        builder.Connect(plant.get_state_output_port(), joint_pd.get_input_port())
+        tau_sum = builder.AddSystem(Adder(2, na))
+        builder.Connect(tau_port, tau_sum.get_input_port(0))
+        builder.Connect(joint_pd.get_output_port(), tau_sum.get_input_port(1))
+        tau_port = tau_sum.get_output_port()
+    tau_lim = np.abs(plan.problem.dynamics.upper[0, nj:])
+    motor_sat = builder.AddSystem(Saturation(-tau_lim, tau_lim))
+    builder.Connect(tau_port, motor_sat.get_input_port())
+    actuation = _actuation_matrix(robot)
+    to_actuators = builder.AddSystem(MatrixGain(actuation))
+    builder.Connect(motor_sat.get_output_port(), to_actuators.get_input_port())
+    builder.Connect(to_actuators.get_output_port(), plant.get_actuation_input_port())
+    period = options.log_period_s
+    out = _Diagram()
+    out.logs = {
+        "state": LogVectorOutput(plant.get_state_output_port(), builder, period),
+        "jet_ff": LogVectorOutput(jet_ff, builder, period),
+        "jet_fb": LogVectorOutput(jet_fb, builder, period),
+        "jet_applied": LogVectorOutput(jet_sat.get_output_port(), builder, period),
+        "tau": LogVectorOutput(motor_sat.get_output_port(), builder, period),
+    }
+    out.diagram = builder.Build()
+    out.robot = robot
+    out.plant = plant
+    out.jet_capability = np.maximum(np.abs(cap_lo), np.abs(cap_hi))
+    return out
+
+
+def _actuation_matrix(robot: SpaceRobot) -> np.ndarray:
+    """Maps arm torques (joint order) to the plant's actuation vector."""
+    plant = robot.plant
+    B = np.zeros((plant.num_actuated_dofs(), robot.num_arm_joints))
+    for column, joint in enumerate(robot.arm_joints):
+        for i in plant.GetJointActuatorIndices():
+            actuator = plant.get_joint_actuator(i)
+            if actuator.joint().index() == joint.index():
+                B[actuator.input_start(), column] = 1.0
+    return B
+
+
+class _JointPd(LeafSystem):
+    """Optional PD tracking of the planned joint angles (off by default)."""
+
+    def __init__(self, robot, plan, kp, kd, hold_s):
+        super().__init__()
+        self._robot = robot
+        self._q = plan.JointTrajectory()
+        self._qdot = self._q.derivative(1)
+        self._end = plan.duration
+        self._kp, self._kd = kp, kd
+        self._state = self.DeclareVectorInputPort(
+            "state", robot.plant.num_multibody_states()
+        )
+        self.DeclareVectorOutputPort("torque", robot.num_arm_joints, self._calc)
+
+    def _calc(self, context, output):
+        t = min(context.get_time(), self._end)
+        x = self._state.Eval(context)
+        nq = self._robot.plant.num_positions()
+        q = x[self._robot.arm_q_indices]
+        v = x[nq + self._robot.arm_v_indices]
+        q_ref = self._q.value(t).ravel()
+        v_ref = self._qdot.value(t).ravel() if context.get_time() < self._end else 0 * q
+        output.SetFromVector(self._kp * (q_ref - q) + self._kd * (v_ref - v))
+
+
+def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
+    """Distance of points (M, 3) from the planned end-effector path [m]:
+    nearest point of a fine polyline of the path (chord error ~1e-9 m)."""
+    problem = plan.problem
+    s = np.linspace(0, problem.path.length, 20001)
+    if problem.path.space == "task":
+        polyline = problem.path.Evaluate(s).p
+    else:
+        polyline = problem.DynamicsAt(s).kinematics.p_BE
+    tree = cKDTree(polyline)
+    _, idx = tree.query(p_BE)
+    best = np.full(len(p_BE), np.inf)
+    for shift in (-1, 0):
+        i0 = np.clip(idx + shift, 0, len(polyline) - 2)
+        a, b = polyline[i0], polyline[i0 + 1]
+        ab = b - a
+        r = np.clip(np.sum((p_BE - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0, 1)
+        d = np.linalg.norm(p_BE - (a + r[:, None] * ab), axis=1)
+        best = np.minimum(best, d)
+    return best
+
+
+def Simulate(plan: Plan, variant: str = "nominal",
+             options: Optional[SimulationOptions] = None, system=None) -> SimulationResult:
+    """Simulates plan in the full nonlinear model; returns the logs and metrics.
+
+    options default to `VariantOptions(variant)`.
+    """
+    if options is None:
+        options = VariantOptions(variant)
+    elif variant not in VARIANTS:
+        raise ConfigError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+    built = MakeSimulationDiagram(plan, options, system)
+    robot, plant = built.robot, built.plant
+    simulator = Simulator(built.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    _apply_errors(robot, plant_context, options)
+    q0 = robot.FullPositions(plan.problem.dynamics.kinematics.q[0])
+    v0 = robot.FullVelocities(plan.problem.dynamics.kinematics.dq[0] * plan.sdot[0])
+    plant.SetPositions(plant_context, q0)
+    plant.SetVelocities(plant_context, v0)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_target_accuracy(options.accuracy)
+    simulator.Initialize()
+    end = plan.duration + options.hold_s
+    started = time.perf_counter()
+    simulator.AdvanceTo(end)
+    wall = time.perf_counter() - started
+    logs = {k: v.FindLog(context) for k, v in built.logs.items()}
+    t = logs["state"].sample_times()
+    x = logs["state"].data().T
+    nq = plant.num_positions()
+    ctx = plant.CreateDefaultContext()
+    _apply_errors(robot, ctx, options)
+    base_p, angles, rotation, p_BE, momentum = [], [], [], [], []
+    for xi in x:
+        plant.SetPositionsAndVelocities(ctx, xi)
+        X_WB = plant.EvalBodyPoseInWorld(ctx, robot.base_body)
+        base_p.append(X_WB.multiply(robot.p_BBcm_B))
+        R = X_WB.rotation()
+        angles.append(paper_angles_from_rotation(R.matrix()))
+        rotation.append(R.ToAngleAxis().angle())
+        p_WE = plant.CalcPointsPositions(ctx, robot.end_effector_frame, np.zeros(3),
+                                         plant.world_frame())[:, 0]
+        p_BE.append(X_WB.inverse().multiply(p_WE))
+        p_WScm = plant.CalcCenterOfMassPositionInWorld(ctx)
+        h = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, p_WScm)
+        momentum.append(np.concatenate([h.rotational(), h.translational()]))
+    base_p = np.array(base_p)
+    p_BE = np.array(p_BE)
+    result = SimulationResult(
+        variant=variant,
+        options=options,
+        t=t,
+        base_position=base_p - base_p[0],
+        base_angles=np.array(angles),
+        base_rotation=np.array(rotation),
+        q=x[:, robot.arm_q_indices],
+        p_BE=p_BE,
+        path_error=_path_distance(plan, p_BE),
+        jet_feedforward=logs["jet_ff"].data().T,
+        jet_feedback=logs["jet_fb"].data().T,
+        jet_applied=logs["jet_applied"].data().T,
+        jet_capability_N=built.jet_capability,
+        joint_torque=logs["tau"].data().T,
+        momentum=np.array(momentum),
+        plan_duration_s=plan.duration,
+        wall_time_s=wall,
+    )
+    del nq
+    _logger.info(
+        "%s: base %.3g m, %.3g rad, path error %.3g m, real-time factor %.1f",
+        variant, result.max_base_displacement_m, result.max_base_rotation_rad,
+        result.max_path_error_m, result.real_time_factor,
+    )
+    return result
