@@ -66,6 +66,24 @@ def _plan(args):
     return "\n".join(lines)
 
 
+def _simulate(args):
+    from spacebot.planning import LoadTask, PlanPath
+    from spacebot.simulation import Simulate
+
+    problem = LoadTask(args.task, num_points=args.grid_points)
+    plan = PlanPath(problem, args.method)
+    result = Simulate(plan, args.variant)
+    summary = result.Summary()
+    summary["task"] = os.fspath(args.task)
+    summary["method"] = plan.method
+    if args.json:
+        return summary
+    return "\n".join(
+        [f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"]
+        + [f"  {k}: {v:.6g}" for k, v in summary.items() if isinstance(v, float)]
+    )
+
+
 def _not_yet(name):
     def run(args):
         raise SpacebotError(f"'{name}' is not available in this version yet")
@@ -90,7 +108,19 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--json", action="store_true", help="print one JSON object")
     plan.set_defaults(run=_plan)
 
-    for name in ("simulate", "size", "reproduce", "check"):
+    from spacebot.simulation import VARIANTS
+
+    simulate = sub.add_parser(
+        "simulate", help="plan, then simulate the plan in the full nonlinear model"
+    )
+    simulate.add_argument("task", help="task YAML file")
+    simulate.add_argument("--variant", choices=VARIANTS, default="nominal")
+    simulate.add_argument("--method", choices=METHODS, default="bdg")
+    simulate.add_argument("--grid-points", type=_positive_int, default=1000)
+    simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    simulate.set_defaults(run=_simulate)
+
+    for name in ("size", "check"):
         extra = sub.add_parser(name, help=f"{name} (see README)")
         extra.add_argument("rest", nargs="*")
         extra.add_argument("--json", action="store_true")

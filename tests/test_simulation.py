@@ -1,0 +1,137 @@
+"""Verification by simulation (the paper's Figs. 7-9), measured."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from spacebot.errors import ConfigError
+from spacebot.planning import LoadTask, PlanBdg
+from spacebot.schema import DEFAULT_SYSTEM_URL, REFERENCE_TASK_URL, load_system_config
+from spacebot.simulation import Simulate, SimulationOptions, VariantOptions
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return PlanBdg(LoadTask(REFERENCE_TASK_URL, 1000))
+
+
+@pytest.fixture(scope="module")
+def nominal(plan):
+    return Simulate(plan, "nominal")
+
+
+def test_nominal_feedforward_holds_the_base(nominal):
+    """The issue's bounds; the paper reports < 6e-4 m."""
+    assert nominal.max_base_displacement_m <= 1e-5
+    assert nominal.max_base_rotation_rad <= 5e-5
+    assert nominal.max_path_error_m <= 1e-3
+    # The plan uses the jets fully but never beyond their limits.
+    assert nominal.max_jet_demand_over_capability == pytest.approx(1.0, abs=1e-6)
+    assert np.all(nominal.jet_feedback == 0)
+    print("nominal:", nominal.Summary())
+
+
+def test_jets_off_drifts_and_conserves_momentum(plan, nominal):
+    result = Simulate(plan, "jets-off")
+    assert result.max_base_displacement_m >= 0.01 or result.max_base_rotation_rad >= 0.05
+    # No external force: momentum about the system centre of mass stays at its
+    # initial value.  Scale: the momentum the arm's links carry, their mass
+    # times the end effector's top path speed.
+    link_mass = 8.0
+    scale = link_mass * plan.sdot.max()
+    drift = np.max(np.abs(result.momentum - result.momentum[0]))
+    assert drift <= 1e-8 * scale
+    assert np.all(result.jet_applied == 0)
+    print("jets-off:", result.Summary(), "momentum drift", drift)
+
+
+def test_jets_short_saturate(plan, nominal):
+    """Planned with jet limits 20 % above what the simulated jets give."""
+    result = Simulate(plan, "jets-short")
+    assert result.max_jet_demand_over_capability == pytest.approx(1.2, rel=1e-6)
+    assert result.max_base_displacement_m >= 100 * max(
+        nominal.max_base_displacement_m, 1e-9
+    )
+    assert result.max_base_displacement_m >= 1e-3
+    print("jets-short:", result.Summary())
+
+
+def test_modelling_error_with_and_without_pd(plan):
+    with_pd = Simulate(plan, "model-error")
+    without = Simulate(
+        plan, "model-error", VariantOptions("model-error", attitude_control=False)
+    )
+    assert with_pd.max_base_displacement_m <= 1e-3
+    assert without.max_base_displacement_m > 2 * with_pd.max_base_displacement_m
+    ff = np.abs(with_pd.jet_feedforward).max()
+    fb = np.abs(with_pd.jet_feedback).max()
+    assert fb < 0.2 * ff  # the feedback share is small (Fig. 7)
+    print("model-error + PD:", with_pd.Summary())
+    print("model-error, no PD:", without.Summary())
+
+
+def test_explicit_body_errors_and_jet_errors(plan):
+    options = SimulationOptions(
+        body_errors={"link1": 0.03, "link2": -0.03, "spacecraft": 0.03},
+        jet_misalignment_rad=0.01, jet_force_scale=0.98, attitude_control=True,
+    )
+    result = Simulate(plan, "model-error", options)
+    # Jet errors need jet force the time-optimal plan does not leave spare:
+    # the PD loop saturates where the jets are at their limits, so it only
+    # trims the drift (to within 2 mm) instead of removing it.
+    assert result.max_base_displacement_m <= 2e-3
+    assert np.abs(result.jet_feedback).max() > 0
+    open_loop = Simulate(
+        plan, "model-error", dataclasses.replace(options, attitude_control=False)
+    )
+    assert open_loop.max_base_displacement_m > result.max_base_displacement_m
+
+
+def test_plan_from_another_model_is_refused(plan):
+    other = load_system_config(DEFAULT_SYSTEM_URL)
+    other.jets[4] = dataclasses.replace(other.jets[4], p_BJ=[-1.0, 0.0, 0.0])
+    with pytest.raises(ConfigError, match="another model"):
+        Simulate(plan, "nominal", system=other)
+
+
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        ({"attitude_bandwidth_rad_s": -1.0}, "attitude_bandwidth_rad_s"),
+        ({"joint_kp": -5.0}, "joint_kp"),
+        ({"random_error_fraction": -0.03}, "random_error_fraction"),
+        ({"body_errors": {"link9": 0.1}}, "unknown bodies"),
+    ],
+)
+def test_bad_options(plan, kwargs, needle):
+    with pytest.raises(ConfigError, match=needle):
+        Simulate(plan, "nominal", SimulationOptions(**kwargs))
+
+
+def test_unknown_variant(plan):
+    with pytest.raises(ConfigError, match="unknown variant"):
+        Simulate(plan, "jets-sideways")
+
+
+def test_cli_simulate_json_contract():
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "spacebot", "simulate", REFERENCE_TASK_URL, "--variant",
+         "nominal", "--grid-points", "400", "--json"],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    for key in ("variant", "max_base_displacement_m", "max_base_rotation_rad",
+                "max_path_error_m", "max_jet_demand_over_capability"):
+        assert key in data
+    assert data["max_base_displacement_m"] < 1e-5
+    bad = subprocess.run(
+        [sys.executable, "-m", "spacebot", "simulate", REFERENCE_TASK_URL, "--variant",
+         "sideways"], capture_output=True, text=True,
+    )
+    assert bad.returncode != 0 and len(bad.stderr.strip().splitlines()) == 1
