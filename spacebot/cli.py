@@ -84,6 +84,14 @@ def _simulate(args):
     )
 
 
+def _reproduce(args):
+    from spacebot.report import Reproduce
+
+    logging.getLogger("spacebot").setLevel(logging.WARNING)
+    summary = Reproduce(args.out, grid_points=args.grid_points)
+    return summary if args.json else f"wrote figures and summary to {args.out}"
+
+
 def _not_yet(name):
     def run(args):
         raise SpacebotError(f"'{name}' is not available in this version yet")
@@ -119,6 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--grid-points", type=_positive_int, default=1000)
     simulate.add_argument("--json", action="store_true", help="print one JSON object")
     simulate.set_defaults(run=_simulate)
+
+    reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
+    reproduce.add_argument("--out", default="results", help="output folder")
+    reproduce.add_argument("--grid-points", type=_positive_int, default=1000)
+    reproduce.add_argument("--json", action="store_true", help="print the summary")
+    reproduce.set_defaults(run=_reproduce)
 
     for name in ("size", "check"):
         extra = sub.add_parser(name, help=f"{name} (see README)")
