@@ -1,0 +1,227 @@
+"""Plot functions: they draw what the plans hold, label every axis with units,
+and save byte-identical files."""
+
+import inspect
+import os
+import re
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from spacebot import plotting  # noqa: E402
+from spacebot.planning import (  # noqa: E402
+    CalcLimitCurve,
+    LoadTask,
+    PlanBdg,
+    PlanConventional,
+)
+from spacebot.schema import MODELS_DIR  # noqa: E402
+
+REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
+# Modest grid: the figures' content does not depend on resolution.
+GRID_POINTS = 200
+UNITS = re.compile(r"\[[^\]]+\]")
+
+
+@pytest.fixture(scope="module")
+def problem(robot):
+    return LoadTask(REFERENCE_TASK, GRID_POINTS, robot=robot)
+
+
+@pytest.fixture(scope="module")
+def bdg(problem):
+    return PlanBdg(problem)
+
+
+@pytest.fixture(scope="module")
+def conventional(problem):
+    return PlanConventional(problem)
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def _assert_labelled(ax, three_d=False):
+    labels = [ax.get_xlabel(), ax.get_ylabel()]
+    if three_d:
+        labels.append(ax.get_zlabel())
+    for label in labels:
+        assert UNITS.search(label), f"axis label {label!r} has no [unit]"
+
+
+def _profile_lines(ax):
+    return {
+        line.get_gid().split(":", 1)[1]: line
+        for line in ax.get_lines()
+        if (line.get_gid() or "").startswith("profile:")
+    }
+
+
+def test_path_3d(problem, bdg):
+    fig, ax = plotting.PlotPath3D(problem, bdg, arm_samples=4)
+    _assert_labelled(ax, three_d=True)
+    assert ax.get_title()
+    labels = [t.get_text() for t in ax.texts]
+    assert labels == problem.robot.jet_names
+    arms = [line for line in ax.get_lines() if line.get_label().startswith("arm at")]
+    assert len(arms) == 4
+    # Each arm pose is mount -> elbow -> end effector (roll and shoulder coincide)
+    # and ends on the path: at t = 0 at its start, at t = T at its end.
+    for arm in arms:
+        assert len(arm.get_data_3d()[0]) == 3
+    p_BE = problem.dynamics.kinematics.p_BE
+    first_tip = np.array([c[-1] for c in arms[0].get_data_3d()])
+    last_tip = np.array([c[-1] for c in arms[-1].get_data_3d()])
+    # Tolerance: forward kinematics of the same IK solution, round-off only.
+    np.testing.assert_allclose(first_tip, p_BE[0], atol=1e-9)
+    np.testing.assert_allclose(last_tip, p_BE[-1], atol=1e-9)
+    # The mount is where the model puts the roll joint.
+    mount = np.array([c[0] for c in arms[0].get_data_3d()])
+    np.testing.assert_allclose(mount, [1.5, 0.0, 0.0], atol=1e-12)
+    # Equal scale on all three axes: box sides proportional to the data ranges.
+    ranges = np.array([np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()), np.ptp(ax.get_zlim())])
+    aspect = np.asarray(ax.get_box_aspect())
+    np.testing.assert_allclose(aspect / aspect[0], ranges / ranges[0], rtol=1e-9)
+
+
+def test_path_3d_without_plan_samples_along_s(problem):
+    fig, ax = plotting.PlotPath3D(problem, arm_samples=3)
+    arms = [line.get_label() for line in ax.get_lines()]
+    arms = [label for label in arms if label.startswith("arm")]
+    assert arms[0] == "arm at S = 0.00 m" and len(arms) == 3
+
+
+def test_phase_plane(bdg, conventional):
+    fig, ax = plotting.PlotPhasePlane([bdg, conventional])
+    _assert_labelled(ax)
+    assert ax.get_xlabel().endswith("[m]") and ax.get_ylabel().endswith("[m/s]")
+    lines = _profile_lines(ax)
+    for plan in (bdg, conventional):
+        np.testing.assert_array_equal(lines[plan.method].get_ydata(), plan.sdot)
+        np.testing.assert_array_equal(lines[plan.method].get_xdata(), plan.s)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"bdg {bdg.duration:.3f} s" in legend
+    assert f"conventional {conventional.duration:.3f} s" in legend
+    assert "Limit Curve" in legend
+    curve = next(line for line in ax.get_lines() if line.get_label() == "Limit Curve")
+    np.testing.assert_array_equal(curve.get_ydata(), bdg.info["limit_curve"].sdot)
+    # Every switching point of the plan is marked, on the Limit Curve.
+    marked = [
+        line for line in ax.get_lines() if "switching" in line.get_label()
+    ]
+    xs = np.concatenate([line.get_xdata() for line in marked])
+    np.testing.assert_array_equal(np.sort(xs), np.sort(bdg.info["switching_points"]))
+
+
+def test_phase_plane_computes_limit_curve(conventional):
+    # The conventional plan carries no Limit Curve: it is computed.
+    assert "limit_curve" not in conventional.info
+    fig, ax = plotting.PlotPhasePlane(conventional)
+    curve = next(line for line in ax.get_lines() if line.get_label() == "Limit Curve")
+    expected = CalcLimitCurve(conventional.problem.dynamics).sdot
+    np.testing.assert_array_equal(curve.get_ydata(), expected)
+
+
+def test_phase_plane_into_given_axes(bdg):
+    fig, ax = plt.subplots()
+    out_fig, out_ax = plotting.PlotPhasePlane([bdg], ax=ax)
+    assert out_fig is fig and out_ax is ax
+
+
+@pytest.mark.parametrize(
+    "function, unit, first, count",
+    [
+        (plotting.PlotJointTorques, "[N·m]", "jets", "motors"),
+        (plotting.PlotJetForces, "[N]", 0, "jets"),
+    ],
+)
+def test_actuator_panels(bdg, function, unit, first, count):
+    dyn = bdg.problem.dynamics
+    nj = dyn.num_jets
+    columns = range(nj, len(dyn.limit_names)) if count == "motors" else range(nj)
+    fig, axes = function(bdg)
+    assert len(axes) == len(columns)
+    T_at = bdg.TstarAtGrid()
+    lower, upper = bdg.LimitsAtGrid()
+    for ax, col in zip(axes, columns):
+        _assert_labelled(ax)
+        assert ax.get_ylabel().endswith(unit)
+        assert dyn.limit_names[col] in ax.get_title()
+        profile, limit_hi, limit_lo = (
+            next(line for line in ax.get_lines() if line.get_zorder() == 3),
+            *[line for line in ax.get_lines() if line.get_linestyle() == "--"],
+        )
+        np.testing.assert_array_equal(limit_hi.get_ydata(), upper[:, col])
+        np.testing.assert_array_equal(limit_lo.get_ydata(), lower[:, col])
+        # The profile starts every interval with T* at its left grid point;
+        # tolerance: the same products, summed in another order.
+        np.testing.assert_allclose(
+            profile.get_ydata()[::2], T_at[:-1, col], rtol=1e-12, atol=1e-12
+        )
+        assert np.all(np.abs(profile.get_ydata()) <= np.abs(upper[0, col]) * (1 + 1e-6))
+    assert fig.legends, "a figure legend names the profile and the limits"
+
+
+def test_actuator_panels_into_given_axes(bdg):
+    fig, axes = plt.subplots(1, 3)
+    out_fig, out_axes = plotting.PlotJointTorques(bdg, axes=axes)
+    assert out_fig is fig and list(out_axes) == list(axes)
+    with pytest.raises(ValueError, match="need 6 axes"):
+        plotting.PlotJetForces(bdg, axes=axes)
+
+
+def test_limit_use(bdg):
+    fig, ax = plotting.PlotLimitUse(bdg)
+    _assert_labelled(ax)
+    use = bdg.LimitUse()
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(legend) == use.shape[1] + 1
+    for k, line in enumerate(ax.get_lines()[: use.shape[1]]):
+        np.testing.assert_array_equal(line.get_ydata(), np.minimum(use[:, k], 10.0))
+
+
+@pytest.mark.parametrize("kind", ["phase", "path3d"])
+def test_save_figure_is_deterministic_and_atomic(problem, bdg, conventional, kind,
+                                                 tmp_path):
+    # Constrained layout moves axes in the last digits over the first draws
+    # (the 3-D axes longest), and SVG clip-path ids hash those digits.
+    def make():
+        if kind == "phase":
+            return plotting.PlotPhasePlane([bdg, conventional])[0]
+        return plotting.PlotPath3D(problem, bdg)[0]
+
+    fig = make()
+    png, svg = plotting.SaveFigure(fig, tmp_path / kind)
+    assert (png.name, svg.name) == (f"{kind}.png", f"{kind}.svg")
+    first = png.read_bytes(), svg.read_bytes()
+    assert first[0].startswith(b"\x89PNG") and b"<svg" in first[1]
+    plotting.SaveFigure(fig, tmp_path / kind)
+    assert (png.read_bytes(), svg.read_bytes()) == first
+    # A fresh figure of the same plans gives the same bytes too.
+    png2, svg2 = plotting.SaveFigure(make(), tmp_path / "again")
+    assert (png2.read_bytes(), svg2.read_bytes()) == first
+    # Only the finished files: no temporary file is left behind.
+    assert sorted(os.listdir(tmp_path)) == sorted(
+        ["again.png", "again.svg", f"{kind}.png", f"{kind}.svg"]
+    )
+    assert b"<dc:date>" not in first[1]
+    assert b"Software" not in first[0]
+    # Saving changes no global setting.
+    assert matplotlib.rcParams["svg.hashsalt"] is None
+
+
+def test_public_functions_document_their_arguments():
+    for name in plotting.__all__:
+        function = getattr(plotting, name)
+        doc = inspect.getdoc(function) or ""
+        assert doc, f"{name} has no docstring"
+        for parameter in inspect.signature(function).parameters:
+            assert parameter in doc, f"{name}'s docstring does not mention {parameter!r}"
