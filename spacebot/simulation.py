@@ -23,6 +23,7 @@ import time
 from typing import Optional
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant, Propeller, PropellerInfo
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
@@ -239,7 +240,8 @@ def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
     plant = robot.plant
     errors = dict(options.body_errors)
     rng = np.random.default_rng(options.seed)
-    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(robot.base_body.model_instance())]
+    instance = robot.base_body.model_instance()
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
     names = {b.name() for b in bodies}
     unknown = set(errors) - names
     if unknown:
@@ -256,8 +258,8 @@ def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
             f_inertia += rng.uniform(-p, p)
         mass = M.get_mass() * (1 + f_mass)
         p_BoBcm = M.get_com()
-        I = M.Shift(p_BoBcm).CalcRotationalInertia().CopyToFullMatrix3() * (1 + f_inertia)
-        I_Bcm = RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+        J = M.Shift(p_BoBcm).CalcRotationalInertia().CopyToFullMatrix3() * (1 + f_inertia)
+        I_Bcm = RotationalInertia(J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])
         new = SpatialInertia.MakeFromCentralInertia(mass, p_BoBcm, I_Bcm)
         body.SetSpatialInertiaInBodyFrame(context, new)
 
@@ -270,9 +272,6 @@ def _jet_infos(robot: SpaceRobot, options: SimulationOptions) -> list[PropellerI
     for p_BcmJ, u in zip(robot.p_BcmJ_B, robot.u_B):
         axis = np.cross(u, rng.normal(size=3))
         axis /= np.linalg.norm(axis)
-        tilt = RotationMatrix.MakeFromOneVector(axis, 0)  # noqa: F841 (frame)
-        from pydrake.common.eigen_geometry import AngleAxis
-
         R = RotationMatrix(AngleAxis(options.jet_misalignment_rad, axis))
         u_sim = R.multiply(u)
         X_BP = RigidTransform(
@@ -305,9 +304,9 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     robot = AddSpaceRobot(
         plant, planning_robot.config if system is None else system
     )
-    if model_signature(robot).split("|", 1)[1] != plan.problem.dynamics.model_signature.split(
-        "|", 1
-    )[1]:
+    # Compare masses and jet geometry (not the file name) with the plan's model.
+    ours = model_signature(robot).split("|", 1)[1]
+    if ours != plan.problem.dynamics.model_signature.split("|", 1)[1]:
         raise ConfigError(
             "the plan was made for another model than the simulated one "
             f"({plan.problem.dynamics.system_file} vs {robot.system_file})"
@@ -329,7 +328,8 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         _apply_errors(robot, context, dataclasses.replace(options))  # sizes the gains
         w, zeta = options.attitude_bandwidth_rad_s, options.attitude_damping
         M_base = robot.base_body.CalcSpatialInertiaInBodyFrame(context)
-        I_base = np.diag(M_base.Shift(M_base.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
+        I_full = M_base.Shift(M_base.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
+        I_base = np.diag(I_full)
         mass = plant.CalcTotalMass(context)
         controller = builder.AddSystem(
             BaseHoldController(
@@ -457,7 +457,9 @@ def Simulate(plan: Plan, variant: str = "nominal",
     if options is None:
         options = VariantOptions(variant)
     elif variant not in VARIANTS:
-        raise ConfigError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+        raise ConfigError(
+            f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}"
+        )
     built = MakeSimulationDiagram(plan, options, system)
     robot, plant = built.robot, built.plant
     simulator = Simulator(built.diagram)
@@ -478,7 +480,6 @@ def Simulate(plan: Plan, variant: str = "nominal",
     logs = {k: v.FindLog(context) for k, v in built.logs.items()}
     t = logs["state"].sample_times()
     x = logs["state"].data().T
-    nq = plant.num_positions()
     ctx = plant.CreateDefaultContext()
     _apply_errors(robot, ctx, options)
     base_p, angles, rotation, p_BE, momentum = [], [], [], [], []
@@ -516,7 +517,6 @@ def Simulate(plan: Plan, variant: str = "nominal",
         plan_duration_s=plan.duration,
         wall_time_s=wall,
     )
-    del nq
     _logger.info(
         "%s: base %.3g m, %.3g rad, path error %.3g m, real-time factor %.1f",
         variant, result.max_base_displacement_m, result.max_base_rotation_rad,

@@ -30,25 +30,32 @@ def _label(result: SimulationResult, label: Optional[str]) -> str:
     return label if label is not None else result.variant
 
 
+def _plot_over_time(results, labels, ax, log, values, ylabel, title):
+    fig, ax = _axes(ax)
+    labels = labels or [None] * len(results)
+    for result, label in zip(results, labels):
+        y = values(result)
+        ax.plot(result.t, np.maximum(y, 1e-12) if log else y, label=_label(result, label))
+    ax.axvline(results[0].plan_duration_s, color="0.4", ls=":", lw=1, label="plan ends")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc="best")
+    return fig, ax
+
+
 def PlotBaseDisplacement(
     results: Sequence[SimulationResult], labels: Optional[Sequence[str]] = None,
     ax: Optional[Axes] = None, log: bool = True,
 ) -> tuple[Figure, Axes]:
     """Base centre-of-mass displacement |p(t) - p(0)| [m] against t [s]
     (Figs. 8a, 9); log scale by default so that runs of different size show."""
-    fig, ax = _axes(ax)
-    labels = labels or [None] * len(results)
-    for result, label in zip(results, labels):
-        d = np.linalg.norm(result.base_position, axis=1)
-        ax.plot(result.t, np.maximum(d, 1e-12) if log else d, label=_label(result, label))
-    ax.axvline(results[0].plan_duration_s, color="0.4", ls=":", lw=1, label="plan ends")
-    if log:
-        ax.set_yscale("log")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("base displacement [m]")
-    ax.set_title("Spacecraft linear displacement")
-    ax.legend(loc="best")
-    return fig, ax
+    return _plot_over_time(
+        results, labels, ax, log, lambda r: np.linalg.norm(r.base_position, axis=1),
+        "base displacement [m]", "Spacecraft linear displacement",
+    )
 
 
 def PlotBaseRotation(
@@ -56,19 +63,10 @@ def PlotBaseRotation(
     ax: Optional[Axes] = None, log: bool = True,
 ) -> tuple[Figure, Axes]:
     """Base rotation angle from the start [rad] against t [s] (Fig. 8b)."""
-    fig, ax = _axes(ax)
-    labels = labels or [None] * len(results)
-    for result, label in zip(results, labels):
-        r = result.base_rotation
-        ax.plot(result.t, np.maximum(r, 1e-12) if log else r, label=_label(result, label))
-    ax.axvline(results[0].plan_duration_s, color="0.4", ls=":", lw=1, label="plan ends")
-    if log:
-        ax.set_yscale("log")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("base rotation [rad]")
-    ax.set_title("Spacecraft rotation")
-    ax.legend(loc="best")
-    return fig, ax
+    return _plot_over_time(
+        results, labels, ax, log, lambda r: r.base_rotation,
+        "base rotation [rad]", "Spacecraft rotation",
+    )
 
 
 def PlotBaseAngles(result: SimulationResult, ax: Optional[Axes] = None):
@@ -104,5 +102,7 @@ def PlotJetFeedforwardFeedback(
     for a in axes[-2:]:
         a.set_xlabel("time t [s]")
     axes[0].legend(loc="best")
-    fig.suptitle(f"Reaction jet forces, open-loop and control components ({result.variant})")
+    fig.suptitle(
+        f"Reaction jet forces, open-loop and control components ({result.variant})"
+    )
     return fig, axes

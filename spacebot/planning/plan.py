@@ -107,9 +107,8 @@ class Plan:
 
     def PeakTstar(self) -> np.ndarray:
         """Largest |T*| (K,) over the grid points, on both sides of each."""
-        return np.maximum(
-            np.abs(self.TstarAtGrid()).max(axis=0), np.abs(self.TstarBeforeGrid()).max(axis=0)
-        )
+        after = np.abs(self.TstarAtGrid()).max(axis=0)
+        return np.maximum(after, np.abs(self.TstarBeforeGrid()).max(axis=0))
 
     def LimitsAtGrid(self):
         """(lower, upper) limits (N, K) at the grid speeds."""
