@@ -13,7 +13,6 @@ import os
 
 import numpy as np
 from pydrake.multibody.optimization import (
-    CalcGridPointsOptions,
     Toppra,
     ToppraDiscretization,
 )
@@ -87,5 +86,4 @@ def SolveDrakeToppra(
     return float(s_t.end_time())
 
 
-__all__ = ["CalcGridPointsOptions", "JointPathPolynomial", "MakeWeldedArmPlant",
-           "SolveDrakeToppra"]
+__all__ = ["JointPathPolynomial", "MakeWeldedArmPlant", "SolveDrakeToppra"]
