@@ -35,7 +35,8 @@ reproduce: $(STAMP)
 	$(PY) -m spacebot reproduce --out results
 
 bench: $(STAMP)
-	$(PY) benchmarks/run.py --out benchmarks/results
+	@if [ -f benchmarks/run.py ]; then $(PY) benchmarks/run.py --out benchmarks/results; \
+	else echo "make bench: not yet (the benchmarks issue has not landed)"; fi
 
 lint: $(STAMP)
 	$(PY) -m ruff check spacebot tests
