@@ -287,3 +287,42 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         value = getattr(config, key)
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
+
+
+@dataclasses.dataclass
+class MassModelConfig:
+    """A linear actuator mass model for sizing (assumptions, not data).
+
+    The actuator mass of a design is
+    num_jets * jet_kg_per_N * F + num_motors * motor_kg_per_Nm * tau
+    for a jet force limit F [N] and a motor torque limit tau [N m].
+    """
+
+    # Mass of one jet per N of its force limit [kg/N].
+    jet_kg_per_N: float = _NAN
+    # Mass of one joint motor (with its gearing) per N m of its torque limit [kg/(N m)].
+    motor_kg_per_Nm: float = _NAN
+
+
+DEFAULT_MASS_MODEL_URL = "package://spacebot/sizing_mass_model.yaml"
+
+
+def check_mass_model(config: MassModelConfig, where: str = "mass model") -> None:
+    """Raises ConfigError unless both coefficients are positive and finite."""
+    for key in ("jet_kg_per_N", "motor_kg_per_Nm"):
+        value = getattr(config, key)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ConfigError(
+                f"{where}: {key} must be a positive number of kg, got {value!r} (a "
+                "zero or negative coefficient makes that actuator free and the "
+                "lightest design unbounded)"
+            )
+
+
+def load_mass_model(filename: "os.PathLike | str" = DEFAULT_MASS_MODEL_URL
+                    ) -> MassModelConfig:
+    """Loads and checks a mass model file (schema: `MassModelConfig`)."""
+    filename = resolve_url(os.fspath(filename))
+    config = _load(MassModelConfig, filename)
+    check_mass_model(config, where=str(filename))
+    return config

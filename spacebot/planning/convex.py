@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import Optional
 
 import numpy as np
 import scipy.sparse as sp
@@ -67,28 +68,91 @@ def MakeSolver(name: str):
     return solver
 
 
-def _limit_rows(dyn, N, right_end):
-    """Sparse rows of m_k a + b_k x_k for the limits at grid points k with the
-    S'' of the interval on their right (right_end False; the last point takes
-    the last interval's) or on their left (right_end True; the first point
-    takes the first interval's)."""
-    K = dyn.m.shape[1]
+def LimitRows(dyn, right_end: bool) -> sp.csc_matrix:
+    """The sparse rows (N K, 2N - 1) of T*_i = m_k a + b_k x_k over z = [x; a].
+
+    Row k K + i is limit i at grid point k with the S'' of the interval on its
+    right (right_end False; the last point takes the last interval's) or on
+    its left (right_end True; the first point takes the first interval's).
+    """
+    N, K = dyn.m.shape
     rows = np.arange(N * K)
     k = np.repeat(np.arange(N), K)
     a_index = np.maximum(k - 1, 0) if right_end else np.minimum(k, N - 2)
-    x_cols = k
-    a_cols = N + a_index
-    # Scale each row by its limit so that every bound is O(1): limits that
-    # differ by orders of magnitude (a huge jet limit beside a motor limit)
-    # would otherwise cost the interior-point solver its accuracy.
-    scale = 1.0 / np.maximum(np.maximum(np.abs(dyn.lower), np.abs(dyn.upper)), 1e-300)
-    scale = np.where(np.isfinite(scale), scale, 1.0).ravel()
-    data = np.concatenate([dyn.b.ravel() * scale, dyn.m.ravel() * scale])
-    A = sp.csc_matrix(
-        (data, (np.concatenate([rows, rows]), np.concatenate([x_cols, a_cols]))),
+    return sp.csc_matrix(
+        (
+            np.concatenate([dyn.b.ravel(), dyn.m.ravel()]),
+            (np.concatenate([rows, rows]), np.concatenate([k, N + a_index])),
+        ),
         shape=(N * K, 2 * N - 1),
     )
-    return A, dyn.lower.ravel() * scale, dyn.upper.ravel() * scale
+
+
+def row_scale(dyn) -> np.ndarray:
+    """1 / the magnitude of each limit (N K,), 1 where it is unbounded.
+
+    Scaling each row by its limit makes every bound O(1): limits that differ
+    by orders of magnitude (a huge jet limit beside a motor limit) would
+    otherwise cost the interior-point solver its accuracy.
+    """
+    with np.errstate(divide="ignore"):
+        scale = 1.0 / np.maximum(np.maximum(np.abs(dyn.lower), np.abs(dyn.upper)), 1e-300)
+    return np.where(np.isfinite(scale), scale, 1.0).ravel()
+
+
+def AddTraversal(prog: MathematicalProgram, dyn, start_speed: float, end_speed: float,
+                 x_upper: Optional[np.ndarray] = None, name: str = ""):
+    """Adds the traversal of a path's grid to prog, without its limits.
+
+    Variables x_k = S'^2 (N), a_k = S'' (N-1), c_k <= sqrt(x_k) (N) and interval
+    times t_k (N-1) with x_{k+1} - x_k = 2 ds_k a_k, the end speeds, x <= x_upper
+    and t_k (sqrt x_k + sqrt x_{k+1}) >= 2 ds_k as rotated Lorentz cones.
+    Returns (z = [x; a] (2N-1,), t (N-1,)) so that sum(t) bounds the time.
+    """
+    N = dyn.num_points
+    ds = np.diff(dyn.s)
+    x = prog.NewContinuousVariables(N, f"x{name}")
+    a = prog.NewContinuousVariables(N - 1, f"a{name}")
+    c = prog.NewContinuousVariables(N, f"c{name}")
+    t = prog.NewContinuousVariables(N - 1, f"t{name}")
+    z = np.concatenate([x, a])
+    k = np.arange(N - 1)
+    A_kin = sp.csc_matrix(
+        (
+            np.concatenate([np.ones(N - 1), -np.ones(N - 1), -2.0 * ds]),
+            (np.concatenate([k, k, k]), np.concatenate([k + 1, k, N + k])),
+        ),
+        shape=(N - 1, 2 * N - 1),
+    )
+    prog.AddLinearEqualityConstraint(A_kin, np.zeros(N - 1), z)
+    x_upper = np.full(N, np.inf) if x_upper is None else x_upper.copy()
+    x_lower = np.zeros(N)
+    x_lower[0] = x_upper[0] = start_speed**2
+    x_lower[-1] = x_upper[-1] = end_speed**2
+    prog.AddBoundingBoxConstraint(x_lower, x_upper, x)
+    prog.AddBoundingBoxConstraint(0.0, np.inf, c)
+    # c_k^2 <= x_k * 1:  w = [x_k, 1, c_k] in the rotated Lorentz cone.
+    A_c = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    b_c = np.array([0.0, 1.0, 0.0])
+    for i in range(N):
+        prog.AddRotatedLorentzConeConstraint(A_c, b_c, [x[i], c[i]])
+    # t_k (c_k + c_{k+1}) >= 2 ds_k:  w = [t_k, c_k + c_{k+1}, sqrt(2 ds_k)].
+    A_t = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
+    for i in range(N - 1):
+        b_t = np.array([0.0, 0.0, np.sqrt(2.0 * ds[i])])
+        prog.AddRotatedLorentzConeConstraint(A_t, b_t, [t[i], c[i], c[i + 1]])
+    return z, t
+
+
+def _rescale_to_limits(problem, x_opt):
+    """The interior-point tolerance leaves limits exceeded by ~1e-6.  T* is
+    linear in (x, a), so scaling the profile's x by 1/u for the largest use u
+    removes the excess exactly and lengthens the time by sqrt(u) (~1e-6)."""
+    trial = Plan.FromSpeeds(problem, np.sqrt(x_opt), "convex", "")
+    use = float(np.max(trial.LimitUse()))
+    if use > 1.0 and problem.start_speed == 0 and problem.end_speed == 0:
+        return x_opt / use
+    return x_opt
 
 
 def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
@@ -106,7 +170,6 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
     chosen = MakeSolver(solver)
     started = time.perf_counter()
     N = dyn.num_points
-    ds = np.diff(dyn.s)
     curve = CalcLimitCurve(IntervalConstraints(dyn))
     for name, k, speed in (("start", 0, problem.start_speed),
                            ("end", N - 1, problem.end_speed)):
@@ -117,40 +180,14 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
             )
 
     prog = MathematicalProgram()
-    x = prog.NewContinuousVariables(N, "x")
-    a = prog.NewContinuousVariables(N - 1, "a")
-    c = prog.NewContinuousVariables(N, "c")
-    t = prog.NewContinuousVariables(N - 1, "t")
-    xa = np.concatenate([x, a])
-    # Kinematics: x_{k+1} - x_k - 2 ds_k a_k = 0.
-    k = np.arange(N - 1)
-    A_kin = sp.csc_matrix(
-        (
-            np.concatenate([np.ones(N - 1), -np.ones(N - 1), -2.0 * ds]),
-            (np.concatenate([k, k, k]), np.concatenate([k + 1, k, N + k])),
-        ),
-        shape=(N - 1, 2 * N - 1),
-    )
-    prog.AddLinearEqualityConstraint(A_kin, np.zeros(N - 1), xa)
-    for right_end in (False, True):
-        A_lim, lo, hi = _limit_rows(dyn, N, right_end)
-        prog.AddLinearConstraint(A_lim, lo, hi, xa)
     x_upper = np.where(np.isfinite(curve.x), curve.x, np.inf)
-    x_lower = np.zeros(N)
-    x_lower[0] = x_upper[0] = problem.start_speed**2
-    x_lower[-1] = x_upper[-1] = problem.end_speed**2
-    prog.AddBoundingBoxConstraint(x_lower, x_upper, x)
-    prog.AddBoundingBoxConstraint(0.0, np.inf, c)
-    # c_k^2 <= x_k * 1:  z = [x_k, 1, c_k] in the rotated Lorentz cone.
-    A_c = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-    b_c = np.array([0.0, 1.0, 0.0])
-    for i in range(N):
-        prog.AddRotatedLorentzConeConstraint(A_c, b_c, [x[i], c[i]])
-    # t_k (c_k + c_{k+1}) >= 2 ds_k:  z = [t_k, c_k + c_{k+1}, sqrt(2 ds_k)].
-    A_t = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
-    for i in range(N - 1):
-        b_t = np.array([0.0, 0.0, np.sqrt(2.0 * ds[i])])
-        prog.AddRotatedLorentzConeConstraint(A_t, b_t, [t[i], c[i], c[i + 1]])
+    z, t = AddTraversal(prog, dyn, problem.start_speed, problem.end_speed, x_upper)
+    scale = row_scale(dyn)
+    for right_end in (False, True):
+        A_lim = sp.diags(scale) @ LimitRows(dyn, right_end)
+        prog.AddLinearConstraint(
+            A_lim.tocsc(), dyn.lower.ravel() * scale, dyn.upper.ravel() * scale, z
+        )
     prog.AddLinearCost(np.ones(N - 1), 0.0, t)
     built = time.perf_counter()
     result = chosen.Solve(prog)
@@ -160,15 +197,9 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
             f"the path cannot be traversed within the limits ({chosen.solver_id().name()}"
             f": {result.get_solution_result().name})"
         )
-    x_opt = np.maximum(result.GetSolution(x), 0.0)
-    x_opt = np.minimum(x_opt, x_upper)
-    # The interior-point tolerance leaves limits exceeded by ~1e-6.  T* is
-    # linear in (x, a), so scaling the profile's x by 1/u for the largest use u
-    # removes the excess exactly and lengthens the time by sqrt(u) (~1e-6).
-    trial = Plan.FromSpeeds(problem, np.sqrt(x_opt), "convex", "")
-    use = float(np.max(trial.LimitUse()))
-    if use > 1.0 and problem.start_speed == 0 and problem.end_speed == 0:
-        x_opt = x_opt / use
+    x_opt = np.minimum(np.maximum(result.GetSolution(z[:N]), 0.0), x_upper)
+    x_opt[0], x_opt[-1] = problem.start_speed**2, problem.end_speed**2
+    x_opt = _rescale_to_limits(problem, x_opt)
     plan = Plan.FromSpeeds(
         problem,
         np.sqrt(x_opt),
