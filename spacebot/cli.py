@@ -1,4 +1,4 @@
-"""The command line: ``python -m spacebot plan|simulate|size|reproduce ...``.
+"""The command line: ``python -m spacebot plan|simulate|size|check|reproduce ...``.
 
 The contract (shared/DESIGN.md): ``--json`` prints one JSON object on stdout;
 any problem exits non-zero with one line on stderr naming it, no traceback.
@@ -92,6 +92,83 @@ def _reproduce(args):
     return summary if args.json else f"wrote figures and summary to {args.out}"
 
 
+def _size(args):
+    from spacebot.planning import LoadTask
+    from spacebot.schema import MassModelConfig, check_mass_model, load_mass_model
+    from spacebot.sizing import (
+        CalcDesignChart,
+        CalcFrontier,
+        ChartGrid,
+        MakeSizingTasks,
+        SizeTasks,
+    )
+
+    problems = [LoadTask(task, num_points=args.grid_points) for task in args.tasks]
+    tasks = MakeSizingTasks(problems, args.time)
+    mass_model = load_mass_model(args.mass_model) if args.mass_model else load_mass_model()
+    if args.jet_kg_per_N is not None or args.motor_kg_per_Nm is not None:
+        mass_model = MassModelConfig(
+            jet_kg_per_N=mass_model.jet_kg_per_N if args.jet_kg_per_N is None
+            else args.jet_kg_per_N,
+            motor_kg_per_Nm=mass_model.motor_kg_per_Nm if args.motor_kg_per_Nm is None
+            else args.motor_kg_per_Nm,
+        )
+        check_mass_model(mass_model, where="--jet-kg-per-N / --motor-kg-per-Nm")
+    executor = None
+    if args.workers is not None:
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
+        executor = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"))
+    try:
+        report = SizeTasks(tasks, mass_model, args.method, executor)
+        summary = report.Summary()
+        summary["grid_points"] = args.grid_points
+        if args.chart:
+            from spacebot.plotting import SaveFigure
+            from spacebot.sizing_plots import PlotDesignChart
+
+            frontier = CalcFrontier(tasks, method=args.method, executor=executor)
+            jets, motors = ChartGrid(frontier, args.chart_points)
+            chart = CalcDesignChart(tasks, jets, motors, executor=executor)
+            fig, _ = PlotDesignChart(chart, frontier, report.design)
+            png, svg = SaveFigure(fig, args.chart)
+            summary["chart"] = [os.fspath(png), os.fspath(svg)]
+    finally:
+        if executor is not None:
+            executor.shutdown()
+    if args.json:
+        return summary
+    lines = [
+        f"smallest jet force limit (motors as given): {summary['min_jet_force_N']:.6g} N",
+        f"smallest motor torque limit (jets as given): "
+        f"{summary['min_motor_torque_Nm']:.6g} N m",
+        f"lightest pair ({mass_model.jet_kg_per_N:g} kg/N per jet, "
+        f"{mass_model.motor_kg_per_Nm:g} kg/(N m) per motor): "
+        f"{summary['lightest']['jet_force_N']:.6g} N, "
+        f"{summary['lightest']['motor_torque_Nm']:.6g} N m, "
+        f"{summary['lightest']['actuator_mass_kg']:.4g} kg",
+    ]
+    for task in summary["tasks"]:
+        lines.append(
+            f"  {task['task']}: in {task['required_time_s']:.6g} s needs "
+            f"{task['min_jet_force_N']:.6g} N or {task['min_motor_torque_Nm']:.6g} N m"
+        )
+    if "chart" in summary:
+        lines.append(f"  chart: {', '.join(summary['chart'])}")
+    return "\n".join(lines)
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
 def _not_yet(name):
     def run(args):
         raise SpacebotError(f"'{name}' is not available in this version yet")
@@ -134,7 +211,30 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--json", action="store_true", help="print the summary")
     reproduce.set_defaults(run=_reproduce)
 
-    for name in ("size", "check"):
+    from spacebot.sizing import SIZING_METHODS
+
+    size = sub.add_parser(
+        "size", help="the smallest jets and motors that do the tasks in a time"
+    )
+    size.add_argument("tasks", nargs="+", metavar="TASK", help="task YAML files")
+    size.add_argument("--time", type=_positive_float, nargs="+", required=True,
+                      metavar="T", help="required time [s]: one for all, or one per task")
+    size.add_argument("--method", choices=SIZING_METHODS, default="auto",
+                      help="convex: one cone program per task; bisection: on bdg")
+    size.add_argument("--grid-points", type=_positive_int, default=1000)
+    size.add_argument("--mass-model", default=None,
+                      help="mass model YAML (default models/sizing_mass_model.yaml)")
+    size.add_argument("--jet-kg-per-N", type=float, default=None)
+    size.add_argument("--motor-kg-per-Nm", type=float, default=None)
+    size.add_argument("--chart", default=None, metavar="STEM",
+                      help="write the design chart to STEM.png and STEM.svg")
+    size.add_argument("--chart-points", type=_positive_int, default=9)
+    size.add_argument("--workers", type=_positive_int, default=None,
+                      help="process pool size for the sweeps (default: all cores)")
+    size.add_argument("--json", action="store_true", help="print one JSON object")
+    size.set_defaults(run=_size)
+
+    for name in ("check",):
         extra = sub.add_parser(name, help=f"{name} (see README)")
         extra.add_argument("rest", nargs="*")
         extra.add_argument("--json", action="store_true")

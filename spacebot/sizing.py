@@ -116,6 +116,12 @@ def MakeSizingTasks(
         na = problem.dynamics.m.shape[1] - nj
         if nj == 0 or na == 0:
             raise ConfigError(f"task {problem.name!r}: sizing needs both jets and motors")
+        if tasks and (nj, na) != _counts(tasks):
+            raise ConfigError(
+                f"task {problem.name!r} has {nj} jets and {na} motors, task "
+                f"{tasks[0].name!r} {_counts(tasks)[0]} and {_counts(tasks)[1]}: a "
+                "sizing study sizes one system"
+            )
         tasks.append(SizingTask(_portable(problem), float(T)))
     return tasks
 
@@ -630,6 +636,17 @@ class DesignChart:
         return np.max(self.times_s, axis=0)
 
 
+def ChartGrid(frontier: Frontier, num_points: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """A (jet limits (P,) [N], motor limits (Q,) [N m]) grid around a frontier:
+    from 0.8 times each floor to 1.25 times the frontier's largest jet limit
+    and 1.3 times its largest motor limit."""
+    jets = np.linspace(0.8 * frontier.jet_floor_N, 1.25 * frontier.jet_force_N.max(),
+                       num_points)
+    motors = np.linspace(0.8 * frontier.motor_floor_Nm,
+                         1.3 * frontier.motor_torque_Nm.max(), num_points)
+    return jets, motors
+
+
 def _chart_row(task: SizingTask, jet: float, motors: Sequence[float]) -> list[float]:
     return [MinimumTime(task.problem, jet, m) for m in motors]
 
@@ -657,3 +674,65 @@ def CalcDesignChart(
     times = np.array(rows, dtype=float).reshape(len(tasks), jets.size, motors.size)
     return DesignChart(jets, motors, times, [t.name for t in tasks],
                        np.array([t.required_time_s for t in tasks]))
+
+
+@dataclasses.dataclass
+class SizingReport:
+    """The answer to "which actuators do these tasks in time?".
+
+    jet: the smallest jet limit, motors as in each task; motor: the smallest
+    motor limit, jets as in each task; design: the lightest pair.
+    """
+
+    jet: LimitSizing
+    motor: LimitSizing
+    design: Design
+
+    def Summary(self) -> dict:
+        """The CLI's JSON: min_jet_force_N, min_motor_torque_Nm, lightest, tasks."""
+        return {
+            "min_jet_force_N": self.jet.value,
+            "min_motor_torque_Nm": self.motor.value,
+            "method": self.jet.method,
+            "lightest": {
+                "jet_force_N": self.design.jet_force_N,
+                "motor_torque_Nm": self.design.motor_torque_Nm,
+                "actuator_mass_kg": self.design.actuator_mass_kg,
+                "mass_model": dataclasses.asdict(self.design.mass_model),
+                "method": self.design.method,
+            },
+            "tasks": [
+                {
+                    "task": name,
+                    "required_time_s": T,
+                    "min_jet_force_N": jet,
+                    "time_at_min_jet_force_s": t_jet,
+                    "fastest_with_unlimited_jets_s": floor_jet,
+                    "min_motor_torque_Nm": motor,
+                    "time_at_min_motor_torque_s": t_motor,
+                    "fastest_with_unlimited_motors_s": floor_motor,
+                    "time_at_lightest_s": t_design,
+                }
+                for name, T, jet, t_jet, floor_jet, motor, t_motor, floor_motor, t_design
+                in zip(self.jet.task_names, self.jet.required_times_s, self.jet.per_task,
+                       self.jet.task_times_s, self.jet.floor_s, self.motor.per_task,
+                       self.motor.task_times_s, self.motor.floor_s,
+                       self.design.task_times_s)
+            ],
+        }
+
+
+def SizeTasks(
+    tasks: Sequence[SizingTask],
+    mass_model: Optional[MassModelConfig] = None,
+    method: str = "auto",
+    executor=None,
+    progress: Optional[Progress] = None,
+) -> SizingReport:
+    """The smallest jet limit (motors given), the smallest motor limit (jets
+    given) and the lightest pair for the tasks' required times."""
+    tasks = list(tasks)
+    jet = SizeLimit(tasks, JET, method=method, executor=executor, progress=progress)
+    motor = SizeLimit(tasks, MOTOR, method=method, executor=executor, progress=progress)
+    design = LightestDesign(tasks, mass_model, method, executor, progress)
+    return SizingReport(jet, motor, design)
