@@ -95,9 +95,7 @@ def MakeSizingTasks(
     Raises ConfigError for an empty task set, a count mismatch, or a required
     time that is not a positive finite number.
     """
-    problems = list(problems)
-    if not problems:
-        raise ConfigError("sizing needs at least one task; the task set is empty")
+    problems = _task_list(problems)
     times = np.atleast_1d(np.asarray(required_time_s, dtype=float))
     if times.ndim != 1 or len(times) not in (1, len(problems)):
         raise ConfigError(
@@ -123,6 +121,13 @@ def MakeSizingTasks(
                 "sizing study sizes one system"
             )
         tasks.append(SizingTask(_portable(problem), float(T)))
+    return tasks
+
+
+def _task_list(tasks) -> list:
+    tasks = list(tasks)
+    if not tasks:
+        raise ConfigError("sizing needs at least one task; the task set is empty")
     return tasks
 
 
@@ -466,9 +471,7 @@ def SizeLimit(
     """
     if kind not in KINDS:
         raise ConfigError(f"unknown limit {kind!r}; choose one of {', '.join(KINDS)}")
-    tasks = list(tasks)
-    if not tasks:
-        raise ConfigError("sizing needs at least one task; the task set is empty")
+    tasks = _task_list(tasks)
     _check_fixed(_other(kind), other)
     chosen = _choose_method(tasks, method)
     fixed = {_other(kind): other}
@@ -585,9 +588,7 @@ def LightestDesign(
     frontier (24 points), then the jet limit polished at that motor limit.
     mass_model: None loads the documented defaults (`models/sizing_mass_model.yaml`).
     """
-    tasks = list(tasks)
-    if not tasks:
-        raise ConfigError("sizing needs at least one task; the task set is empty")
+    tasks = _task_list(tasks)
     mass_model = load_mass_model() if mass_model is None else mass_model
     check_mass_model(mass_model)
     chosen = _choose_method(tasks, method)
@@ -660,9 +661,7 @@ def CalcDesignChart(
 ) -> DesignChart:
     """Each task's minimum time at every (jet limit, motor limit) of the grid,
     by the switching-point planner: one job per task and jet limit."""
-    tasks = list(tasks)
-    if not tasks:
-        raise ConfigError("sizing needs at least one task; the task set is empty")
+    tasks = _task_list(tasks)
     jets = np.asarray(jet_force_N, dtype=float)
     motors = np.asarray(motor_torque_Nm, dtype=float)
     for name, values in (("jet_force_N", jets), ("motor_torque_Nm", motors)):
