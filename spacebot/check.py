@@ -601,12 +601,14 @@ def _dynamics_rows(problem: PathProblem, s: np.ndarray):
 @dataclasses.dataclass
 class Violation:
     """One limit exceeded: time [s], path coordinate S [m or rad], the limit's
-    name (a jet or a motor) and its use (demand over capability, > 1)."""
+    name (a jet or a motor), its use (demand over capability) and the index
+    of the sample in the CheckResult's arrays."""
 
     time_s: float
     s: float
     limit: str
     ratio: float
+    sample: int = 0
 
     def Summary(self) -> dict:
         return {"time_s": self.time_s, "s": self.s, "limit": self.limit,
@@ -684,8 +686,8 @@ class CheckResult:
         w = self.worst
         where = f"{w.limit} at t = {w.time_s:.4g} s, S = {w.s:.4g}"
         scaled = (
-            f"slowed by {self.min_time_scale:.6g} it takes "
-            f"{self.min_time_scale * self.duration:.4g} s"
+            f"the smallest time scale that fits is {self.min_time_scale:.6g} "
+            f"({self.min_time_scale * self.duration:.4g} s)"
         )
         optimal = (
             "" if self.optimal_plan is None
@@ -819,7 +821,7 @@ def CheckMotion(
 
     def violation(i, j):
         return Violation(float(samples.t[i]), float(samples.s[i]), names[j],
-                         float(use[i, j]))
+                         float(use[i, j]), int(i))
 
     i, j = np.unravel_index(int(np.argmax(use)), use.shape)
     worst = violation(i, j)

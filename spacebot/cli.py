@@ -92,6 +92,29 @@ def _reproduce(args):
     return summary if args.json else f"wrote figures and summary to {args.out}"
 
 
+def _check(args):
+    from spacebot.check import CheckMotion, LoadMotion
+    from spacebot.planning import LoadTask
+
+    problem = LoadTask(args.task, num_points=args.grid_points)
+    motion = LoadMotion(args.motion, problem)
+    result = CheckMotion(problem, motion, path_tolerance=args.path_tolerance)
+    if args.save_scaled:
+        result.scaled_motion.Save(args.save_scaled)
+    if args.csv:
+        result.SaveFeedforwardCsv(args.csv)
+    if args.figure:
+        from spacebot.check_plots import PlotCheckPhasePlane
+        from spacebot.plotting import SaveFigure
+
+        stem, ext = os.path.splitext(args.figure)  # OUT or OUT.png: OUT.png, OUT.svg
+        SaveFigure(PlotCheckPhasePlane(result)[0], stem if ext in (".png", ".svg")
+                   else args.figure)
+    summary = result.Summary()
+    summary["task"] = os.fspath(args.task)
+    return summary if args.json else result.status
+
+
 def _not_yet(name):
     def run(args):
         raise SpacebotError(f"'{name}' is not available in this version yet")
@@ -134,7 +157,26 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--json", action="store_true", help="print the summary")
     reproduce.set_defaults(run=_reproduce)
 
-    for name in ("size", "check"):
+    from spacebot.check import DEFAULT_PATH_TOLERANCE
+
+    check = sub.add_parser(
+        "check", help="check a given motion against the limits, and scale it to fit"
+    )
+    check.add_argument("task", help="task YAML file")
+    check.add_argument("--motion", required=True, help=(
+        "CSV with columns t,S (timing law) or t,phi4,phi5,phi6 (joint trajectory), "
+        "or a plan .npz from 'plan --save'"))
+    check.add_argument("--grid-points", type=_positive_int, default=1000)
+    check.add_argument("--path-tolerance", type=float, default=DEFAULT_PATH_TOLERANCE,
+                       help="how far a joint trajectory may leave the path [m]")
+    check.add_argument("--figure", default=None, help="write the phase plane (PNG+SVG)")
+    check.add_argument("--save-scaled", default=None,
+                       help="write the motion slowed to fit (same format as --motion)")
+    check.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
+    check.add_argument("--json", action="store_true", help="print one JSON object")
+    check.set_defaults(run=_check)
+
+    for name in ("size",):
         extra = sub.add_parser(name, help=f"{name} (see README)")
         extra.add_argument("rest", nargs="*")
         extra.add_argument("--json", action="store_true")
