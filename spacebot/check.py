@@ -235,10 +235,11 @@ def _spline(t: np.ndarray, values: np.ndarray) -> PiecewisePolynomial:
 
 
 def TimingLaw(t, s, source: str = "API") -> Motion:
-    """A timing law S(t) fitted to samples t (M,) [s], S (M,) [m or rad].
+    """A timing law S(t) fitted to samples t (M,) [s], s (M,) [m or rad].
 
     The C2 not-a-knot cubic spline through the samples (Drake's
     CubicWithContinuousSecondDerivatives); times must increase, M >= 3.
+    source: a name for messages (a file name).
     """
     t, values = _check_samples(source, t, s)
     return Motion(
@@ -251,6 +252,8 @@ def JointMotion(t, q, source: str = "API", joint_names=None) -> Motion:
     """A joint trajectory q(t) fitted to samples t (M,) [s], q (M, na) [rad].
 
     The C2 not-a-knot cubic spline through the samples, as in `TimingLaw`.
+    source: a name for messages.  joint_names: the column names (na,) used
+    when the motion is saved (default q0, q1, ...).
     """
     t, values = _check_samples(source, t, q)
     names = list(joint_names) if joint_names else [f"q{i}" for i in range(values.shape[1])]
@@ -263,8 +266,9 @@ def JointMotion(t, q, source: str = "API", joint_names=None) -> Motion:
 def MotionFromTrajectory(
     trajectory: PiecewisePolynomial, problem: PathProblem, source: str = "API"
 ) -> Motion:
-    """A motion from a Drake PiecewisePolynomial of time [s]: one row is a
-    timing law S(t), na rows (the arm's joints) a joint trajectory q(t)."""
+    """A motion from a Drake PiecewisePolynomial trajectory of time [s]: one
+    row is a timing law S(t), na rows (the arm of problem's robot) a joint
+    trajectory q(t) [rad].  source: a name for messages."""
     rows, na = trajectory.rows(), problem.robot.num_arm_joints
     if trajectory.cols() != 1 or rows not in (1, na):
         raise ConfigError(
@@ -285,7 +289,8 @@ def LoadMotion(filename: "str | os.PathLike", problem: PathProblem) -> Motion:
     joint-space path) or one column per arm joint named as in the model
     (``phi4,phi5,phi6`` for the paper's arm) [rad].  Other columns are
     ignored, so the feedforward CSV of ``spacebot plan --csv`` reads as a
-    timing law.  Rows are numbered from 1 at the header in messages.
+    timing law.  Rows are numbered as lines of the file in messages.
+    filename: the file; problem: the task (its arm's joint names).
     """
     name = os.fspath(filename)
     if name.lower().endswith(".npz"):
@@ -351,10 +356,11 @@ def LoadMotion(filename: "str | os.PathLike", problem: PathProblem) -> Motion:
 
 
 def ScaleMotion(motion: Motion, scale: float) -> Motion:
-    """The motion run slower by scale (> 0): t -> t0 + scale (t - t0).
+    """The motion run slower by scale (> 0; < 1 runs it faster):
+    t -> t0 + scale (t - t0), with t0 the motion's start time.
 
-    S' becomes S'/scale and S'' becomes S''/scale^2; t0 is the start time.
-    A plan keeps its grid (t, S', S'' scaled exactly).
+    S' becomes S'/scale and S'' becomes S''/scale^2.  A plan keeps its grid
+    (t, S', S'' scaled exactly); a trajectory is Drake's ScaleTime of it.
     """
     if not (np.isfinite(scale) and scale > 0):
         raise ConfigError(f"a time scale must be finite and positive, got {scale!r}")
@@ -376,7 +382,8 @@ def ScaleMotion(motion: Motion, scale: float) -> Motion:
 
 
 def ScalePlan(plan: Plan, scale: float) -> Plan:
-    """The plan run slower by scale (> 0; < 1 runs it faster) on its grid."""
+    """The plan run slower by scale (> 0; < 1 runs it faster) on its grid:
+    t * scale, S' / scale, S'' / scale^2."""
     return ScaleMotion(Motion("plan", plan=plan), scale).plan
 
 
@@ -659,7 +666,18 @@ class CheckResult:
 
     @property
     def worst_ratio(self) -> float:
+        """The largest use of any limit at any sample."""
         return self.worst.ratio
+
+    @property
+    def worst_limit(self) -> str:
+        """The limit of the largest use."""
+        return self.worst.limit
+
+    @property
+    def worst_time_s(self) -> float:
+        """The time [s] of the largest use."""
+        return self.worst.time_s
 
     @property
     def duration(self) -> float:
@@ -782,10 +800,11 @@ def CheckMotion(
 ) -> CheckResult:
     """Checks a motion against the limits of problem; see the module text.
 
+    problem: the task (path, dynamics and limits) to check against.
     motion: a Motion, a Plan, or a Drake PiecewisePolynomial of time [s]
         (1 row: S(t); na rows: q(t) [rad]).
     optimal_plan: the time-optimal plan to compare with; None plans it with
-        the switching-point method when compute_optimal.
+        the switching-point method when compute_optimal (else none).
     path_tolerance: how far a joint trajectory may stray from the path [m, or
         rad on joint-space paths] (DEFAULT_PATH_TOLERANCE).
     Raises ConfigError when the motion leaves the path (naming the time) or
