@@ -33,7 +33,7 @@ from spacebot.cli import main  # noqa: E402
 from spacebot.errors import ConfigError  # noqa: E402
 from spacebot.kinematics import SolvePathKinematics  # noqa: E402
 from spacebot.model import MakeSpaceRobot  # noqa: E402
-from spacebot.paths import LinePath  # noqa: E402
+from spacebot.paths import LinePath, SplinePath  # noqa: E402
 from spacebot.planning import LoadTask, MakePathProblem, Plan, PlanBdg  # noqa: E402
 from spacebot.schema import (  # noqa: E402
     DEFAULT_SYSTEM_URL,
@@ -223,6 +223,29 @@ def test_plan_on_another_grid_and_another_path(problem, robot):
                                     200))
     with pytest.raises(ConfigError, match="not the same path"):
         CheckMotion(problem, other, compute_optimal=False)
+
+
+def test_plan_from_another_setting(problem):
+    # Planned for 12 N jets, checked against the task's 10 N: the binding jets
+    # run at 12 N, so their use is 12/10 (the motors stay far below theirs).
+    strong = PlanBdg(problem.WithLimits(jet_force_N=12.0))
+    result = CheckMotion(problem, strong, compute_optimal=False)
+    assert result.worst_ratio == pytest.approx(1.2, rel=1e-9)
+    assert result.worst_limit.startswith("jet")
+    assert result.min_time_scale == pytest.approx(np.sqrt(1.2), rel=1e-8)
+
+
+def test_joint_trajectory_on_a_joint_space_path(robot):
+    path = SplinePath([[0.5, 0.3, 1.2], [0.8, 0.6, 1.0], [1.1, 0.4, 0.7]], space="joint")
+    joint_problem = MakePathProblem(robot, path, 600)
+    optimal = PlanBdg(joint_problem)
+    t = np.linspace(0.0, optimal.duration, 300)
+    motion = JointMotion(t, optimal.Evaluate(t)["q"])
+    result = CheckMotion(joint_problem, motion, optimal_plan=optimal)
+    rows = np.isin(result.t, t)
+    assert result.s[rows] == pytest.approx(optimal.PathStateAt(result.t[rows])[0],
+                                           abs=1e-9)
+    assert result.worst_limit in optimal.BindingLimits()
 
 
 def test_timing_law_beyond_the_path_names_the_time(problem):
