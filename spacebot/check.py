@@ -607,19 +607,25 @@ def _dynamics_rows(problem: PathProblem, s: np.ndarray):
 
 @dataclasses.dataclass
 class Violation:
-    """One limit exceeded: time [s], path coordinate S [m or rad], the limit's
-    name (a jet or a motor), its use (demand over capability) and the index
-    of the sample in the CheckResult's arrays."""
+    """One limit's use at one sample: time [s], path coordinate S [m or rad],
+    the limit's name (a jet or a motor), its use (demand over capability),
+    the demand T* and the capability on its side [N or N m] (by how much:
+    demand - capability), and the index of the sample in the CheckResult's
+    arrays."""
 
     time_s: float
     s: float
     limit: str
     ratio: float
+    demand: float = float("nan")
+    capability: float = float("nan")
     sample: int = 0
 
     def Summary(self) -> dict:
+        """The violation as plain Python (for JSON)."""
         return {"time_s": self.time_s, "s": self.s, "limit": self.limit,
-                "ratio": self.ratio}
+                "ratio": self.ratio, "demand": self.demand,
+                "capability": self.capability}
 
 
 @dataclasses.dataclass
@@ -720,7 +726,8 @@ class CheckResult:
         return (
             f"infeasible: {f.limit} first exceeded at t = {f.time_s:.4g} s, "
             f"S = {f.s:.4g} (use {f.ratio:.6g}); worst use {w.ratio:.6g} of "
-            f"{where}; {scaled}{optimal}"
+            f"{where} (demand {w.demand:.4g}, capability {w.capability:.4g}); "
+            f"{scaled}{optimal}"
         )
 
     def PeakUse(self) -> dict:
@@ -736,6 +743,7 @@ class CheckResult:
             "worst_limit": self.worst.limit,
             "worst_time_s": self.worst.time_s,
             "worst_s": self.worst.s,
+            "worst": self.worst.Summary(),
             "first_violation": (
                 None if self.first_violation is None else self.first_violation.Summary()
             ),
@@ -770,7 +778,8 @@ class CheckResult:
 
 
 def _use_and_scale(T, rows, sdot):
-    """Use (M, K) and the smallest time scale (M, K) of every limit.
+    """Use (M, K), capability (M, K) on the demand's side (signed as T*) and
+    the smallest time scale (M, K) of every limit.
 
     On the side the demand is on, capability cap0 + slope |S'| (slope <= 0
     for a torque-speed line); slowed by c: demand |T|/c^2, capability
@@ -787,7 +796,7 @@ def _use_and_scale(T, rows, sdot):
         b = slope * speed
         root = (-b + np.sqrt(b * b + 4.0 * cap0 * demand)) / (2.0 * cap0)
     scale = np.where(demand == 0, 0.0, np.where(cap0 > 0, root, np.inf))
-    return use, scale
+    return use, np.where(positive, cap, -cap), scale
 
 
 def CheckMotion(
@@ -835,12 +844,13 @@ def CheckMotion(
                 f"S = {samples.s[i]:.6g}"
             )
     T = rows["m"] * samples.sddot[:, None] + rows["b"] * (samples.sdot**2)[:, None]
-    use, scale = _use_and_scale(T, rows, samples.sdot)
+    use, capability, scale = _use_and_scale(T, rows, samples.sdot)
     names = list(problem.dynamics.limit_names)
 
     def violation(i, j):
         return Violation(float(samples.t[i]), float(samples.s[i]), names[j],
-                         float(use[i, j]), int(i))
+                         float(use[i, j]), float(T[i, j]), float(capability[i, j]),
+                         int(i))
 
     i, j = np.unravel_index(int(np.argmax(use)), use.shape)
     worst = violation(i, j)

@@ -102,6 +102,10 @@ def test_five_percent_faster_is_infeasible_by_one_over_095_squared(fast_check):
     f = r.first_violation
     assert f is not None and f.ratio > 1 + FEASIBILITY_TOLERANCE
     assert f.time_s <= r.worst.time_s and f.limit.startswith("jet")
+    # By how much, in newtons: the jet's demand is 1/0.95^2 of its limit.
+    limit = r.problem.dynamics.upper[0, r.limit_names.index(r.worst_limit)]
+    assert abs(r.worst.demand) == pytest.approx(limit / 0.95**2, rel=RATIO_TOLERANCE)
+    assert abs(r.worst.capability) == pytest.approx(limit, rel=1e-12)
     summary = r.Summary()
     assert summary["feasible"] is False
     assert summary["first_violation"]["limit"] == f.limit
@@ -226,9 +230,10 @@ def test_plan_on_another_grid_and_another_path(problem, robot):
 
 
 def test_plan_from_another_setting(problem):
-    # Planned for 12 N jets, checked against the task's 10 N: the binding jets
-    # run at 12 N, so their use is 12/10 (the motors stay far below theirs).
-    strong = PlanBdg(problem.WithLimits(jet_force_N=12.0))
+    # Planned for jets 20 % stronger, checked against the task's: the binding
+    # jets run at 1.2 times the task's limit (the motors stay far below theirs).
+    jet_limit = problem.dynamics.upper[0, 0]
+    strong = PlanBdg(problem.WithLimits(jet_force_N=1.2 * jet_limit))
     result = CheckMotion(problem, strong, compute_optimal=False)
     assert result.worst_ratio == pytest.approx(1.2, rel=1e-9)
     assert result.worst_limit.startswith("jet")
