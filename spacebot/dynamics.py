@@ -170,29 +170,39 @@ def CalcPathDynamics(
     context = plant.CreateDefaultContext()
     forces = MultibodyForces(plant)
     N, na, nj = len(kinematics.s), robot.num_arm_joints, robot.num_jets
-    nv = plant.num_velocities()
-    base = slice(robot.base_v_start, robot.base_v_start + 6)
+    nq, nv = plant.num_positions(), plant.num_velocities()
     arm = robot.arm_v_indices
-    pinv = robot.allocation_pseudo_inverse
+    # One state vector x = [q; v] per call; the base stays at the identity pose.
+    x_m = np.concatenate([robot.FullPositions(np.zeros(na)), np.zeros(nv)])
+    x_b = x_m.copy()
+    vdot_m = np.zeros(nv)
+    vdot_b = np.zeros(nv)
+    q_at = robot.arm_q_indices
+    v_at = nq + arm
+    tau_m = np.empty((N, nv))
+    tau_b = np.empty((N, nv))
+    q, dq, ddq = kinematics.q, kinematics.dq, kinematics.ddq
+    SetState = plant.SetPositionsAndVelocities
+    InverseDynamics = plant.CalcInverseDynamics
+    for k in range(N):
+        x_m[q_at] = q[k]
+        vdot_m[arm] = dq[k]
+        SetState(context, x_m)
+        tau_m[k] = InverseDynamics(context, vdot_m, forces)
+        x_b[q_at] = q[k]
+        x_b[v_at] = dq[k]
+        vdot_b[arm] = ddq[k]
+        SetState(context, x_b)
+        tau_b[k] = InverseDynamics(context, vdot_b, forces)
     m = np.empty((N, nj + na))
     b = np.empty((N, nj + na))
-    v = np.zeros(nv)
-    vdot = np.zeros(nv)
-    zeros = np.zeros(nv)
-    q_full = robot.FullPositions(np.zeros(na))
-    for k in range(N):
-        q_full[robot.arm_q_indices] = kinematics.q[k]
-        plant.SetPositions(context, q_full)
-        plant.SetVelocities(context, zeros)
-        vdot[arm] = kinematics.dq[k]
-        tau_m = plant.CalcInverseDynamics(context, vdot, forces)
-        v[arm] = kinematics.dq[k]
-        vdot[arm] = kinematics.ddq[k]
-        plant.SetVelocities(context, v)
-        tau_b = plant.CalcInverseDynamics(context, vdot, forces)
-        for out, tau in ((m, tau_m), (b, tau_b)):
-            out[k, :nj] = pinv @ robot.BaseWrenchAboutCm(tau[base], np.eye(3))
-            out[k, nj:] = tau[arm]
+    base = slice(robot.base_v_start, robot.base_v_start + 6)
+    pinv = robot.allocation_pseudo_inverse
+    for out, tau in ((m, tau_m), (b, tau_b)):
+        # Base rows (N, 6) -> wrench about Bcm in B (6, N) -> jet forces.
+        wrench = robot.BaseWrenchAboutCm(tau[:, base].T, np.eye(3))
+        out[:, :nj] = (pinv @ wrench).T
+        out[:, nj:] = tau[:, arm]
     for name, value in (("jet_force_N", jet_force_N), ("motor_torque_Nm", motor_torque_Nm)):
         check_positive_limit("limits", name, value)
     jet_lo = robot.jet_min_N if jet_force_N is None else np.full(nj, -jet_force_N)

@@ -86,6 +86,51 @@ class _ArmKinematics:
         )[:, 0]
 
 
+def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
+    """p_WE (N, 3) and the arm columns of its translational Jacobian (N, 3, na)
+    at joint angles q (N, na), one reused context."""
+    plant, context, robot = kin.plant, kin.context, kin.robot
+    q_full = robot.FullPositions(np.zeros(robot.num_arm_joints))
+    at = robot.arm_q_indices
+    N = len(q)
+    p = np.empty((N, 3))
+    J = np.empty((N, 3, len(kin.cols)))
+    origin = np.zeros(3)
+    wrt = JacobianWrtVariable.kV
+    frame_E, frame_W = kin.frame_E, kin.frame_W
+    for k in range(N):
+        q_full[at] = q[k]
+        plant.SetPositions(context, q_full)
+        p[k] = plant.CalcPointsPositions(context, frame_E, origin, frame_W)[:, 0]
+        J[k] = plant.CalcJacobianTranslationalVelocity(
+            context, wrt, frame_E, origin, frame_W, frame_W
+        )[:, kin.cols]
+    return p, J
+
+
+def _bias_accelerations(kin: _ArmKinematics, q: np.ndarray, v: np.ndarray):
+    """The end effector's bias acceleration J'v (N, 3) at q, v (N, na) each."""
+    plant, context, robot = kin.plant, kin.context, kin.robot
+    nq = plant.num_positions()
+    x = np.concatenate(
+        [robot.FullPositions(np.zeros(robot.num_arm_joints)),
+         np.zeros(plant.num_velocities())]
+    )
+    q_at, v_at = robot.arm_q_indices, nq + robot.arm_v_indices
+    out = np.empty((len(q), 3))
+    origin = np.zeros(3)
+    wrt = JacobianWrtVariable.kV
+    frame_E, frame_W = kin.frame_E, kin.frame_W
+    for k in range(len(q)):
+        x[q_at] = q[k]
+        x[v_at] = v[k]
+        plant.SetPositionsAndVelocities(context, x)
+        out[k] = plant.CalcBiasTranslationalAcceleration(
+            context, wrt, frame_E, origin, frame_W, frame_W
+        )[:, 0]
+    return out
+
+
 def _paper_closed_form(robot, kin: _ArmKinematics, points, elbow_sign, tol):
     """The paper's arm: roll phi4 about X, then a planar arm in (phi5, phi6)."""
     if robot.num_arm_joints != 3:
@@ -241,16 +286,10 @@ def SolvePathKinematics(
         q = _paper_closed_form(robot, kin, points, elbow_sign, singularity_tolerance)
     else:
         q = _newton(robot, kin, points, elbow_sign, singularity_tolerance, q_guess)
-    dq = np.empty_like(q)
-    ddq = np.empty_like(q)
-    p_BE = np.empty((len(points.s), 3))
-    for k in range(len(points.s)):
-        kin.set(q[k])
-        p_BE[k] = kin.position()
-        J = kin.jacobian()
-        dq[k] = np.linalg.solve(J, points.dp[k])
-        kin.set(q[k], dq[k])
-        ddq[k] = np.linalg.solve(J, points.ddp[k] - kin.bias())
+    p_BE, J = _positions_and_jacobians(kin, q)
+    dq = np.linalg.solve(J, points.dp[:, :, None])[:, :, 0]
+    bias = _bias_accelerations(kin, q, dq)
+    ddq = np.linalg.solve(J, (points.ddp - bias)[:, :, None])[:, :, 0]
     residual = np.max(np.linalg.norm(p_BE - points.p, axis=1))
     if residual > 1e-9:
         raise ConfigError(

@@ -75,10 +75,33 @@ class _Integrator:
         # Right-end rows: their speed term belongs to S'_{k+1}, not S'_k.
         right_end = np.zeros(2 * self.K, dtype=bool)
         right_end[self.K:] = True
-        lower = self.coeffs.lower
-        self.lower_ok = np.isfinite(lower[..., 0])
-        self.lower = [lower[k][self.lower_ok[k]] for k in range(self.N)]
-        self.lower_right = [right_end[self.lower_ok[k]] for k in range(self.N)]
+        self.right_end = right_end
+        self.lower_ok = np.isfinite(self.coeffs.lower[..., 0])
+        self.two_ds = 2.0 * self.ds
+        if not self.velocity_dependent:
+            self._prepare_affine()
+
+    def _prepare_affine(self):
+        """Without speed terms every bound is affine in x = S'^2, so one step
+        of either integration is a minimum of affine maps of x (arrays (N-1, R),
+        R = 2K rows; singular rows give +inf and never bind):
+
+            forward:   x_{k+1} = min_j (x_k (1 + 2 ds c2_j) + 2 ds up0_j)
+            backward:  x_k = min_i (x_{k+1} - 2 ds lo0_i) / (1 + 2 ds c2_i)
+
+        the second valid where every slope 1 + 2 ds c2_i is positive (then
+        y^2 + 2 ds S''_min(y) increases in y); elsewhere the general step runs.
+        """
+        up, lo = self.coeffs.upper[:-1], self.coeffs.lower[:-1]
+        two_ds = self.two_ds[:, None]
+        self.up0 = np.ascontiguousarray(up[..., 0])
+        self.up2 = np.ascontiguousarray(up[..., 2])
+        finite = np.isfinite(lo[..., 0])
+        self.bw_slope = 1.0 + two_ds * np.where(finite, lo[..., 2], 0.0)
+        self.bw_affine = np.all(self.bw_slope > 0, axis=1)
+        self.bw_offset = np.where(finite, two_ds * lo[..., 0], -np.inf)
+        self.lo0 = np.where(finite, lo[..., 0], -np.inf)
+        self.lo2 = np.where(finite, lo[..., 2], 0.0)
 
     def amax(self, k, y, y_next=None):
         """S''_max on interval k from S'_k = y (and S'_{k+1} = y_next for the
@@ -98,24 +121,46 @@ class _Integrator:
 
     def forward(self, k0, y0, stop_below_curve=True):
         """Max-S'' curve from (k0, y0): y (N,) with nan outside its domain."""
+        if not self.velocity_dependent:
+            return self._forward_affine(k0, y0, stop_below_curve)
         y = np.full(self.N, np.nan)
         y[k0] = y0
         for k in range(k0, self.N - 1):
             a = self.amax(k, y[k])
             x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
-            if self.velocity_dependent:
-                # Fixed point for the right-end limits' speed S'_{k+1}.
-                for _ in range(8):
-                    if not np.isfinite(x_next) or x_next < 0:
-                        break
-                    a = self.amax(k, y[k], math.sqrt(x_next))
-                    x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
+            # Fixed point for the right-end limits' speed S'_{k+1}.
+            for _ in range(8):
+                if not np.isfinite(x_next) or x_next < 0:
+                    break
+                a = self.amax(k, y[k], math.sqrt(x_next))
+                x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
             if not np.isfinite(x_next) or x_next < 0:
                 break  # stops: cannot move on (or no upper bound)
             y_next = math.sqrt(x_next)
             if stop_below_curve and y_next > self.ym[k + 1] * (1 + _CURVE_SLACK):
                 break  # hits the Limit Curve
             y[k + 1] = min(y_next, self.ym[k + 1])
+        return y
+
+    def _forward_affine(self, k0, y0, stop_below_curve):
+        y = np.full(self.N, np.nan)
+        y[k0] = y0
+        up0, up2, ds, ym = self.up0, self.up2, self.ds, self.ym
+        isfinite, sqrt, minimum = math.isfinite, math.sqrt, np.min
+        top = ym * (1 + _CURVE_SLACK)
+        y_k = float(y0)
+        with np.errstate(invalid="ignore"):
+            for k in range(k0, self.N - 1):
+                x = y_k * y_k
+                a = float(minimum(up0[k] + up2[k] * x))
+                x_next = x + 2.0 * ds[k] * a
+                if not isfinite(x_next) or x_next < 0:
+                    break  # stops: cannot move on (or no upper bound)
+                y_next = sqrt(x_next)
+                if stop_below_curve and y_next > top[k + 1]:
+                    break  # hits the Limit Curve
+                y_k = min(y_next, ym[k + 1])
+                y[k + 1] = y_k
         return y
 
     def backward(self, k0, y0):
@@ -126,48 +171,86 @@ class _Integrator:
         """
         y = np.full(self.N, np.nan)
         y[k0] = y0
+        affine = not self.velocity_dependent
         for k in range(k0 - 1, -1, -1):
-            x_next = y[k + 1] ** 2
-            c = self.lower[k]
-            if c.shape[0] == 0:
+            if affine and self.bw_affine[k]:
+                step = self._backward_step_affine(k, y[k + 1])
+            else:
+                step = self._backward_step(k, y[k + 1])
+            if step is None:
                 break
-            two_ds = 2.0 * self.ds[k]
-            # The right-end limits' speed term is at S'_{k+1}, known here.
-            right = self.lower_right[k]
-            c = c.copy()
-            c[right, 0] += c[right, 1] * y[k + 1]
-            c[right, 1] = 0.0
-            # Roots of y^2 + 2 ds L_i(y) = x_next for every lower bound i; the
-            # step's solution is the smallest root where the maximum of them,
-            # y^2 + 2 ds S''_min(y), equals x_next.
-            A = 1.0 + two_ds * c[:, 2]
-            B = two_ds * c[:, 1]
-            C = two_ds * c[:, 0] - x_next
-            disc = B * B - 4.0 * A * C
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-                q = -0.5 * (B + np.where(B >= 0, sq, -sq))
-                roots = np.concatenate([q / A, C / q])
-            ym = self.ym[k]
-            roots = roots[np.isfinite(roots) & (roots >= 0)]
-            if np.isfinite(ym):
-                g_top = ym * ym + two_ds * np.max(
-                    c[:, 0] + c[:, 1] * ym + c[:, 2] * ym * ym
-                )
-                if g_top <= x_next * (1 + _CURVE_SLACK):
-                    break  # the curve passes above the Limit Curve here
-                roots = roots[roots <= ym * (1 + _CURVE_SLACK)]
-            if roots.size == 0:
+            if step < 0:
                 return y, True
-            g = roots**2 + two_ds * np.max(
-                c[None, :, 0] + c[None, :, 1] * roots[:, None]
-                + c[None, :, 2] * (roots**2)[:, None], axis=1
-            )
-            valid = roots[np.abs(g - x_next) <= 1e-9 * max(1.0, x_next)]
-            if valid.size == 0:
-                return y, True
-            y[k] = min(float(valid.min()), ym)
+            y[k] = step
         return y, False
+
+    def _backward_step_affine(self, k, y_next):
+        """The affine form of `_backward_step` (see `_prepare_affine`)."""
+        x_next = y_next * y_next
+        ym = self.ym[k]
+        two_ds = self.two_ds[k]
+        if math.isfinite(ym):
+            g_top = ym * ym + two_ds * float(np.max(self.lo0[k] + self.lo2[k] * (ym * ym)))
+            if g_top <= x_next * (1 + _CURVE_SLACK):
+                return None  # the curve passes above the Limit Curve here
+        x = float(np.min((x_next - self.bw_offset[k]) / self.bw_slope[k]))
+        if x == math.inf:
+            return None  # no lower bound on this interval
+        if x < 0:
+            return -1.0
+        root = math.sqrt(x)
+        if math.isfinite(ym):
+            if root > ym * (1 + _CURVE_SLACK):
+                return -1.0
+            root = min(root, ym)
+        return root
+
+    def _backward_step(self, k, y_next):
+        """S'_k of the min-S'' step that ends at S'_{k+1} = y_next.
+
+        None: the step leaves the domain (no lower bound, or the curve passes
+        above the Limit Curve); -1: no S'_k >= 0 reaches y_next.
+        """
+        x_next = y_next**2
+        ok = self.lower_ok[k]
+        c = self.coeffs.lower[k][ok]  # a copy
+        if c.shape[0] == 0:
+            return None
+        two_ds = 2.0 * self.ds[k]
+        # The right-end limits' speed term is at S'_{k+1}, known here.
+        right = self.right_end[ok]
+        c[right, 0] += c[right, 1] * y_next
+        c[right, 1] = 0.0
+        # Roots of y^2 + 2 ds L_i(y) = x_next for every lower bound i; the
+        # step's solution is the smallest root where the maximum of them,
+        # y^2 + 2 ds S''_min(y), equals x_next.
+        A = 1.0 + two_ds * c[:, 2]
+        B = two_ds * c[:, 1]
+        C = two_ds * c[:, 0] - x_next
+        disc = B * B - 4.0 * A * C
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+            q = -0.5 * (B + np.where(B >= 0, sq, -sq))
+            roots = np.concatenate([q / A, C / q])
+        ym = self.ym[k]
+        roots = roots[np.isfinite(roots) & (roots >= 0)]
+        if np.isfinite(ym):
+            g_top = ym * ym + two_ds * np.max(
+                c[:, 0] + c[:, 1] * ym + c[:, 2] * ym * ym
+            )
+            if g_top <= x_next * (1 + _CURVE_SLACK):
+                return None  # the curve passes above the Limit Curve here
+            roots = roots[roots <= ym * (1 + _CURVE_SLACK)]
+        if roots.size == 0:
+            return -1.0
+        g = roots**2 + two_ds * np.max(
+            c[None, :, 0] + c[None, :, 1] * roots[:, None]
+            + c[None, :, 2] * (roots**2)[:, None], axis=1
+        )
+        valid = roots[np.abs(g - x_next) <= 1e-9 * max(1.0, x_next)]
+        if valid.size == 0:
+            return -1.0
+        return min(float(valid.min()), ym)
 
 
 def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:

@@ -91,6 +91,17 @@ def _first_positive_root(c0, c1, c2):
     return out
 
 
+def _first_positive_root_affine(c0, c2):
+    """`_first_positive_root` without the linear term, c0 + c2 y^2: affine in
+    x = y^2, so the root is sqrt(-c0 / c2) where c0 < 0 < c2 (the same numbers
+    to rounding, a few times fewer operations on the (N, K, K) pairs)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where((c0 < 0) & (c2 > 0) & np.isfinite(c0), -c0 / c2, np.inf)
+    out = np.sqrt(x)
+    out[c0 >= 0] = 0.0
+    return out
+
+
 @dataclasses.dataclass
 class LimitCurve:
     """S'_m at grid points (N,) [m/s], with the pair of limits that define it.
@@ -122,8 +133,14 @@ def CalcLimitCurve(
     c = CalcBoundCoefficients(dyn) if coeffs is None else coeffs
     N, K = dyn.m.shape
     # Pairs: L_i(y) - U_j(y) <= 0 for all i, j.  Shape (N, K, K).
-    d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
-    pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
+    if np.any(c.lower[..., 1]) or np.any(c.upper[..., 1]):
+        d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
+        pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
+    else:
+        pair = _first_positive_root_affine(
+            c.lower[:, :, None, 0] - c.upper[:, None, :, 0],
+            c.lower[:, :, None, 2] - c.upper[:, None, :, 2],
+        )
     pair = np.where(np.isnan(pair), np.inf, pair)
     # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0.
     sing_lo = _first_positive_root(c.lo, c.lo_slope, -c.b)
