@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from typing import Optional
 
@@ -134,36 +135,101 @@ class BaseHoldController(LeafSystem):
 
     Input ``state`` (plant state); output ``jet_commands`` (nj) [N].
     The error is taken against the base's initial pose X_WB0.
+
+    The base's pose and velocity are read straight from its floating joint's
+    state (quaternion wxyz and p_WBo; w_WB_W and v_WBo_W), in NumPy: no plant
+    context is touched in the loop (`CalcBaseHoldWrench` is the same law
+    through the plant, for the cross-check).
     """
 
     def __init__(self, robot: SpaceRobot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0):
         super().__init__()
         self._robot = robot
-        self._context = robot.plant.CreateDefaultContext()
         self._gains = (np.asarray(kp_rot), np.asarray(kd_rot), kp_pos, kd_pos)
         self._R_WB0 = X_WB0.rotation()
+        self._R_B0W = X_WB0.rotation().inverse().matrix()
         self._p_WBcm0 = X_WB0.multiply(robot.p_BBcm_B)
+        nq = robot.plant.num_positions()
+        self._q_at = robot.base_q_start
+        self._v_at = nq + robot.base_v_start
+        self._pinv = robot.allocation_pseudo_inverse
         nx = robot.plant.num_multibody_states()
         self._state = self.DeclareVectorInputPort("state", nx)
         self.DeclareVectorOutputPort("jet_commands", robot.num_jets, self._calc)
 
     def _calc(self, context, output):
-        robot, plant = self._robot, self._robot.plant
         x = self._state.Eval(context)
-        plant.SetPositionsAndVelocities(self._context, x)
-        X_WB = plant.EvalBodyPoseInWorld(self._context, robot.base_body)
-        V_WB = plant.EvalBodySpatialVelocityInWorld(self._context, robot.base_body)
-        R_WB = X_WB.rotation()
-        p_WBcm = X_WB.multiply(robot.p_BBcm_B)
-        w_W = V_WB.rotational()
-        v_WBcm = V_WB.Shift(R_WB.multiply(robot.p_BBcm_B)).translational()
+        i, j = self._q_at, self._v_at
+        R_WB = _rotation_from_quaternion(x[i : i + 4])
+        p_WBo, w_W, v_WBo = x[i + 4 : i + 7], x[j : j + 3], x[j + 3 : j + 6]
+        p_BoBcm_W = R_WB @ self._robot.p_BBcm_B
+        theta_W = _rotation_vector(R_WB @ self._R_B0W)
+        v_WBcm = v_WBo + _cross(w_W, p_BoBcm_W)
+        output.SetFromVector(self._pinv @ self._wrench(
+            R_WB, theta_W, w_W, p_WBo + p_BoBcm_W, v_WBcm))
+
+    def _wrench(self, R_WB, theta_W, w_W, p_WBcm, v_WBcm):
         kp_rot, kd_rot, kp_pos, kd_pos = self._gains
-        error = (R_WB.multiply(self._R_WB0.inverse())).ToAngleAxis()
-        theta_W = error.axis() * error.angle()
-        R_BW = R_WB.inverse().matrix()
+        R_BW = R_WB.T
         M_B = -kp_rot * (R_BW @ theta_W) - kd_rot * (R_BW @ w_W)
         F_B = R_BW @ (-kp_pos * (p_WBcm - self._p_WBcm0) - kd_pos * v_WBcm)
-        output.SetFromVector(robot.JetForcesFromBaseWrench(np.concatenate([M_B, F_B])))
+        return np.concatenate([M_B, F_B])
+
+    def CalcBaseHoldWrench(self, x: np.ndarray) -> np.ndarray:
+        """The same wrench [M; F] about Bcm in B (6,) at plant state x, through
+        the plant's kinematics and Drake's AngleAxis (slow; for tests)."""
+        robot, plant = self._robot, self._robot.plant
+        context = plant.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(context, x)
+        X_WB = plant.EvalBodyPoseInWorld(context, robot.base_body)
+        V_WB = plant.EvalBodySpatialVelocityInWorld(context, robot.base_body)
+        R_WB = X_WB.rotation()
+        error = (R_WB.multiply(self._R_WB0.inverse())).ToAngleAxis()
+        v_WBcm = V_WB.Shift(R_WB.multiply(robot.p_BBcm_B)).translational()
+        return self._wrench(
+            R_WB.matrix(), error.axis() * error.angle(), V_WB.rotational(),
+            X_WB.multiply(robot.p_BBcm_B), v_WBcm,
+        )
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross costs ~10x more at this size)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _rotation_from_quaternion(wxyz: np.ndarray) -> np.ndarray:
+    """R (3x3) of a quaternion [w, x, y, z] (normalized here)."""
+    w, x, y, z = wxyz.tolist()
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w * n, x * n, y * n, z * n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _rotation_vector(R: np.ndarray) -> np.ndarray:
+    """The axis times the angle (3,) [rad] of a rotation R (3x3), angle in
+    [0, pi): from the skew part, exact to rounding for the small errors of
+    a held base, and through the symmetric part near pi."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    k0, k1, k2 = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    s = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
+    c = 0.5 * (r00 + r11 + r22 - 1.0)
+    angle = math.atan2(s, c)
+    if s > 1e-6 or c > 0:
+        # angle / sin(angle), with its series near zero.
+        factor = angle / s if s > 1e-12 else 1.0 + angle * angle / 6.0
+        return np.array([factor * k0, factor * k1, factor * k2])
+    skew = np.array([k0, k1, k2])
+    # Near pi: the axis from the largest column of R + I.
+    B = R + np.eye(3)
+    axis = B[:, int(np.argmax(np.diag(B)))]
+    axis = axis if axis @ skew >= 0 else -axis
+    return angle * axis / np.linalg.norm(axis)
 
 
 @dataclasses.dataclass
@@ -448,6 +514,25 @@ def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
     return best
 
 
+def _stop_times(t: np.ndarray, end: float) -> np.ndarray:
+    """Where the simulator stops: just before and at every grid time t (N,)
+    after the first, then at end.
+
+    The feedforward T*(t) jumps at the grid times (S'' does), and a Runge-Kutta
+    step evaluates its input at both of its ends.  A step that ends exactly at
+    a jump would see the next interval's value there (a piecewise polynomial
+    takes the right segment at a break), one that straddles it would see
+    both: either costs O(step x jump) of error, which error control can only
+    shrink with many small steps.  Stopping at t_k - delta, then at t_k, keeps
+    every step on one interval's smooth cubic, except a step of delta
+    (1e-6 of the shortest interval) whose error is O(delta x jump).
+    """
+    breaks = np.asarray(t, dtype=float)[1:]
+    delta = 1e-6 * float(np.min(np.diff(t)))
+    stops = np.column_stack([breaks - delta, breaks]).ravel()
+    return np.concatenate([stops[stops > 0], [end]]) if end > breaks[-1] else stops
+
+
 def Simulate(plan: Plan, variant: str = "nominal",
              options: Optional[SimulationOptions] = None, system=None) -> SimulationResult:
     """Simulates plan in the full nonlinear model; returns the logs and metrics.
@@ -475,7 +560,8 @@ def Simulate(plan: Plan, variant: str = "nominal",
     simulator.Initialize()
     end = plan.duration + options.hold_s
     started = time.perf_counter()
-    simulator.AdvanceTo(end)
+    for stop in _stop_times(plan.t, end):
+        simulator.AdvanceTo(stop)
     wall = time.perf_counter() - started
     logs = {k: v.FindLog(context) for k, v in built.logs.items()}
     t = logs["state"].sample_times()

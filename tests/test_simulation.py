@@ -4,11 +4,18 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
 
 from spacebot.errors import ConfigError
+from spacebot.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg
 from spacebot.schema import DEFAULT_SYSTEM_URL, REFERENCE_TASK_URL, load_system_config
-from spacebot.simulation import Simulate, SimulationOptions, VariantOptions
+from spacebot.simulation import (
+    BaseHoldController,
+    Simulate,
+    SimulationOptions,
+    VariantOptions,
+)
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +37,43 @@ def test_nominal_feedforward_holds_the_base(nominal):
     assert nominal.max_jet_demand_over_capability == pytest.approx(1.0, abs=1e-6)
     assert np.all(nominal.jet_feedback == 0)
     print("nominal:", nominal.Summary())
+
+
+def test_stepping_at_the_grid_times_keeps_loose_accuracy_exact(plan, nominal):
+    """The simulator stops just before and at every grid time, where T*(t)
+    jumps, so no Runge-Kutta step sees the jump: with the error control 1e4
+    times looser the nominal base still moves < 1e-8 m (stepping through the
+    jumps, accuracy 1e-5 gave 1.2e-6 m; 1e-9 gave 1.8e-9 m)."""
+    loose = Simulate(plan, "nominal", VariantOptions("nominal", accuracy=1e-5))
+    assert loose.max_base_displacement_m <= 1e-8
+    assert loose.max_base_rotation_rad <= 1e-8
+    assert loose.max_path_error_m <= 1e-7
+    assert nominal.max_base_displacement_m <= 1e-8
+
+
+def test_base_hold_controller_matches_plant_kinematics():
+    """The controller reads the base pose from the floating joint's state in
+    NumPy; the same law through the plant and Drake's AngleAxis agrees to
+    rounding, for rotations up to near pi and unnormalised quaternions."""
+    robot = MakeSpaceRobot()
+    rng = np.random.default_rng(3)
+    for X_WB0 in (RigidTransform(), RigidTransform(RollPitchYaw(0.3, -0.2, 1.0),
+                                                   [0.1, 0.2, 0.3])):
+        controller = BaseHoldController(
+            robot, np.array([1.0, 2.0, 3.0]), np.array([0.4, 0.5, 0.6]), 7.0, 8.0, X_WB0
+        )
+        context = controller.CreateDefaultContext()
+        for scale in (1e-7, 1e-2, 0.5, 3.0):
+            for _ in range(10):
+                X_WB = RigidTransform(RollPitchYaw(*(scale * rng.normal(size=3))),
+                                      rng.normal(size=3))
+                q = robot.FullPositions(rng.normal(size=3), X_WB)
+                q[robot.base_q_start : robot.base_q_start + 4] *= 1 + 1e-9
+                x = np.concatenate([q, rng.normal(size=robot.plant.num_velocities())])
+                controller.get_input_port().FixValue(context, x)
+                fast = controller.get_output_port().Eval(context)
+                slow = robot.JetForcesFromBaseWrench(controller.CalcBaseHoldWrench(x))
+                np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
 
 
 def test_jets_off_drifts_and_conserves_momentum(plan, nominal):

@@ -196,38 +196,55 @@ class Plan:
         T* jumps where S'' does (at the grid times), so each interval gets its
         own cubic, interpolating the exact T* at four times inside it (left
         end, thirds, right end); the interpolation error is O(dt^4) of an
-        interval dt, far below the planner's discretisation error.  After the
-        plan a segment of zeros of length hold_s follows (the arm at rest).
+        interval dt, far below the planner's discretisation error.  The ends
+        reuse the grid's m*, b* (at S'_k and S'_k + S''_k dt with the
+        interval's S''), the thirds are new path points.  After the plan a
+        segment of zeros of length hold_s follows (the arm at rest).
         """
+        if self.problem is None:
+            raise ConfigError("this plan has no problem attached (load it with one)")
         n = len(self.s) - 1
         fractions = np.linspace(0.0, 1.0, 4)
         dt = np.diff(self.t)
-        k = np.repeat(np.arange(n), 4)
-        tau = np.tile(fractions, n) * dt[k]
-        a = self.sddot[k]
-        s = np.minimum(self.s[k] + self.sdot[k] * tau + 0.5 * a * tau**2, self.s[k + 1])
-        sdot = np.maximum(self.sdot[k] + a * tau, 0.0)
-        if self.problem is None:
-            raise ConfigError("this plan has no problem attached (load it with one)")
-        dyn = self.problem.DynamicsAt(s)
-        values = dyn.Tstar(sdot, a).reshape(n, 4, -1)
-        # Cubic through the 4 samples in the normalised time r = tau / dt.
+        a = self.sddot
+        # Path state at the two interior samples of every interval.
+        tau = fractions[None, 1:3] * dt[:, None]  # (n, 2)
+        s_in = np.minimum(
+            self.s[:-1, None] + self.sdot[:-1, None] * tau + 0.5 * a[:, None] * tau**2,
+            self.s[1:, None],
+        )
+        sdot_in = np.maximum(self.sdot[:-1, None] + a[:, None] * tau, 0.0)
+        inner = self.problem.DynamicsAt(s_in.ravel())
+        grid = self.problem.dynamics
+        K = grid.m.shape[1]
+        values = np.empty((n, 4, K))
+        values[:, 1:3] = inner.Tstar(sdot_in.ravel(), np.repeat(a, 2)).reshape(n, 2, K)
+        sdot_end = np.maximum(self.sdot[:-1] + a * dt, 0.0)
+        x_start, x_end = (self.sdot[:-1] ** 2)[:, None], (sdot_end**2)[:, None]
+        values[:, 0] = grid.m[:-1] * a[:, None] + grid.b[:-1] * x_start
+        values[:, 3] = grid.m[1:] * a[:, None] + grid.b[1:] * x_end
+        # Cubic through the 4 samples in the normalised time r = tau / dt:
+        # its values and time derivatives at both ends, one Hermite piece each.
         vander = np.vander(fractions, 4, increasing=True)
-        coeffs = np.linalg.solve(vander, values)  # (n, 4, K), r^0..r^3
-        scale = dt[:, None] ** -np.arange(4)[None, :]  # to powers of tau
-        coeffs = coeffs * scale[:, :, None]
-        from pydrake.polynomial import Polynomial
-
-        K = values.shape[2]
-        pieces = [
-            np.array([[Polynomial(list(coeffs[i, :, r]))] for r in range(K)])
-            for i in range(n)
-        ]
-        breaks = list(self.t)
+        c = np.linalg.solve(vander, values)  # (n, 4, K), r^0..r^3
+        start, end = c[:, 0], c.sum(axis=1)
+        d_start = c[:, 1] / dt[:, None]
+        d_end = (c[:, 1] + 2.0 * c[:, 2] + 3.0 * c[:, 3]) / dt[:, None]
+        t = self.t
+        traj = PiecewisePolynomial.CubicHermite(
+            t[:2], np.column_stack([start[0], end[0]]),
+            np.column_stack([d_start[0], d_end[0]]),
+        )
+        for i in range(1, n):
+            traj.ConcatenateInTime(PiecewisePolynomial.CubicHermite(
+                t[i : i + 2], np.column_stack([start[i], end[i]]),
+                np.column_stack([d_start[i], d_end[i]]),
+            ))
         if hold_s > 0:
-            pieces.append(np.array([[Polynomial([0.0])] for _ in range(K)]))
-            breaks.append(self.t[-1] + hold_s)
-        return PiecewisePolynomial(pieces, breaks)
+            traj.ConcatenateInTime(PiecewisePolynomial.ZeroOrderHold(
+                [t[-1], t[-1] + hold_s], np.zeros((K, 2))
+            ))
+        return traj
 
     def Save(self, filename: "str | os.PathLike") -> None:
         """Writes the plan's arrays to a .npz file (atomically)."""
