@@ -34,12 +34,19 @@ notebooks: $(STAMP)
 reproduce: $(STAMP)
 	$(PY) -m spacebot reproduce --out results
 
-bench: $(STAMP)
-	@if [ -f benchmarks/run.py ]; then $(PY) benchmarks/run.py --out benchmarks/results; \
-	else echo "make bench: not yet (the benchmarks issue has not landed)"; fi
+## Speed against the peers (toppra, Drake's Toppra), one run: benchmarks/results/.
+## The benchmark-only dependencies go into the same .venv, not requirements.txt.
+BENCH_STAMP := $(VENV)/.bench-installed
+
+$(BENCH_STAMP): $(STAMP) benchmarks/requirements.txt
+	$(PY) -m pip install --quiet -r benchmarks/requirements.txt
+	touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
+	$(PY) benchmarks/run.py --out benchmarks/results
 
 lint: $(STAMP)
-	$(PY) -m ruff check spacebot tests
+	$(PY) -m ruff check spacebot tests benchmarks
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

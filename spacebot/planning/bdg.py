@@ -100,8 +100,14 @@ class _Integrator:
         self.bw_slope = 1.0 + two_ds * np.where(finite, lo[..., 2], 0.0)
         self.bw_affine = np.all(self.bw_slope > 0, axis=1)
         self.bw_offset = np.where(finite, two_ds * lo[..., 0], -np.inf)
-        self.lo0 = np.where(finite, lo[..., 0], -np.inf)
-        self.lo2 = np.where(finite, lo[..., 2], 0.0)
+        # y^2 + 2 ds S''_min(y) at the Limit Curve, y = ym_k (-inf: unbounded).
+        ym = self.ym[:-1]
+        x_m = np.where(np.isfinite(ym), ym * ym, 0.0)
+        lo0 = np.where(finite, lo[..., 0], -np.inf)
+        lo2 = np.where(finite, lo[..., 2], 0.0)
+        with np.errstate(invalid="ignore"):
+            self.g_top = x_m + self.two_ds * np.max(lo0 + lo2 * x_m[:, None], axis=1)
+        self.g_top[~np.isfinite(ym)] = -np.inf
 
     def amax(self, k, y, y_next=None):
         """S''_max on interval k from S'_k = y (and S'_{k+1} = y_next for the
@@ -146,13 +152,13 @@ class _Integrator:
         y = np.full(self.N, np.nan)
         y[k0] = y0
         up0, up2, ds, ym = self.up0, self.up2, self.ds, self.ym
-        isfinite, sqrt, minimum = math.isfinite, math.sqrt, np.min
+        isfinite, sqrt = math.isfinite, math.sqrt
         top = ym * (1 + _CURVE_SLACK)
         y_k = float(y0)
         with np.errstate(invalid="ignore"):
             for k in range(k0, self.N - 1):
                 x = y_k * y_k
-                a = float(minimum(up0[k] + up2[k] * x))
+                a = float((up0[k] + up2[k] * x).min())
                 x_next = x + 2.0 * ds[k] * a
                 if not isfinite(x_next) or x_next < 0:
                     break  # stops: cannot move on (or no upper bound)
@@ -188,12 +194,9 @@ class _Integrator:
         """The affine form of `_backward_step` (see `_prepare_affine`)."""
         x_next = y_next * y_next
         ym = self.ym[k]
-        two_ds = self.two_ds[k]
-        if math.isfinite(ym):
-            g_top = ym * ym + two_ds * float(np.max(self.lo0[k] + self.lo2[k] * (ym * ym)))
-            if g_top <= x_next * (1 + _CURVE_SLACK):
-                return None  # the curve passes above the Limit Curve here
-        x = float(np.min((x_next - self.bw_offset[k]) / self.bw_slope[k]))
+        if self.g_top[k] <= x_next * (1 + _CURVE_SLACK) and math.isfinite(ym):
+            return None  # the curve passes above the Limit Curve here
+        x = float(((x_next - self.bw_offset[k]) / self.bw_slope[k]).min())
         if x == math.inf:
             return None  # no lower bound on this interval
         if x < 0:

@@ -91,15 +91,14 @@ def _first_positive_root(c0, c1, c2):
     return out
 
 
-def _first_positive_root_affine(c0, c2):
-    """`_first_positive_root` without the linear term, c0 + c2 y^2: affine in
-    x = y^2, so the root is sqrt(-c0 / c2) where c0 < 0 < c2 (the same numbers
-    to rounding, a few times fewer operations on the (N, K, K) pairs)."""
+def _first_positive_square_affine(c0, c2):
+    """`_first_positive_root` squared, without the linear term: c0 + c2 y^2 is
+    affine in x = y^2, so x = -c0 / c2 where c0 < 0 < c2, inf where c0 < 0 and
+    c2 <= 0, 0 where c0 >= 0 (the same numbers to rounding, a few times fewer
+    operations on the (N, K, K) pairs; the minimum over pairs is taken in x)."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where((c0 < 0) & (c2 > 0) & np.isfinite(c0), -c0 / c2, np.inf)
-    out = np.sqrt(x)
-    out[c0 >= 0] = 0.0
-    return out
+        x = np.where(c2 > 0, -c0 / c2, np.inf)
+    return np.where(c0 >= 0, 0.0, x)
 
 
 @dataclasses.dataclass
@@ -136,12 +135,14 @@ def CalcLimitCurve(
     if np.any(c.lower[..., 1]) or np.any(c.upper[..., 1]):
         d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
         pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
-    else:
-        pair = _first_positive_root_affine(
+        pair = np.where(np.isnan(pair), np.inf, pair)
+        square = False
+    else:  # no speed terms: in x = y^2, with one square root per grid point
+        pair = _first_positive_square_affine(
             c.lower[:, :, None, 0] - c.upper[:, None, :, 0],
             c.lower[:, :, None, 2] - c.upper[:, None, :, 2],
         )
-    pair = np.where(np.isnan(pair), np.inf, pair)
+        square = True
     # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0.
     sing_lo = _first_positive_root(c.lo, c.lo_slope, -c.b)
     sing_hi = _first_positive_root(-c.hi, -c.hi_slope, c.b)
@@ -149,6 +150,8 @@ def CalcLimitCurve(
     flat = pair.reshape(N, K * K)
     best_pair = np.argmin(flat, axis=1)
     y_pair = flat[np.arange(N), best_pair]
+    if square:
+        y_pair = np.sqrt(y_pair)
     best_sing = np.argmin(sing, axis=1)
     y_sing = sing[np.arange(N), best_sing]
     sdot = np.minimum(y_pair, y_sing)

@@ -1,0 +1,33 @@
+"""`make bench` runs: a smoke test of benchmarks/run.py --quick (no timings
+are asserted; toppra is optional here, make bench installs it)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_quick_benchmark_writes_the_tables(tmp_path):
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--repeats",
+         "1", "--out", str(tmp_path)],
+        capture_output=True, text=True, cwd=ROOT,
+    )
+    assert out.returncode == 0, out.stderr
+    table = (tmp_path / "results.md").read_text()
+    for heading in ("## Targets", "## End to end", "## Path dynamics against N",
+                    "## Planning against N", "## Drake's Toppra", "## Simulation"):
+        assert heading in table
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert data["machine"]["cpu"] and data["machine"]["versions"]["drake"]
+    assert {row["N"] for row in data["end_to_end"]} == {100, 1000}
+    # The planners agree on one discrete model whatever the speed.
+    for row in data["planning"]:
+        assert abs(row["convex_vs_bdg"]) <= 1e-5
+    nominal = [r for r in data["simulation"] if r["variant"] == "nominal"]
+    assert nominal and all(r["meets_bounds"] for r in nominal)
+    if data["machine"]["versions"]["toppra"]:
+        e2e = {row["N"]: row for row in data["end_to_end"]}
+        assert abs(e2e[1000]["toppra_interpolation_vs_spacebot"]) <= 1e-3
