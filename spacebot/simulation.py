@@ -44,6 +44,7 @@ from scipy.spatial import cKDTree
 
 from spacebot.dynamics import model_signature
 from spacebot.errors import ConfigError
+from spacebot.kinematics import SolvePathKinematics
 from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
 from spacebot.planning.plan import Plan
 
@@ -492,26 +493,65 @@ class _JointPd(LeafSystem):
         output.SetFromVector(self._kp * (q_ref - q) + self._kd * (v_ref - v))
 
 
-def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
-    """Distance of points (M, 3) from the planned end-effector path [m]:
-    nearest point of a fine polyline of the path (chord error ~1e-9 m)."""
-    problem = plan.problem
-    s = np.linspace(0, problem.path.length, 20001)
-    if problem.path.space == "task":
-        polyline = problem.path.Evaluate(s).p
-    else:
-        polyline = problem.DynamicsAt(s).kinematics.p_BE
-    tree = cKDTree(polyline)
-    _, idx = tree.query(p_BE)
-    best = np.full(len(p_BE), np.inf)
+def _polyline_distance(polyline: np.ndarray, s: np.ndarray, p: np.ndarray):
+    """Distance of points p (M, 3) from a polyline through path points (n, 3)
+    at path coordinates s (n,), and the path coordinate of the nearest point."""
+    _, idx = cKDTree(polyline).query(p)
+    best = np.full(len(p), np.inf)
+    foot = np.zeros(len(p))
     for shift in (-1, 0):
         i0 = np.clip(idx + shift, 0, len(polyline) - 2)
         a, b = polyline[i0], polyline[i0 + 1]
         ab = b - a
-        r = np.clip(np.sum((p_BE - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0, 1)
-        d = np.linalg.norm(p_BE - (a + r[:, None] * ab), axis=1)
+        r = np.clip(np.sum((p - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0, 1)
+        d = np.linalg.norm(p - (a + r[:, None] * ab), axis=1)
+        foot = np.where(d < best, s[i0] + r * (s[i0 + 1] - s[i0]), foot)
         best = np.minimum(best, d)
-    return best
+    return best, foot
+
+
+def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
+    """Distance of points (M, 3) from the planned end-effector path [m].
+
+    Task-space paths: the nearest point of a polyline through the path (2001
+    points), then Newton's method on the foot of the perpendicular,
+    (P(S) - p) . P'(S) = 0 with |P'| = 1: exact to rounding.  Points where
+    Newton leaves its segment or the distance function is not convex there
+    (far from a curved path), and joint-space paths, take a fine polyline
+    (20001 points, chord error ~1e-9 m).
+    """
+    problem = plan.problem
+    path, L = problem.path, problem.path.length
+    fine = np.linspace(0, L, 20001)
+
+    def fine_distance(points):
+        if path.space == "task":
+            polyline = path.Evaluate(fine).p
+        else:
+            polyline = SolvePathKinematics(
+                problem.robot, path, fine, problem.elbow_sign,
+                problem.singularity_tolerance, q_guess=problem.dynamics.kinematics.q[0],
+            ).p_BE
+        return _polyline_distance(polyline, fine, points)[0]
+
+    if path.space != "task":
+        return fine_distance(p_BE)
+    s = np.linspace(0, L, 2001)
+    _, u = _polyline_distance(path.Evaluate(s).p, s, p_BE)
+    ok = np.ones(len(u), dtype=bool)
+    for _ in range(3):
+        pts = path.Evaluate(u)
+        e = pts.p - p_BE
+        f = np.sum(e * pts.dp, axis=1)
+        df = 1.0 + np.sum(e * pts.ddp, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(df > 0.5, f / df, np.inf)
+        ok &= np.abs(step) <= s[1]
+        u = np.clip(u - np.where(ok, step, 0.0), 0.0, L)
+    distance = np.linalg.norm(path.Evaluate(u).p - p_BE, axis=1)
+    if not ok.all():
+        distance[~ok] = fine_distance(p_BE[~ok])
+    return distance
 
 
 def _stop_times(t: np.ndarray, end: float) -> np.ndarray:
