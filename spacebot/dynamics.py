@@ -34,7 +34,7 @@ from spacebot.kinematics import (
     PathKinematics,
     SolvePathKinematics,
 )
-from spacebot.model import SpaceRobot
+from spacebot.model import SpaceRobot, contiguous_index
 from spacebot.paths import Path
 from spacebot.schema import check_positive_limit
 
@@ -177,8 +177,9 @@ def CalcPathDynamics(
     x_b = x_m.copy()
     vdot_m = np.zeros(nv)
     vdot_b = np.zeros(nv)
-    q_at = robot.arm_q_indices
-    v_at = nq + arm
+    q_at = contiguous_index(robot.arm_q_indices)
+    v_at = contiguous_index(nq + arm)
+    arm_at = contiguous_index(arm)
     tau_m = np.empty((N, nv))
     tau_b = np.empty((N, nv))
     q, dq, ddq = kinematics.q, kinematics.dq, kinematics.ddq
@@ -186,12 +187,12 @@ def CalcPathDynamics(
     InverseDynamics = plant.CalcInverseDynamics
     for k in range(N):
         x_m[q_at] = q[k]
-        vdot_m[arm] = dq[k]
+        vdot_m[arm_at] = dq[k]
         SetState(context, x_m)
         tau_m[k] = InverseDynamics(context, vdot_m, forces)
         x_b[q_at] = q[k]
         x_b[v_at] = dq[k]
-        vdot_b[arm] = ddq[k]
+        vdot_b[arm_at] = ddq[k]
         SetState(context, x_b)
         tau_b[k] = InverseDynamics(context, vdot_b, forces)
     m = np.empty((N, nj + na))

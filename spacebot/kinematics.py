@@ -20,7 +20,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
-from spacebot.model import SpaceRobot
+from spacebot.model import SpaceRobot, contiguous_index
 from spacebot.paths import Path
 
 _logger = logging.getLogger(__name__)
@@ -91,7 +91,8 @@ def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
     at joint angles q (N, na), one reused context."""
     plant, context, robot = kin.plant, kin.context, kin.robot
     q_full = robot.FullPositions(np.zeros(robot.num_arm_joints))
-    at = robot.arm_q_indices
+    at = contiguous_index(robot.arm_q_indices)
+    cols = contiguous_index(kin.cols)
     N = len(q)
     p = np.empty((N, 3))
     J = np.empty((N, 3, len(kin.cols)))
@@ -104,7 +105,7 @@ def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
         p[k] = plant.CalcPointsPositions(context, frame_E, origin, frame_W)[:, 0]
         J[k] = plant.CalcJacobianTranslationalVelocity(
             context, wrt, frame_E, origin, frame_W, frame_W
-        )[:, kin.cols]
+        )[:, cols]
     return p, J
 
 
@@ -116,7 +117,8 @@ def _bias_accelerations(kin: _ArmKinematics, q: np.ndarray, v: np.ndarray):
         [robot.FullPositions(np.zeros(robot.num_arm_joints)),
          np.zeros(plant.num_velocities())]
     )
-    q_at, v_at = robot.arm_q_indices, nq + robot.arm_v_indices
+    q_at = contiguous_index(robot.arm_q_indices)
+    v_at = contiguous_index(nq + robot.arm_v_indices)
     out = np.empty((len(q), 3))
     origin = np.zeros(3)
     wrt = JacobianWrtVariable.kV

@@ -172,6 +172,15 @@ class SpaceRobot:
         return self.allocation_pseudo_inverse @ wrench_Bcm_B
 
 
+def contiguous_index(indices: np.ndarray):
+    """A slice for consecutive indices (faster to assign through than an
+    index array, in per-point loops), else the indices themselves."""
+    indices = np.asarray(indices)
+    if indices.size and np.all(np.diff(indices) == 1):
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices
+
+
 def _find(plant, finder, kind, name, filename):
     try:
         return finder(name)

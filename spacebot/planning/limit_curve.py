@@ -91,14 +91,41 @@ def _first_positive_root(c0, c1, c2):
     return out
 
 
-def _first_positive_square_affine(c0, c2):
-    """`_first_positive_root` squared, without the linear term: c0 + c2 y^2 is
-    affine in x = y^2, so x = -c0 / c2 where c0 < 0 < c2, inf where c0 < 0 and
-    c2 <= 0, 0 where c0 >= 0 (the same numbers to rounding, a few times fewer
-    operations on the (N, K, K) pairs; the minimum over pairs is taken in x)."""
+# Grid points per block of the (block, K, K) pair arrays: small enough to stay
+# in cache (K = 18 interval rows: 64 x 324 doubles, 170 kB per array).
+_PAIR_BLOCK = 64
+
+
+def _best_pairs_affine(c: BoundCoefficients):
+    """Without speed terms, the smallest crossing x = y^2 over the pairs
+    (i, j) at every grid point: (index i K + j (N,), x (N,)).
+
+    L_i - U_j = d0 + d2 x with d0 = lo0_i - up0_j and d2 = c2_i - c2_j (a
+    limit's two bounds share c2 = -b/m; singular rows have c2 = 0 and
+    infinite offsets): the crossing is x = -d0 / d2 where d0 < 0 < d2, never
+    (inf) where d0 < 0 and d2 <= 0, and 0 where d0 >= 0.  The same numbers as
+    `_first_positive_root` squared, to rounding.
+    """
+    lo0 = np.ascontiguousarray(c.lower[..., 0])
+    up0 = np.ascontiguousarray(c.upper[..., 0])
+    c2 = np.ascontiguousarray(c.lower[..., 2])
+    N, K = lo0.shape
+    best = np.empty(N, dtype=np.intp)
+    x_best = np.empty(N)
     with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(c2 > 0, -c0 / c2, np.inf)
-    return np.where(c0 >= 0, 0.0, x)
+        for a in range(0, N, _PAIR_BLOCK):
+            b = min(a + _PAIR_BLOCK, N)
+            d0 = lo0[a:b, :, None] - up0[a:b, None, :]
+            d2 = c2[a:b, :, None] - c2[a:b, None, :]
+            x = np.divide(d0, d2)
+            np.negative(x, out=x)
+            x[~(d2 > 0)] = np.inf
+            x[d0 >= 0] = 0.0
+            flat = x.reshape(b - a, K * K)
+            i = flat.argmin(axis=1)
+            best[a:b] = i
+            x_best[a:b] = flat[np.arange(b - a), i]
+    return best, x_best
 
 
 @dataclasses.dataclass
@@ -135,23 +162,16 @@ def CalcLimitCurve(
     if np.any(c.lower[..., 1]) or np.any(c.upper[..., 1]):
         d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
         pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
-        pair = np.where(np.isnan(pair), np.inf, pair)
-        square = False
-    else:  # no speed terms: in x = y^2, with one square root per grid point
-        pair = _first_positive_square_affine(
-            c.lower[:, :, None, 0] - c.upper[:, None, :, 0],
-            c.lower[:, :, None, 2] - c.upper[:, None, :, 2],
-        )
-        square = True
+        flat = np.where(np.isnan(pair), np.inf, pair).reshape(N, K * K)
+        best_pair = np.argmin(flat, axis=1)
+        y_pair = flat[np.arange(N), best_pair]
+    else:  # no speed terms: in x = y^2, one square root per grid point
+        best_pair, x_pair = _best_pairs_affine(c)
+        y_pair = np.sqrt(x_pair)
     # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0.
     sing_lo = _first_positive_root(c.lo, c.lo_slope, -c.b)
     sing_hi = _first_positive_root(-c.hi, -c.hi_slope, c.b)
     sing = np.where(c.singular, np.minimum(sing_lo, sing_hi), np.inf)
-    flat = pair.reshape(N, K * K)
-    best_pair = np.argmin(flat, axis=1)
-    y_pair = flat[np.arange(N), best_pair]
-    if square:
-        y_pair = np.sqrt(y_pair)
     best_sing = np.argmin(sing, axis=1)
     y_sing = sing[np.arange(N), best_sing]
     sdot = np.minimum(y_pair, y_sing)
