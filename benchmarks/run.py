@@ -292,7 +292,13 @@ def targets(results) -> list[dict]:
             f"({1e3 * row['spacebot_cpu_s']:.1f} ms CPU)",
             "met": row["spacebot_s"] <= END_TO_END_BUDGET_S,
         })
-        if "toppra_interpolation_s" in row:
+        if "toppra_interpolation_s" not in row:
+            out.append({
+                "target": "against toppra end to end (N = 1000)",
+                "value": "not measured: toppra is not installed (make bench installs it)",
+                "met": False,
+            })
+        else:
             out.append({
                 "target": "faster than toppra end to end (same problem, N = 1000)",
                 "value": f"{row['speedup_vs_toppra']:.1f}x faster "
