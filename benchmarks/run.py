@@ -377,6 +377,19 @@ def markdown(results) -> str:
     ]
     for t in results["targets"]:
         lines.append(f"| {t['target']} | {t['value']} | {'yes' if t['met'] else 'NO'} |")
+    dyn = {r["N"]: r for r in results["path_dynamics"]}
+    plan = {r["N"]: r for r in results["planning"]}
+    if 1000 in dyn and 1000 in plan:
+        d, p = dyn[1000], plan[1000]
+        lines += [
+            "",
+            "Where the time goes at N = 1000 (wall): inverse kinematics "
+            f"{_ms(d['kinematics_s'])} ms (Drake's point position, Jacobian and bias "
+            f"acceleration per grid point), m*, b* {_ms(d['dynamics_s'])} ms (two "
+            f"`CalcInverseDynamics` per grid point), switching points {_ms(p['bdg_s'])} "
+            "ms (the Limit Curve over all pairs of interval limits, two forward and "
+            "two backward sweeps).",
+        ]
     lines += [
         "",
         "## End to end: path dynamics + planning, against toppra",
