@@ -91,6 +91,43 @@ def _first_positive_root(c0, c1, c2):
     return out
 
 
+# Grid points per block of the (block, K, K) pair arrays: small enough to stay
+# in cache (K = 18 interval rows: 64 x 324 doubles, 170 kB per array).
+_PAIR_BLOCK = 64
+
+
+def _best_pairs_affine(c: BoundCoefficients):
+    """Without speed terms, the smallest crossing x = y^2 over the pairs
+    (i, j) at every grid point: (index i K + j (N,), x (N,)).
+
+    L_i - U_j = d0 + d2 x with d0 = lo0_i - up0_j and d2 = c2_i - c2_j (a
+    limit's two bounds share c2 = -b/m; singular rows have c2 = 0 and
+    infinite offsets): the crossing is x = -d0 / d2 where d0 < 0 < d2, never
+    (inf) where d0 < 0 and d2 <= 0, and 0 where d0 >= 0.  The same numbers as
+    `_first_positive_root` squared, to rounding.
+    """
+    lo0 = np.ascontiguousarray(c.lower[..., 0])
+    up0 = np.ascontiguousarray(c.upper[..., 0])
+    c2 = np.ascontiguousarray(c.lower[..., 2])
+    N, K = lo0.shape
+    best = np.empty(N, dtype=np.intp)
+    x_best = np.empty(N)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for a in range(0, N, _PAIR_BLOCK):
+            b = min(a + _PAIR_BLOCK, N)
+            d0 = lo0[a:b, :, None] - up0[a:b, None, :]
+            d2 = c2[a:b, :, None] - c2[a:b, None, :]
+            x = np.divide(d0, d2)
+            np.negative(x, out=x)
+            x[~(d2 > 0)] = np.inf
+            x[d0 >= 0] = 0.0
+            flat = x.reshape(b - a, K * K)
+            i = flat.argmin(axis=1)
+            best[a:b] = i
+            x_best[a:b] = flat[np.arange(b - a), i]
+    return best, x_best
+
+
 @dataclasses.dataclass
 class LimitCurve:
     """S'_m at grid points (N,) [m/s], with the pair of limits that define it.
@@ -122,16 +159,19 @@ def CalcLimitCurve(
     c = CalcBoundCoefficients(dyn) if coeffs is None else coeffs
     N, K = dyn.m.shape
     # Pairs: L_i(y) - U_j(y) <= 0 for all i, j.  Shape (N, K, K).
-    d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
-    pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
-    pair = np.where(np.isnan(pair), np.inf, pair)
+    if np.any(c.lower[..., 1]) or np.any(c.upper[..., 1]):
+        d = c.lower[:, :, None, :] - c.upper[:, None, :, :]
+        pair = _first_positive_root(d[..., 0], d[..., 1], d[..., 2])
+        flat = np.where(np.isnan(pair), np.inf, pair).reshape(N, K * K)
+        best_pair = np.argmin(flat, axis=1)
+        y_pair = flat[np.arange(N), best_pair]
+    else:  # no speed terms: in x = y^2, one square root per grid point
+        best_pair, x_pair = _best_pairs_affine(c)
+        y_pair = np.sqrt(x_pair)
     # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0.
     sing_lo = _first_positive_root(c.lo, c.lo_slope, -c.b)
     sing_hi = _first_positive_root(-c.hi, -c.hi_slope, c.b)
     sing = np.where(c.singular, np.minimum(sing_lo, sing_hi), np.inf)
-    flat = pair.reshape(N, K * K)
-    best_pair = np.argmin(flat, axis=1)
-    y_pair = flat[np.arange(N), best_pair]
     best_sing = np.argmin(sing, axis=1)
     y_sing = sing[np.arange(N), best_sing]
     sdot = np.minimum(y_pair, y_sing)
