@@ -24,3 +24,7 @@ class SingularityError(SpacebotError):
 
 class InfeasibleError(SpacebotError):
     """The limits do not allow the requested motion (path, time or sizing)."""
+
+
+class OutputError(SpacebotError, OSError):
+    """A file that spacebot was asked to write cannot be written."""

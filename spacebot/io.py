@@ -9,12 +9,25 @@ import os
 import tempfile
 from pathlib import Path
 
+from spacebot.errors import OutputError
+
 
 def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
-    """Writes data to filename atomically; returns the path."""
+    """Writes data to filename atomically; returns the path.
+
+    Raises OutputError (naming the file) when it cannot be written: a folder of
+    that name, a folder that cannot be made, no permission, a full disk.
+    """
     path = Path(filename)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    if path.is_dir():
+        raise OutputError(f"cannot write {path}: it is a folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(
+            dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+        )
+    except OSError as e:
+        raise OutputError(f"cannot write {path}: {e.strerror or e}") from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -24,10 +37,23 @@ def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; use the usual mode
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise OutputError(f"cannot write {path}: {e.strerror or e}") from None
         raise
+    return path
+
+
+def make_output_folder(folder: "str | os.PathLike") -> Path:
+    """Creates folder (and its parents) for output; OutputError if it cannot."""
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        reason = e.strerror or e
+        raise OutputError(f"cannot create output folder {path}: {reason}") from None
     return path
 
 

@@ -57,12 +57,25 @@ class Path:
         raise NotImplementedError
 
 
+def _plain(value):
+    """value as plain Python numbers for messages (no ``np.float64(...)``)."""
+    return np.asarray(value, dtype=float).tolist()
+
+
 def _as_points(where: str, value, dim: int | None = 3) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
+    wanted = f"{where} must be points of {dim or 'the same number of'} numbers"
+    if value is None or isinstance(value, (str, bytes, dict)):
+        raise ConfigError(f"{wanted}, got {value!r}")
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{wanted}, got {value!r}") from None
+    if array.size == 0:
+        raise ConfigError(f"{where} is empty")
     if array.ndim == 1:
         array = array[None, :]
     if array.ndim != 2 or (dim is not None and array.shape[1] != dim):
-        raise ConfigError(f"{where} must be points of {dim} numbers, got {value!r}")
+        raise ConfigError(f"{wanted}, got {value!r}")
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"{where} must be finite, got {value!r}")
     return array
@@ -77,7 +90,8 @@ class LinePath(Path):
         self.length = float(np.linalg.norm(self.end - self.start))
         if self.length < 1e-9:
             raise ConfigError(
-                f"path.line has zero length: start {list(self.start)} equals end"
+                f"path.line has zero length ({self.length:.3g} m): start "
+                f"{_plain(self.start)} equals end {_plain(self.end)}"
             )
         self.direction = (self.end - self.start) / self.length
 
@@ -95,7 +109,7 @@ class ArcPath(Path):
         start = _as_points("path.arc.start", start)[0]
         axis = _as_points("path.arc.axis", axis)[0]
         if np.linalg.norm(axis) < 1e-9:
-            raise ConfigError(f"path.arc.axis has zero length: {list(axis)}")
+            raise ConfigError(f"path.arc.axis has zero length: {_plain(axis)}")
         self.axis = axis / np.linalg.norm(axis)
         radial = start - self.center
         self.radius = float(np.linalg.norm(radial))
@@ -103,6 +117,14 @@ class ArcPath(Path):
             raise ConfigError("path.arc: start equals center (zero radius)")
         if abs(radial @ self.axis) > 1e-9 * max(1.0, self.radius):
             raise ConfigError("path.arc.axis must be normal to start - center")
+        try:
+            angle_rad = float(angle_rad)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"path.arc.angle_rad must be a number, got {angle_rad!r}"
+            ) from None
+        if np.isnan(angle_rad):
+            raise ConfigError("path.arc.angle_rad is missing (or NaN)")
         if not (np.isfinite(angle_rad) and angle_rad > 0):
             raise ConfigError(f"path.arc.angle_rad must be > 0, got {angle_rad!r}")
         self.e1 = radial / self.radius
@@ -132,6 +154,10 @@ class SplinePath(Path):
     def __init__(self, waypoints, space: str = "task", where: str = "path.spline"):
         self.space = space
         dim = 3 if space == "task" else None
+        if isinstance(waypoints, (list, tuple)) and len(waypoints) < 2:
+            raise ConfigError(
+                f"{where}.waypoints needs at least 2 points, got {len(waypoints)}"
+            )
         points = _as_points(f"{where}.waypoints", waypoints, dim)
         if len(points) < 2:
             raise ConfigError(
@@ -143,7 +169,7 @@ class SplinePath(Path):
             i = int(repeated[0])
             raise ConfigError(
                 f"{where}.waypoints {i} and {i + 1} repeat the point "
-                f"{list(points[i])}"
+                f"{_plain(points[i])}"
             )
         self.waypoints = points
         u = np.concatenate([[0.0], np.cumsum(chords)])

@@ -11,12 +11,11 @@ from __future__ import annotations
 import json
 import logging
 import os
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from spacebot.io import atomic_write_text
+from spacebot.io import atomic_write_text, make_output_folder
 from spacebot.planning import LoadTask, PlanBdg, PlanConventional, PlanConvex
 from spacebot.plotting import (
     PlotJetForces,
@@ -47,8 +46,7 @@ PAPER = {
 def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
               grid_points: int = 1000) -> dict:
     """Runs the paper's example; writes figures and summary to out_dir."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_output_folder(out_dir)
     steps = 9
     step = iter(range(1, steps + 1))
 

@@ -167,14 +167,93 @@ def resolve_url(url: str, relative_to: Optional[Path] = None) -> Path:
     return path
 
 
+def _compose(filename: Path):
+    """The YAML node tree of filename (ConfigError for unreadable or malformed
+    YAML, an empty file, a root that is not a mapping, a key given twice)."""
+    import yaml
+
+    try:
+        root = yaml.compose(filename.read_text(encoding="utf-8"), Loader=yaml.SafeLoader)
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{filename}: not a text file ({e.reason})") from None
+    except yaml.YAMLError as e:
+        message = " ".join(str(e).split())
+        raise ConfigError(f"{filename}: malformed YAML: {message}") from None
+    if root is None:
+        raise ConfigError(f"{filename}: the file is empty")
+    if not isinstance(root, yaml.MappingNode):
+        kind = "a list" if isinstance(root, yaml.SequenceNode) else f"{root.value!r}"
+        raise ConfigError(f"{filename}: must be a mapping of keys (key: value), got {kind}")
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key, value in node.value:
+                name = getattr(key, "value", None)
+                if isinstance(name, str) and name in seen:
+                    raise ConfigError(
+                        f"{filename}: line {key.start_mark.line + 1}: key {name!r} "
+                        "is given twice"
+                    )
+                seen.add(name)
+                stack.append(value)
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+    return root
+
+
+def _type_problem(schema, node, where: str = "") -> Optional[str]:
+    """The first value in the YAML node tree whose type does not fit schema, as
+    "key: expected ..., got ..." (None when every value fits).  Used to name
+    the key when Drake's reader refuses a value without saying which."""
+    import typing
+
+    import yaml
+
+    origin = typing.get_origin(schema)
+    args = typing.get_args(schema)
+    if origin is typing.Union:  # Optional[X]
+        if isinstance(node, yaml.ScalarNode) and node.tag.endswith(":null"):
+            return None
+        return _type_problem([a for a in args if a is not type(None)][0], node, where)
+    if dataclasses.is_dataclass(schema):
+        if not isinstance(node, yaml.MappingNode):
+            return f"{where or 'the file'}: expected a mapping of keys, got {node.value!r}"
+        hints = typing.get_type_hints(schema)
+        for key, value in node.value:
+            if key.value in hints:
+                name = f"{where}.{key.value}" if where else key.value
+                problem = _type_problem(hints[key.value], value, name)
+                if problem:
+                    return problem
+        return None
+    if origin is list:
+        if not isinstance(node, yaml.SequenceNode):
+            return f"{where}: expected a list, got {node.value!r}"
+        for i, item in enumerate(node.value):
+            problem = _type_problem(args[0], item, f"{where}[{i}]")
+            if problem:
+                return problem
+        return None
+    if not isinstance(node, yaml.ScalarNode):
+        return f"{where}: expected a single value, got a {node.id}"
+    if schema is float and not node.tag.endswith((":float", ":int")):
+        return f"{where}: expected a number, got {node.value!r}"
+    if schema is int and not node.tag.endswith(":int"):
+        return f"{where}: expected an integer, got {node.value!r}"
+    return None
+
+
 def _load(schema, filename: Path):
     filename = Path(filename)
     if not filename.is_file():
         raise ConfigError(f"{filename}: no such file")
+    root = _compose(filename)
     try:
         return yaml_load_typed(schema=schema, filename=os.fspath(filename))
     except (RuntimeError, ValueError, TypeError) as e:
-        message = " ".join(str(e).split())
+        message = _type_problem(schema, root) or " ".join(str(e).split())
         raise ConfigError(f"{filename}: {message}") from None
     except Exception as e:  # yaml.YAMLError and friends from the YAML reader.
         message = " ".join(str(e).split())

@@ -19,6 +19,7 @@ import dataclasses
 import io
 import logging
 import os
+import zipfile
 from typing import Optional
 
 import numpy as np
@@ -236,6 +237,9 @@ class Plan:
             buffer, s=self.s, sdot=self.sdot, sddot=self.sddot, t=self.t,
             method=self.method, status=self.status,
             limit_names=np.array(self.limit_names),
+            model_signature=(
+                "" if self.problem is None else self.problem.dynamics.model_signature
+            ),
         )
         atomic_write_bytes(filename, buffer.getvalue())
 
@@ -250,9 +254,18 @@ class Plan:
                     method=str(data["method"]), status=str(data["status"]),
                     problem=None, limit_names=[str(n) for n in data["limit_names"]],
                 )
-        except (OSError, KeyError, ValueError) as e:
+                signature = str(data["model_signature"]) if (
+                    "model_signature" in data.files) else ""
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise ConfigError(f"{filename}: not a spacebot plan ({e})") from None
         if problem is not None:
+            ours = problem.dynamics.model_signature.split("|", 1)[-1]
+            if signature and signature.split("|", 1)[-1] != ours:
+                raise ConfigError(
+                    f"{filename}: the plan was made for another model "
+                    f"({signature.split('|', 1)[0]}) than the problem's "
+                    f"({problem.dynamics.system_file})"
+                )
             if len(problem.s) != len(plan.s) or not np.allclose(problem.s, plan.s):
                 raise ConfigError(
                     f"{filename}: the plan's grid does not match the problem's"

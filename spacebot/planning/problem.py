@@ -4,19 +4,69 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import os
 from typing import Optional
 
 import numpy as np
 
 from spacebot.dynamics import CalcPathDynamics, PathDynamics, uniform_grid
-from spacebot.errors import ConfigError
+from spacebot.errors import ConfigError, SpacebotError
 from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
 from spacebot.model import MakeSpaceRobot, SpaceRobot
 from spacebot.paths import MakePath, Path
 from spacebot.schema import TaskConfig, check_task_config, load_task_config
 
 _logger = logging.getLogger(__name__)
+
+MAX_JOINT_STEP_RAD = 0.05
+"""The largest change of any joint angle between neighbouring grid points [rad].
+
+A coarser grid is refused.  Why: the planners keep the limits at the grid
+points and the time they find converges to first order in the grid spacing
+(tests/test_planning.py): on the reference task a joint step of 0.03 rad costs
+1.4 % of the time and 0.3 rad costs 26 %, and a step near pi could put phi4 on
+the wrong turn.  0.05 rad (about 3 degrees) keeps the discretisation error of
+the time at a few per cent at worst; N = 1000 on the paper's paths gives
+steps of 0.003 rad.
+"""
+
+
+def _check_number(key: str, value, low: float, inclusive: bool) -> float:
+    """value as a finite float >= low (or > low); ConfigError naming key."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key} must be a number, got {value!r}") from None
+    ok = math.isfinite(number) and (number >= low if inclusive else number > low)
+    if not ok:
+        relation = ">=" if inclusive else ">"
+        raise ConfigError(
+            f"{key} must be a finite number {relation} {low:g}, got {value!r}"
+        )
+    return number
+
+
+def CheckGridResolution(
+    kinematics, max_joint_step_rad: float = MAX_JOINT_STEP_RAD
+) -> None:
+    """Refuses a grid on which some joint moves more than max_joint_step_rad
+    between neighbouring grid points (ConfigError naming S and the number of
+    grid points that would do).  kinematics: `PathKinematics` with q (N, na)."""
+    q = np.asarray(kinematics.q)
+    if len(q) < 2:
+        return
+    step = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    k = int(np.argmax(step))
+    if step[k] > max_joint_step_rad:
+        n = len(q)
+        needed = int(math.ceil((n - 1) * step[k] / max_joint_step_rad)) + 1
+        raise ConfigError(
+            f"the grid is too coarse for the path: the joints move {step[k]:.3g} rad "
+            f"between grid points at S = {kinematics.s[k]:.6g}..{kinematics.s[k + 1]:.6g}"
+            f" (at most {max_joint_step_rad:g} rad); use at least {needed} grid "
+            "points (--grid-points)"
+        )
 
 
 @dataclasses.dataclass
@@ -77,10 +127,30 @@ def MakePathProblem(
     end_speed: float = 0.0,
     name: str = "task",
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
+    max_joint_step_rad: float = MAX_JOINT_STEP_RAD,
 ) -> PathProblem:
-    """The problem of a path on a uniform grid of num_points."""
+    """The problem of a path on a uniform grid of num_points.
+
+    Refuses (ConfigError) an elbow_sign other than +1 or -1, start or end
+    speeds that are not finite and >= 0, a non-positive singularity tolerance
+    and a grid on which a joint moves more than max_joint_step_rad between
+    grid points (`CheckGridResolution`).
+    """
+    if not isinstance(path, Path):
+        raise ConfigError(f"path must be a spacebot.paths.Path, got {type(path).__name__}")
+    if isinstance(elbow_sign, bool) or elbow_sign not in (1, -1):
+        raise ConfigError(f"elbow_sign must be +1 or -1, got {elbow_sign!r}")
+    start_speed = _check_number("start_speed", start_speed, 0.0, inclusive=True)
+    end_speed = _check_number("end_speed", end_speed, 0.0, inclusive=True)
+    singularity_tolerance = _check_number(
+        "singularity_tolerance", singularity_tolerance, 0.0, inclusive=False
+    )
+    max_joint_step_rad = _check_number(
+        "max_joint_step_rad", max_joint_step_rad, 0.0, inclusive=False
+    )
     s = uniform_grid(path.length, num_points)
     kinematics = SolvePathKinematics(robot, path, s, elbow_sign, singularity_tolerance)
+    CheckGridResolution(kinematics, max_joint_step_rad)
     dynamics = CalcPathDynamics(robot, kinematics, jet_force_N, motor_torque_Nm)
     return PathProblem(
         robot=robot, path=path, elbow_sign=elbow_sign, dynamics=dynamics,
@@ -102,18 +172,25 @@ def LoadTask(
     else:
         config = load_task_config(task)
         name = os.path.splitext(os.path.basename(os.fspath(task)))[0]
-    if robot is None:
-        robot = MakeSpaceRobot(config.system)
     if not isinstance(num_points, (int, np.integer)) or num_points < 2:
         raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
-    return MakePathProblem(
-        robot,
-        MakePath(config.path),
-        num_points=num_points,
-        elbow_sign=config.elbow_sign,
-        jet_force_N=config.limits.jet_force_N,
-        motor_torque_Nm=config.limits.motor_torque_Nm,
-        start_speed=config.start_speed,
-        end_speed=config.end_speed,
-        name=name,
-    )
+    if robot is None:
+        robot = MakeSpaceRobot(config.system)
+    where = name if isinstance(task, TaskConfig) else os.fspath(task)
+    try:
+        return MakePathProblem(
+            robot,
+            MakePath(config.path),
+            num_points=num_points,
+            elbow_sign=config.elbow_sign,
+            jet_force_N=config.limits.jet_force_N,
+            motor_torque_Nm=config.limits.motor_torque_Nm,
+            start_speed=config.start_speed,
+            end_speed=config.end_speed,
+            name=name,
+        )
+    except SpacebotError as e:
+        # The same kind of error, now naming the task file.
+        if str(e).startswith(where):
+            raise
+        raise type(e)(f"{where}: {e}") from None
