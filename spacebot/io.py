@@ -12,6 +12,16 @@ from pathlib import Path
 from spacebot.errors import OutputError
 
 
+def _reason(path: Path, error: OSError) -> str:
+    """Why path cannot be written, in words (a file where a folder must be...)."""
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                return f"{parent} is a file, not a folder"
+            break
+    return str(error.strerror or error)
+
+
 def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
     """Writes data to filename atomically; returns the path.
 
@@ -27,7 +37,7 @@ def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
             dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
         )
     except OSError as e:
-        raise OutputError(f"cannot write {path}: {e.strerror or e}") from None
+        raise OutputError(f"cannot write {path}: {_reason(path, e)}") from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -41,7 +51,7 @@ def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(e, OSError) and not isinstance(e, OutputError):
-            raise OutputError(f"cannot write {path}: {e.strerror or e}") from None
+            raise OutputError(f"cannot write {path}: {_reason(path, e)}") from None
         raise
     return path
 
@@ -52,7 +62,7 @@ def make_output_folder(folder: "str | os.PathLike") -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        reason = e.strerror or e
+        reason = _reason(path / "x", e)
         raise OutputError(f"cannot create output folder {path}: {reason}") from None
     return path
 

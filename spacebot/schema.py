@@ -247,6 +247,8 @@ def _type_problem(schema, node, where: str = "") -> Optional[str]:
 
 def _load(schema, filename: Path):
     filename = Path(filename)
+    if filename.is_dir():
+        raise ConfigError(f"{filename}: is a folder, not a file")
     if not filename.is_file():
         raise ConfigError(f"{filename}: no such file")
     root = _compose(filename)

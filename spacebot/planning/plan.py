@@ -247,6 +247,13 @@ class Plan:
     def Load(cls, filename: "str | os.PathLike",
              problem: Optional[PathProblem] = None) -> "Plan":
         """Reads a plan written by `Save`; attach the problem to evaluate it."""
+        if not os.path.isfile(filename):
+            raise ConfigError(f"{filename}: no such file")
+        if not zipfile.is_zipfile(filename):
+            raise ConfigError(
+                f"{filename}: not a spacebot plan (not an .npz archive: another kind "
+                "of file, or cut short)"
+            )
         try:
             with np.load(os.fspath(filename)) as data:
                 plan = cls(

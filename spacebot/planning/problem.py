@@ -174,10 +174,10 @@ def LoadTask(
         name = os.path.splitext(os.path.basename(os.fspath(task)))[0]
     if not isinstance(num_points, (int, np.integer)) or num_points < 2:
         raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
-    if robot is None:
-        robot = MakeSpaceRobot(config.system)
     where = name if isinstance(task, TaskConfig) else os.fspath(task)
     try:
+        if robot is None:
+            robot = MakeSpaceRobot(config.system)
         return MakePathProblem(
             robot,
             MakePath(config.path),

@@ -1,0 +1,626 @@
+"""The catalogue of bad inputs: every entry point, one clear error each.
+
+Each case feeds spacebot one bad input -- a task or system file written into a
+temporary folder, a bad argument of the Python API, or a command line -- and
+says which exception type it must raise (one per kind of problem,
+`spacebot.errors`) and which fragments of the message name the problem (the
+file, the key, the value or the point of the path).  Command lines must exit
+with code 2 and print exactly one line on stderr, no traceback.
+
+docs/make_errors_table.py runs the same catalogue and writes docs/errors.md,
+the table of these errors with the messages as printed.  System-file cases
+already in tests/test_model.py (unknown keys, missing jets and forces,
+non-positive forces, zero-length directions, jets along one axis, malformed
+YAML, SDFormat effort limits, a missing model file, an unknown joint) are not
+repeated here; the table lists them from there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import os
+import re
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from spacebot import cli
+from spacebot.errors import (
+    ConfigError,
+    InfeasibleError,
+    OutputError,
+    SingularityError,
+    UnreachableError,
+)
+from spacebot.model import MakeSpaceRobot
+from spacebot.paths import LinePath, SplinePath
+from spacebot.planning import (
+    MakePathProblem,
+    Plan,
+    PlanBdg,
+    PlanConventional,
+    PlanConvex,
+    PlanPath,
+)
+from spacebot.planning.problem import LoadTask
+from spacebot.schema import MODELS_DIR, load_system_config
+from spacebot.simulation import Simulate
+
+PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
+REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
+USAGE = None  # a command-line usage error, reported by argparse
+LINE = "path:\n  line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}\n"
+GRID = 200  # grid points for task-file cases (fine enough for every path here)
+
+
+@dataclasses.dataclass
+class Context:
+    """What a case may use: a fresh folder and the paper's robot."""
+
+    tmp: Path
+    robot: object
+
+    def write(self, text: "str | bytes", name: str = "task.yaml") -> Path:
+        path = self.tmp / name
+        if isinstance(text, bytes):
+            path.write_bytes(text)
+        else:
+            path.write_text(text)
+        return path
+
+    def task(self, text: str, num_points: int = GRID):
+        """LoadTask of a task file with this text (on the paper's robot)."""
+        return LoadTask(self.write(text), num_points, robot=self.robot)
+
+    def system(self, text: str):
+        """MakeSpaceRobot of a system file with this text."""
+        return MakeSpaceRobot(self.write(text, "system.yaml"))
+
+    def paper_system(self, old: str, new: str, count: int = 1) -> str:
+        text = PAPER_SYSTEM.read_text()
+        assert old in text, old
+        return text.replace(old, new, count)
+
+    def line_problem(self, num_points: int = 50, **kwargs):
+        path = LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8])
+        return MakePathProblem(self.robot, path, num_points, **kwargs)
+
+    def saved_plan(self) -> Path:
+        plan = PlanBdg(self.line_problem())
+        path = self.tmp / "plan.npz"
+        plan.Save(path)
+        return path
+
+
+@dataclasses.dataclass
+class Case:
+    """One bad input.  run(ctx) makes the call (API) or returns argv (CLI)."""
+
+    id: str
+    entry: str  # the entry point: "task file", "system file", "API", "CLI"
+    bad: str  # the bad input, in a few words
+    run: Callable[[Context], object]
+    # The exception type; for CLI cases the one behind the line, or USAGE for
+    # argparse's own usage errors (no spacebot exception).
+    error: "type | None"
+    fragments: tuple[str, ...]
+
+    @property
+    def is_cli(self) -> bool:
+        return self.entry == "CLI"
+
+
+def _task_case(id, bad, text, error, *fragments, num_points=GRID):
+    return Case(id, "task file", bad, lambda c: c.task(text, num_points), error,
+                ("task.yaml",) + fragments)
+
+
+def _system_case(id, bad, old, new, error, *fragments, count=1):
+    return Case(id, "system file", bad,
+                lambda c: c.system(c.paper_system(old, new, count)), error,
+                ("system.yaml",) + fragments)
+
+
+def _line(start="[2.0, 0.5, -0.6]", end="[2.6, -0.5, -0.8]", extra=""):
+    return f"path:\n  line: {{start: {start}, end: {end}}}\n{extra}"
+
+
+def _spline(points: str, extra=""):
+    return f"path:\n  spline:\n    waypoints: {points}\n{extra}"
+
+
+ARC = "path:\n  arc: {{center: [2.4, 0.0, 0.0], start: {start}, axis: {axis}{angle}}}\n"
+
+
+def _arc(start="[2.4, 0.8, -0.6]", axis="[1.0, 0.0, 0.0]", angle=", angle_rad: 2.0"):
+    return ARC.format(start=start, axis=axis, angle=angle) + "elbow_sign: -1\n"
+
+
+# An arc on the sphere of radius 1.99999 m about the shoulder (1.5, 0, 0): the
+# arm is stretched to within |sin phi6| = 0.006 of straight all along it.
+STRETCHED = (
+    "path:\n  arc: {center: [1.5, 0.0, 0.0], start: [3.099992, 0.0, -1.199994], "
+    "axis: [0.0, 1.0, 0.0], angle_rad: 0.3}\n"
+)
+
+TASK_CASES = [
+    # --- the file itself
+    Case("task-missing-file", "task file", "no such file",
+         lambda c: LoadTask(c.tmp / "nowhere.yaml", GRID, robot=c.robot), ConfigError,
+         ("nowhere.yaml", "no such file")),
+    Case("task-is-a-folder", "task file", "a folder instead of a file",
+         lambda c: LoadTask(c.tmp, GRID, robot=c.robot), ConfigError,
+         ("is a folder, not a file",)),
+    Case("task-binary", "task file", "not text (binary bytes)",
+         lambda c: LoadTask(c.write(b"\xff\xfe\x00path"), GRID, robot=c.robot),
+         ConfigError, ("task.yaml", "not a text file")),
+    _task_case("task-malformed-yaml", "malformed YAML (unclosed bracket)",
+               "path: {line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5\n", ConfigError,
+               "malformed YAML", "line 1"),
+    _task_case("task-tab-indent", "malformed YAML (tab indentation)",
+               "path:\n\tline: {}\n", ConfigError, "malformed YAML", "'\\t'"),
+    _task_case("task-empty", "empty file", "", ConfigError, "empty"),
+    _task_case("task-root-list", "a list instead of keys", "- 1\n- 2\n", ConfigError,
+               "mapping of keys", "a list"),
+    _task_case("task-root-scalar", "a bare word instead of keys", "hello\n",
+               ConfigError, "mapping of keys", "'hello'"),
+    # --- keys
+    _task_case("task-unknown-key", "unknown top-level key", LINE + "colour: red\n",
+               ConfigError, "colour", "unknown"),
+    _task_case("task-unknown-line-key", "unknown key inside path.line",
+               _line(end="[2.6, -0.5, -0.8], via: [1, 2, 3]"), ConfigError, "via"),
+    _task_case("task-unknown-path-kind", "unknown kind of path",
+               "path: {circle: {start: [2.0, 0.5, -0.6]}}\n", ConfigError, "circle"),
+    _task_case("task-duplicate-key", "a key given twice",
+               LINE + "elbow_sign: 1\nelbow_sign: -1\n", ConfigError, "elbow_sign",
+               "twice", "line 4"),
+    _task_case("task-no-path", "no path", "path: {}\n", ConfigError, "exactly one",
+               "none"),
+    _task_case("task-two-paths", "two kinds of path at once",
+               "path:\n  line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}\n"
+               "  spline: {waypoints: [[2.0, 0.0, 0.0], [2.5, 0.0, 0.0]]}\n",
+               ConfigError, "exactly one", "'line', 'spline'"),
+    # --- wrong types
+    _task_case("task-point-is-word", "a word for a point", _line(start="abc"),
+               ConfigError, "path.line.start", "expected a list", "'abc'"),
+    _task_case("task-coordinate-is-word", "a word for a coordinate",
+               _line(start="[2.0, x, -0.6]"), ConfigError, "path.line.start[1]",
+               "expected a number", "'x'"),
+    _task_case("task-point-two-numbers", "a point of 2 numbers",
+               _line(start="[2.0, 0.5]"), ConfigError, "path.line.start", "3 numbers"),
+    _task_case("task-elbow-word", "elbow_sign a word", LINE + "elbow_sign: up\n",
+               ConfigError, "elbow_sign", "expected an integer", "'up'"),
+    _task_case("task-elbow-fraction", "elbow_sign 1.5", LINE + "elbow_sign: 1.5\n",
+               ConfigError, "elbow_sign", "expected an integer", "'1.5'"),
+    _task_case("task-elbow-zero", "elbow_sign 0", LINE + "elbow_sign: 0\n",
+               ConfigError, "elbow_sign must be +1 or -1", "got 0"),
+    _task_case("task-limit-word", "a word for a limit",
+               LINE + "limits: {jet_force_N: lots}\n", ConfigError,
+               "limits.jet_force_N", "expected a number", "'lots'"),
+    # --- NaN and infinity
+    _task_case("task-nan-start", "NaN in a line's start",
+               _line(start="[.nan, 0.5, -0.6]"), ConfigError, "path.line.start",
+               "finite", "nan"),
+    _task_case("task-inf-end", "infinity in a line's end",
+               _line(end="[.inf, -0.5, -0.8]"), ConfigError, "path.line.end", "finite",
+               "inf"),
+    _task_case("task-nan-waypoint", "NaN in a waypoint",
+               _spline("[[2.0, 0.5, -0.6], [2.3, .nan, -0.7], [2.6, -0.5, -0.8]]"),
+               ConfigError, "path.spline.waypoints", "finite"),
+    _task_case("task-nan-joint-waypoint", "NaN in a joint waypoint",
+               "path: {joint_spline: {waypoints: [[0.1, 0.2, .nan], [0.3, 0.4, 0.5]]}}\n",
+               ConfigError, "path.joint_spline.waypoints", "finite"),
+    _task_case("task-nan-jet-limit", "NaN jet limit",
+               LINE + "limits: {jet_force_N: .nan}\n", ConfigError,
+               "limits.jet_force_N", "positive", "nan"),
+    _task_case("task-inf-motor-limit", "infinite motor limit",
+               LINE + "limits: {motor_torque_Nm: .inf}\n", ConfigError,
+               "limits.motor_torque_Nm", "positive", "inf"),
+    _task_case("task-nan-start-speed", "NaN start speed", LINE + "start_speed: .nan\n",
+               ConfigError, "start_speed", "nan"),
+    _task_case("task-inf-end-speed", "infinite end speed", LINE + "end_speed: .inf\n",
+               ConfigError, "end_speed", "inf"),
+    # --- negative or zero limits
+    _task_case("task-zero-jet-limit", "jet limit 0", LINE + "limits: {jet_force_N: 0}\n",
+               ConfigError, "limits.jet_force_N", "positive", "0"),
+    _task_case("task-negative-motor-limit", "motor limit -3",
+               LINE + "limits: {motor_torque_Nm: -3}\n", ConfigError,
+               "limits.motor_torque_Nm", "positive", "-3"),
+    _task_case("task-negative-speed", "end speed -0.1", LINE + "end_speed: -0.1\n",
+               ConfigError, "end_speed", ">= 0", "-0.1"),
+    # --- empty, one-point, zero-length paths, repeated waypoints
+    _task_case("task-zero-length-line", "line with start = end",
+               _line(end="[2.0, 0.5, -0.6]"), ConfigError, "path.line", "zero length"),
+    _task_case("task-sub-nanometre-line", "line of 1e-10 m",
+               _line(end="[2.0000000001, 0.5, -0.6]"), ConfigError, "zero length"),
+    _task_case("task-empty-spline", "spline with no waypoints", _spline("[]"),
+               ConfigError, "path.spline.waypoints", "at least 2 points", "got 0"),
+    _task_case("task-one-point-spline", "spline of one waypoint",
+               _spline("[[2.0, 0.5, -0.6]]"), ConfigError, "at least 2 points", "got 1"),
+    _task_case("task-repeated-waypoint", "a waypoint repeated",
+               _spline("[[2.0, 0.5, -0.6], [2.3, 0.0, -0.7], [2.3, 0.0, -0.7], "
+                       "[2.6, -0.5, -0.8]]"),
+               ConfigError, "waypoints 1 and 2", "repeat", "[2.3, 0.0, -0.7]"),
+    _task_case("task-ragged-waypoints", "waypoints of different sizes",
+               _spline("[[2.0, 0.5, -0.6], [2.3, 0.0], [2.6, -0.5, -0.8]]"),
+               ConfigError, "path.spline.waypoints", "3 numbers"),
+    _task_case("task-joint-spline-size", "joint waypoints of 2 angles for 3 joints",
+               "path: {joint_spline: {waypoints: [[0.1, 0.2], [0.3, 0.4]]}}\n",
+               ConfigError, "2 angles", "3 joints"),
+    _task_case("task-arc-no-angle", "arc without angle_rad", _arc(angle=""),
+               ConfigError, "path.arc.angle_rad", "missing"),
+    _task_case("task-arc-negative-angle", "arc angle -1", _arc(angle=", angle_rad: -1"),
+               ConfigError, "path.arc.angle_rad", "> 0", "-1"),
+    _task_case("task-arc-axis-tilted", "arc axis not normal to the radius",
+               _arc(axis="[0.0, 1.0, 0.0]"), ConfigError, "path.arc.axis", "normal"),
+    _task_case("task-arc-zero-axis", "arc axis of zero length",
+               _arc(axis="[0.0, 0.0, 0.0]"), ConfigError, "path.arc.axis", "zero length"),
+    _task_case("task-arc-zero-radius", "arc start at its centre",
+               _arc(start="[2.4, 0.0, 0.0]"), ConfigError, "zero radius"),
+    # --- the arm cannot follow the path
+    _task_case("task-unreachable-line", "line ending beyond reach",
+               _line(end="[4.6, -0.5, -0.8]"), UnreachableError, "out of reach", "S = ",
+               "p_BE"),
+    _task_case("task-unreachable-waypoint", "spline through a point beyond reach",
+               _spline("[[2.0, 0.5, -0.6], [3.8, 0.0, -0.7], [2.6, -0.5, -0.8]]"),
+               UnreachableError, "out of reach", "S = "),
+    _task_case("task-through-roll-axis", "line through the phi4 axis",
+               _line(start="[2.5, 0.3, 0.0]", end="[2.5, -0.3, 0.0]"), SingularityError,
+               "singularity at S = ", "phi4 axis"),
+    _task_case("task-stretched-arm", "arc with the arm stretched straight",
+               STRETCHED, SingularityError, "singularity at S = ", "stretched"),
+    # --- the grid
+    _task_case("task-grid-too-coarse", "5 grid points on a 1.2 m line", LINE,
+               ConfigError, "too coarse", "--grid-points", num_points=5),
+    _task_case("task-grid-too-coarse-arc", "200 grid points on 16 turns of an arc",
+               _arc(angle=", angle_rad: 100"), ConfigError, "too coarse",
+               "use at least"),
+    # --- the system it names
+    # (these load the system they name, so they take no robot)
+    Case("task-system-missing", "task file", "system file not there",
+         lambda c: LoadTask(c.write(LINE + "system: nowhere.yaml\n"), GRID),
+         ConfigError, ("task.yaml", "nowhere.yaml", "no such file")),
+    Case("task-system-unknown-package", "task file", "system URL of an unknown package",
+         lambda c: LoadTask(c.write(LINE + "system: package://nopkg/system.yaml\n"), GRID),
+         ConfigError, ("task.yaml", "cannot resolve", "nopkg")),
+    # --- speeds the limits do not allow
+    Case("task-start-above-limit-curve", "task file", "start speed above the Limit Curve",
+         lambda c: PlanBdg(c.task(LINE + "start_speed: 100\n")), InfeasibleError,
+         ("start speed 100", "above the Limit Curve")),
+    Case("task-end-above-limit-curve-convex", "task file",
+         "end speed above the Limit Curve (convex planner)",
+         lambda c: PlanConvex(c.task(LINE + "end_speed: 50\n")), InfeasibleError,
+         ("end speed 50", "above the Limit Curve")),
+]
+
+
+def _all_jets_at_cm(c):
+    """Six jets through the spacecraft's centre of mass: no moments at all."""
+    text = re.sub(r"p_BJ: \[[^]]*\]", "p_BJ: [0.0, 0.0, 0.0]", PAPER_SYSTEM.read_text())
+    return c.system(text)
+
+
+SYSTEM_CASES = [
+    _system_case("system-duplicate-key", "a key given twice",
+                 "base_body: spacecraft\n", "base_body: spacecraft\nbase_body: arm\n",
+                 ConfigError, "base_body", "twice"),
+    _system_case("system-jet-point-nan", "NaN in a jet's point",
+                 "p_BJ: [0.0, 0.4, 0.0]", "p_BJ: [.nan, 0.4, 0.0]", ConfigError,
+                 "jets[0].p_BJ", "finite"),
+    _system_case("system-jet-direction-inf", "infinity in a jet's direction",
+                 "direction_B: [0.0, 1.0, 0.0]", "direction_B: [0.0, .inf, 0.0]",
+                 ConfigError, "jets[2].direction_B", "finite"),
+    _system_case("system-jet-point-two-numbers", "a jet point of 2 numbers",
+                 "p_BJ: [0.0, 0.4, 0.0]", "p_BJ: [0.0, 0.4]", ConfigError,
+                 "jets[0].p_BJ", "3 numbers"),
+    _system_case("system-jet-force-word", "a word for a jet force",
+                 "min_force_N: -10.0", "min_force_N: ten", ConfigError,
+                 "jets[0].min_force_N", "expected a number", "'ten'"),
+    _system_case("system-jet-max-force-inf", "infinite jet force",
+                 "max_force_N: 10.0", "max_force_N: .inf", ConfigError,
+                 "jets[0].max_force_N", "not finite"),
+    _system_case("system-jet-one-sided", "jet with min force 0 (one-sided)",
+                 "min_force_N: -10.0", "min_force_N: 0.0", ConfigError,
+                 "jets[0].min_force_N", "negative"),
+    _system_case("system-five-jets", "five jets (cannot hold 6 wrench directions)",
+                 "  - {name: jet6, p_BJ: [1.25, 0.0, 0.0], direction_B: [0.0, 0.0, 1.0], "
+                 "min_force_N: -10.0, max_force_N: 10.0}\n", "", ConfigError,
+                 "5 jets", "rank", "cannot hold the base"),
+    Case("system-jets-through-one-point", "system file",
+         "all jets through the centre of mass", _all_jets_at_cm, ConfigError,
+         ("system.yaml", "span only 3", "cannot hold the base")),
+    _system_case("system-unknown-ik", "unknown inverse_kinematics",
+                 "inverse_kinematics: paper_closed_form", "inverse_kinematics: magic",
+                 ConfigError, "inverse_kinematics", "'magic'"),
+    _system_case("system-motor-unknown-joint", "motor for a joint not in the arm",
+                 "motors: []", "motors: [{joint: phi9, free_speed_rad_s: 5.0}]",
+                 ConfigError, "motors[0].joint", "'phi9'"),
+    _system_case("system-motor-zero-speed", "motor free speed 0",
+                 "motors: []", "motors: [{joint: phi5, free_speed_rad_s: 0.0}]",
+                 ConfigError, "motors[0].free_speed_rad_s", "positive"),
+    _system_case("system-motor-nan-speed", "motor free speed NaN",
+                 "motors: []", "motors: [{joint: phi5, free_speed_rad_s: .nan}]",
+                 ConfigError, "motors[0].free_speed_rad_s", "nan"),
+    _system_case("system-unknown-base", "base body not in the model",
+                 "base_body: spacecraft", "base_body: mothership", ConfigError,
+                 "base_body", "'mothership'"),
+    _system_case("system-unknown-end-effector", "end-effector frame not in the model",
+                 "end_effector_frame: end_effector", "end_effector_frame: gripper",
+                 ConfigError, "end_effector_frame", "'gripper'"),
+    Case("system-sdf-malformed", "system file", "model file that is not SDFormat",
+         lambda c: c.system(c.paper_system(
+             "package://spacebot/space_manipulator.sdf",
+             os.fspath(c.write("<sdf version='1.9'><model name='x'>", "robot.sdf")))),
+         ConfigError, ("robot.sdf", "cannot parse")),
+]
+
+
+def _other_model_problem(c):
+    other = load_system_config(PAPER_SYSTEM)
+    other.jets[4] = dataclasses.replace(other.jets[4], p_BJ=[-1.0, 0.0, 0.0])
+    path = LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8])
+    return MakePathProblem(MakeSpaceRobot(other), path, 50)
+
+
+def _truncated_plan(c):
+    path = c.saved_plan()
+    path.write_bytes(path.read_bytes()[:300])
+    return path
+
+
+def _plan_without_arrays(c):
+    path = c.tmp / "plan.npz"
+    np.savez(path, colour=np.arange(3))
+    return path
+
+
+API_CASES = [
+    Case("api-line-word", "API", "LinePath('abc', ...)",
+         lambda c: LinePath("abc", [2.6, -0.5, -0.8]), ConfigError,
+         ("path.line.start", "3 numbers", "'abc'")),
+    Case("api-line-dict", "API", "LinePath({...}, ...)",
+         lambda c: LinePath({"x": 2.0}, [2.6, -0.5, -0.8]), ConfigError,
+         ("path.line.start", "3 numbers")),
+    Case("api-spline-ragged", "API", "SplinePath with waypoints of 3 and 2 numbers",
+         lambda c: SplinePath([[2.0, 0.5, -0.6], [2.3, 0.0]]), ConfigError,
+         ("path.spline.waypoints", "3 numbers")),
+    Case("api-path-not-a-path", "API", "MakePathProblem with a list for the path",
+         lambda c: MakePathProblem(c.robot, [[2.0, 0.5, -0.6]], 50), ConfigError,
+         ("spacebot.paths.Path", "list")),
+    Case("api-grid-one-point", "API", "num_points = 1",
+         lambda c: c.line_problem(1), ConfigError, ("grid points", ">= 2", "1")),
+    Case("api-grid-fraction", "API", "num_points = 2.5",
+         lambda c: c.line_problem(2.5), ConfigError, ("grid points", "2.5")),
+    Case("api-grid-too-coarse", "API", "num_points = 3 on a 1.2 m line",
+         lambda c: c.line_problem(3), ConfigError, ("too coarse", "grid points")),
+    Case("api-elbow-two", "API", "elbow_sign = 2",
+         lambda c: c.line_problem(elbow_sign=2), ConfigError, ("elbow_sign", "2")),
+    Case("api-start-speed-nan", "API", "start_speed = NaN",
+         lambda c: c.line_problem(start_speed=float("nan")), ConfigError,
+         ("start_speed", "nan")),
+    Case("api-start-speed-negative", "API", "start_speed = -1",
+         lambda c: c.line_problem(start_speed=-1.0), ConfigError,
+         ("start_speed", ">= 0", "-1")),
+    Case("api-singularity-tolerance", "API", "singularity_tolerance = -1",
+         lambda c: c.line_problem(singularity_tolerance=-1.0), ConfigError,
+         ("singularity_tolerance", "> 0")),
+    Case("api-jet-limit-zero", "API", "jet_force_N = 0",
+         lambda c: c.line_problem(jet_force_N=0.0), ConfigError,
+         ("jet_force_N", "positive")),
+    Case("api-with-limits-nan", "API", "WithLimits(motor_torque_Nm=NaN)",
+         lambda c: c.line_problem().WithLimits(motor_torque_Nm=float("nan")),
+         ConfigError, ("motor_torque_Nm", "nan")),
+    Case("api-unknown-method", "API", "PlanPath(problem, 'rrt')",
+         lambda c: PlanPath(c.line_problem(), "rrt"), ConfigError,
+         ("unknown method", "'rrt'")),
+    Case("api-unknown-solver", "API", "PlanConvex(problem, solver='Nope')",
+         lambda c: PlanConvex(c.line_problem(), solver="Nope"), ConfigError,
+         ("unknown solver", "'Nope'")),
+    Case("api-convex-grid-too-fine", "API",
+         "PlanPath(..., 'convex') on a 1 mm line with 1000 grid points",
+         lambda c: PlanPath(MakePathProblem(
+             c.robot, LinePath([2.0, 0.5, -0.6], [2.001, 0.5, -0.6]), 1000), "convex"),
+         ConfigError, ("too fine", "convex", "--method bdg")),
+    Case("api-conventional-moving-ends", "API", "conventional plan with a start speed",
+         lambda c: PlanConventional(c.line_problem(start_speed=0.1)), ConfigError,
+         ("starts and ends at rest",)),
+    Case("api-plan-load-missing", "API", "Plan.Load of a missing file",
+         lambda c: Plan.Load(c.tmp / "nowhere.npz"), ConfigError,
+         ("nowhere.npz", "no such file")),
+    Case("api-plan-load-not-npz", "API", "Plan.Load of a text file",
+         lambda c: Plan.Load(c.write("not a plan", "plan.npz")), ConfigError,
+         ("plan.npz", "not a spacebot plan", "not an .npz archive")),
+    Case("api-plan-load-truncated", "API", "Plan.Load of a half-written file",
+         lambda c: Plan.Load(_truncated_plan(c)), ConfigError,
+         ("plan.npz", "not a spacebot plan", "cut short")),
+    Case("api-plan-load-other-arrays", "API", "Plan.Load of an .npz of other arrays",
+         lambda c: Plan.Load(_plan_without_arrays(c)), ConfigError,
+         ("plan.npz", "not a spacebot plan", "s is not a file")),
+    Case("api-plan-load-other-grid", "API", "Plan.Load onto a problem of another grid",
+         lambda c: Plan.Load(c.saved_plan(), c.line_problem(60)), ConfigError,
+         ("plan.npz", "grid does not match")),
+    Case("api-plan-load-other-model", "API", "Plan.Load onto a problem of another model",
+         lambda c: Plan.Load(c.saved_plan(), _other_model_problem(c)), ConfigError,
+         ("plan.npz", "another model")),
+    Case("api-simulate-no-problem", "API", "Simulate a plan loaded without its problem",
+         lambda c: Simulate(Plan.Load(c.saved_plan())), ConfigError,
+         ("no problem attached",)),
+    Case("api-save-into-folder", "API", "Plan.Save onto an existing folder",
+         lambda c: PlanBdg(c.line_problem()).Save(c.tmp), OutputError,
+         ("cannot write", "folder")),
+    Case("api-csv-under-a-file", "API", "SaveFeedforwardCsv below a file",
+         lambda c: PlanBdg(c.line_problem()).SaveFeedforwardCsv(
+             c.write("x", "file.txt") / "ff.csv"), OutputError,
+         ("cannot write", "file.txt is a file, not a folder")),
+]
+
+
+def _cli_task(c, text):
+    return os.fspath(c.write(text))
+
+
+CLI_CASES = [
+    Case("cli-no-command", "CLI", "no command", lambda c: [], USAGE,
+         ("required", "command")),
+    Case("cli-unknown-command", "CLI", "unknown command", lambda c: ["frobnicate"],
+         USAGE, ("invalid choice", "'frobnicate'")),
+    Case("cli-plan-no-task", "CLI", "plan without a task", lambda c: ["plan"],
+         USAGE, ("required", "task")),
+    Case("cli-plan-missing-file", "CLI", "plan of a missing file",
+         lambda c: ["plan", os.fspath(c.tmp / "nowhere.yaml")], ConfigError,
+         ("nowhere.yaml", "no such file")),
+    Case("cli-unknown-method", "CLI", "--method rrt",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--method", "rrt"], USAGE,
+         ("--method", "invalid choice", "'rrt'")),
+    Case("cli-grid-one", "CLI", "--grid-points 1",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--grid-points", "1"],
+         USAGE, ("--grid-points", ">= 2", "1")),
+    Case("cli-grid-word", "CLI", "--grid-points ten",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--grid-points", "ten"],
+         USAGE, ("--grid-points", "not an integer", "'ten'")),
+    Case("cli-grid-too-coarse", "CLI", "--grid-points 5 on the reference task",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--grid-points", "5"],
+         ConfigError, ("too coarse", "--grid-points")),
+    Case("cli-unknown-option", "CLI", "an unknown option",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--fast"], USAGE,
+         ("unrecognized arguments", "--fast")),
+    Case("cli-solver-without-convex", "CLI", "--solver with --method bdg",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--solver", "SCS"], ConfigError,
+         ("--solver", "convex")),
+    Case("cli-unknown-solver", "CLI", "--solver Nope",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--method", "convex", "--solver",
+                    "Nope", "--grid-points", "100"], ConfigError,
+         ("unknown solver", "'Nope'")),
+    Case("cli-unknown-variant", "CLI", "simulate --variant sideways",
+         lambda c: ["simulate", os.fspath(REFERENCE_TASK), "--variant", "sideways"],
+         USAGE, ("--variant", "invalid choice", "'sideways'")),
+    Case("cli-malformed-task", "CLI", "plan of malformed YAML (a multi-line message)",
+         lambda c: ["plan", _cli_task(c, "path: {line: [\n")], ConfigError,
+         ("task.yaml", "malformed YAML")),
+    Case("cli-unreachable", "CLI", "plan of a path beyond reach",
+         lambda c: ["plan", _cli_task(c, _line(end="[4.6, -0.5, -0.8]"))],
+         UnreachableError, ("task.yaml", "out of reach", "S = ")),
+    Case("cli-singular", "CLI", "plan of a path through the roll axis",
+         lambda c: ["plan", _cli_task(c, _line("[2.5, 0.3, 0.0]", "[2.5, -0.3, 0.0]"))],
+         SingularityError, ("task.yaml", "singularity", "phi4 axis")),
+    Case("cli-start-above-limit-curve", "CLI", "plan with a start speed of 100 m/s",
+         lambda c: ["plan", _cli_task(c, LINE + "start_speed: 100\n"), "--grid-points",
+                    "100"], InfeasibleError, ("start speed 100", "above the Limit Curve")),
+    Case("cli-save-onto-folder", "CLI", "plan --save onto a folder",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--grid-points", "100", "--save",
+                    os.fspath(c.tmp)], OutputError, ("cannot write", "folder")),
+    Case("cli-csv-below-a-file", "CLI", "plan --csv below a file",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--grid-points", "100", "--csv",
+                    os.fspath(c.write("x", "file.txt") / "ff.csv")], OutputError,
+         ("cannot write", "file.txt is a file, not a folder")),
+    Case("cli-reproduce-out-below-a-file", "CLI", "reproduce --out below a file",
+         lambda c: ["reproduce", "--out", os.fspath(c.write("x", "file.txt") / "out")],
+         OutputError, ("cannot create output folder", "file.txt is a file")),
+]
+
+CASES = TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES
+
+# Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
+TEST_MODEL_CASES = [
+    ("system file", "unknown key", "test_unknown_key"),
+    ("system file", "unknown key in a jet", "test_unknown_key_in_a_jet"),
+    ("system file", "no jets", "test_missing_jets"),
+    ("system file", "jet without max_force_N", "test_jet_without_max_force"),
+    ("system file", "jet max_force_N 0 or -1", "test_non_positive_max_force"),
+    ("system file", "jet direction of zero length", "test_zero_length_jet_direction"),
+    ("system file", "all jets along X_B (rank 3)", "test_jets_that_cannot_hold_the_base"),
+    ("system file", "malformed YAML", "test_malformed_yaml"),
+    ("model file", "SDFormat effort limit 0", "test_sdf_zero_effort_limit"),
+    ("model file", "SDFormat joint without effort limit", "test_sdf_missing_effort_limit"),
+    ("system file", "model file not there", "test_missing_model_file"),
+    ("system file", "arm joint not in the model", "test_unknown_arm_joint"),
+]
+
+# Rows of features being built beside this one; filled in when they land.
+PENDING_ROWS = [
+    ("size (CLI, API)", "sizing target that no limit can meet", "see size/check"),
+    ("size (CLI, API)", "sizing time not positive / not finite", "see size/check"),
+    ("check (CLI, API)", "motion file malformed or of another model", "see size/check"),
+]
+
+
+def run_case(case: Case, ctx: Context):
+    """Runs one case; returns (exception type name, message as printed).
+
+    API and file cases: the exception raised, which must be case.error.  CLI
+    cases: `spacebot.cli.main` must exit 2 with one stderr line and no
+    traceback; the line is the message (test_cli_type_matches_api checks that
+    it is the library exception's).  AssertionError when a case does not fail
+    as it must.
+    """
+    if case.is_cli:
+        argv = case.run(ctx)
+        err = io.StringIO()
+        out = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            try:
+                code = cli.main(argv)
+            except SystemExit as e:
+                code = e.code
+        text = err.getvalue()
+        assert code == 2, (code, text)
+        assert "Traceback" not in text, text
+        lines = text.strip().splitlines()
+        assert len(lines) == 1, text
+        name = "usage (argparse)" if case.error is USAGE else case.error.__name__
+        return name, lines[0]
+    with pytest.raises(case.error) as info:
+        case.run(ctx)
+    return type(info.value).__name__, str(info.value)
+
+
+@pytest.fixture()
+def ctx(tmp_path, robot):
+    return Context(tmp_path, robot)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_bad_input(case, ctx):
+    name, message = run_case(case, ctx)
+    assert message.strip()
+    for fragment in case.fragments:
+        assert fragment in message, f"{fragment!r} not in {message!r}"
+    # An exception type per kind of problem, and the kinds do not overlap.
+    if not case.is_cli:
+        assert name == case.error.__name__, name
+
+
+def test_cli_type_matches_api(ctx):
+    """The CLI prints the message of the library's exception: the same text as
+    the API raises (for a case of each kind)."""
+    for text, error in ((LINE + "start_speed: 100\n", InfeasibleError),
+                        (_line(end="[4.6, -0.5, -0.8]"), UnreachableError)):
+        path = ctx.write(text)
+        with pytest.raises(error) as info:
+            PlanBdg(LoadTask(path, 100))
+        _, line = run_case(
+            Case("x", "CLI", "", lambda c: ["plan", os.fspath(path), "--grid-points",
+                                            "100"], error, ()), ctx)
+        assert line == f"spacebot: error: {' '.join(str(info.value).split())}"
+
+
+def test_catalogue_ids_unique_and_documented():
+    ids = [c.id for c in CASES]
+    assert len(ids) == len(set(ids))
+    docs = Path(__file__).resolve().parents[1] / "docs" / "errors.md"
+    text = docs.read_text()
+    missing = [i for i in ids if f"`{i}`" not in text]
+    assert not missing, f"docs/errors.md lacks {missing}: run docs/make_errors_table.py"
+    for _, _, test in TEST_MODEL_CASES:
+        assert test in text
+
+
+def test_the_catalogue_is_large_and_covers_every_kind():
+    kinds = {c.error for c in CASES} - {USAGE}
+    assert {ConfigError, UnreachableError, SingularityError, InfeasibleError,
+            OutputError} <= kinds
+    assert len(CASES) + len(TEST_MODEL_CASES) >= 100
