@@ -26,5 +26,11 @@ class InfeasibleError(SpacebotError):
     """The limits do not allow the requested motion (path, time or sizing)."""
 
 
+class PlannerError(SpacebotError):
+    """A planner could not find a plan it can vouch for (a numerical failure
+    on this path and grid, not a property of the task); another method or grid
+    may succeed."""
+
+
 class OutputError(SpacebotError, OSError):
     """A file that spacebot was asked to write cannot be written."""

@@ -1,8 +1,40 @@
-"""Shared fixtures of the spacebot tests."""
+"""Shared fixtures of the spacebot tests, and the hypothesis profiles.
+
+Profiles (tests/test_properties.py): "ci" is what `make test` runs -- a fixed
+seed (derandomized) and a small example budget; "long" is the on-demand run
+(`make test-long`).  Choose with the environment variable HYPOTHESIS_PROFILE.
+"""
+
+import os
 
 import pytest
+from hypothesis import HealthCheck, Phase, settings
 
 from spacebot.model import MakeSpaceRobot
+
+# No "explain" phase: it re-runs a failing example hundreds of times (minutes of
+# planning); the failing example and its notes are printed all the same.
+_PHASES = [Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink]
+
+settings.register_profile(
+    "ci",
+    max_examples=40,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+    phases=_PHASES,
+)
+settings.register_profile(
+    "long",
+    max_examples=200,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+    phases=_PHASES,
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(scope="session")

@@ -43,7 +43,7 @@ import time
 import numpy as np
 
 from spacebot.dynamics import IntervalConstraints
-from spacebot.errors import InfeasibleError
+from spacebot.errors import InfeasibleError, PlannerError
 from spacebot.planning.limit_curve import (
     AccelerationBounds,
     CalcBoundCoefficients,
@@ -56,6 +56,8 @@ _logger = logging.getLogger(__name__)
 
 # Relative slack for "on or below the Limit Curve" in the floating-point steps.
 _CURVE_SLACK = 1e-9
+# Relative excess of a limit above which a finished plan is refused.
+_LIMIT_SLACK = 1e-7
 
 
 class _Integrator:
@@ -266,5 +268,15 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
             "limit_curve": it.curve,
         },
     )
+    # Post-condition: never hand out a plan that breaks a limit (seen where two
+    # neighbouring Limit Curve points are joined by no integrated curve).
+    use = plan.LimitUse()
+    if use.max() > 1.0 + _LIMIT_SLACK:
+        k, i = np.unravel_index(int(np.argmax(use)), use.shape)
+        raise PlannerError(
+            f"the switching-point plan would break {plan.limit_names[i]} by "
+            f"{100 * (use[k, i] - 1):.3g} % at S = {it.s[k]:.6g}; try --method convex "
+            "or another number of grid points"
+        )
     _logger.info("bdg: %.6g s in %.3g s of planning", plan.duration, elapsed)
     return plan

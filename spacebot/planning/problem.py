@@ -60,7 +60,9 @@ def CheckGridResolution(
     k = int(np.argmax(step))
     if step[k] > max_joint_step_rad:
         n = len(q)
-        needed = int(math.ceil((n - 1) * step[k] / max_joint_step_rad)) + 1
+        # 10 % above the linear estimate: the largest step of a finer grid
+        # samples the peak joint rate differently.
+        needed = int(math.ceil(1.1 * (n - 1) * step[k] / max_joint_step_rad)) + 1
         raise ConfigError(
             f"the grid is too coarse for the path: the joints move {step[k]:.3g} rad "
             f"between grid points at S = {kinematics.s[k]:.6g}..{kinematics.s[k + 1]:.6g}"
