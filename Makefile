@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
 
-.PHONY: setup test test-fast notebooks reproduce bench lint clean
+.PHONY: setup test test-fast test-long notebooks reproduce bench lint clean
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -16,15 +16,22 @@ $(STAMP): requirements.txt pyproject.toml
 
 setup: $(STAMP)
 
-## Every test: the library's, then every notebook under nbval.
+## Every test: the library's, then every notebook under nbval.  The property
+## tests run hypothesis's "ci" profile (fixed seed, small budget) and print how
+## many examples they ran.
 test: $(STAMP)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q tests --hypothesis-show-statistics
 	@if ls notebooks/*.ipynb >/dev/null 2>&1; then \
 	  $(PY) -m pytest -q --nbval-lax --nbval-current-env notebooks; \
 	fi
 
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -x tests
+
+## The property tests with a long budget (random seed, 200 examples a test).
+test-long: $(STAMP)
+	HYPOTHESIS_PROFILE=long $(PY) -m pytest -q -rxX tests/test_properties.py \
+	  --hypothesis-show-statistics
 
 ## Re-execute the notebooks in place (so the committed ones show results).
 notebooks: $(STAMP)
