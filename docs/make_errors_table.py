@@ -74,6 +74,9 @@ def main() -> int:
         "| `SingularityError` | the path passes through (or within the tolerance of) a "
         "kinematic singularity |",
         "| `InfeasibleError` | the limits do not allow the requested motion |",
+        "| `PlannerError` | a planner cannot vouch for its plan on this path and grid "
+        "(the switching-point planner refuses a plan that would break a limit; "
+        "see `tests/test_planning_edges.py`); another method or grid may succeed |",
         "| `OutputError` (an `OSError`) | a file spacebot was asked to write cannot be "
         "written |",
         "",
