@@ -204,9 +204,9 @@ def _compose(filename: Path):
 
 
 def _type_problem(schema, node, where: str = "") -> Optional[str]:
-    """The first value in the YAML node tree whose type does not fit schema, as
-    "key: expected ..., got ..." (None when every value fits).  Used to name
-    the key when Drake's reader refuses a value without saying which."""
+    """The first key unknown to schema, or value whose type does not fit it, in
+    the YAML node tree, as "key: expected ..., got ..." (None when all fit).
+    Used to name the key when Drake's reader refuses without saying where."""
     import typing
 
     import yaml
@@ -222,11 +222,15 @@ def _type_problem(schema, node, where: str = "") -> Optional[str]:
             return f"{where or 'the file'}: expected a mapping of keys, got {node.value!r}"
         hints = typing.get_type_hints(schema)
         for key, value in node.value:
-            if key.value in hints:
-                name = f"{where}.{key.value}" if where else key.value
-                problem = _type_problem(hints[key.value], value, name)
-                if problem:
-                    return problem
+            if key.value not in hints:
+                return (
+                    f"{where or 'top level'}: unknown key {key.value!r} (known: "
+                    f"{', '.join(hints)})"
+                )
+            name = f"{where}.{key.value}" if where else key.value
+            problem = _type_problem(hints[key.value], value, name)
+            if problem:
+                return problem
         return None
     if origin is list:
         if not isinstance(node, yaml.SequenceNode):
