@@ -15,7 +15,7 @@ import re
 import numpy as np
 import pytest
 
-from spacebot.errors import ConfigError, InfeasibleError, PlannerError, SingularityError
+from spacebot.errors import ConfigError, InfeasibleError, SingularityError
 from spacebot.paths import LinePath, SplinePath
 from spacebot.planning import (
     CONVEX_MIN_SPACING,
@@ -162,7 +162,9 @@ def test_very_fine_grid(robot, reference):
 # Found by tests/test_properties.py: two neighbouring Limit Curve points that
 # no integrated curve joins (the curve must decelerate at S = 0.786 and cannot
 # reach the next point); the switching-point profile used to break jet1 by 14 %
-# there.  It must now refuse (PlannerError) or return a plan within the limits.
+# there.  The sweeps now repair those steps: a plan within every limit, flagged
+# as possibly not optimal (3.7 % slower than convex at N = 337, 1.4 % at 674,
+# 4e-5 at 1348: a falling step map near S = 0.787).
 UNJOINED = dict(
     waypoints=[[2.3776, 0.4034, -0.259], [2.0403, 0.0, -0.8415],
                [2.4305, 0.2944, -0.2179]],
@@ -178,24 +180,36 @@ def test_bdg_never_returns_a_plan_that_breaks_a_limit(robot):
     )
     convex = PlanConvex(problem)
     assert convex.LimitUse().max() <= 1 + 1e-6
-    try:
-        bdg = PlanBdg(problem)
-    except PlannerError as e:
-        assert "jet1" in str(e) and "--method convex" in str(e)
-        print("bdg refuses:", e, f"; convex {convex.duration:.6f} s")
-    else:
-        assert bdg.LimitUse().max() <= 1 + 1e-7
-        assert bdg.duration == pytest.approx(convex.duration, rel=5e-3)
+    bdg = PlanBdg(problem)
+    assert bdg.info["repaired_steps"] > 0 and "repaired by sweeps" in bdg.status
+    assert bdg.status.startswith("within every limit, possibly not optimal")
+    assert bdg.LimitUse().max() <= 1 + 1e-7
+    assert convex.duration * (1 - 1e-6) <= bdg.duration < convex.duration * 1.05
+    finer = MakePathProblem(
+        robot, SplinePath(c["waypoints"]), 4 * c["num_points"], c["elbow_sign"],
+        jet_force_N=c["jet_force_N"], motor_torque_Nm=c["motor_torque_Nm"],
+    )
+    assert PlanBdg(finer).duration == pytest.approx(PlanConvex(finer).duration, rel=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="known: the switching-point profile dips "
-                   "below the optimum just after the switching point at S = 0.5616 "
-                   "(0.021 m/s where the convex plan, within every limit, has 0.050); "
-                   "0.7 % slow at N = 260, 0.06 % at 520, 0.01 % at 1040")
-def test_bdg_suboptimal_near_a_switching_point(robot):
+def test_bdg_warns_where_the_grid_is_coarse_for_a_falling_step(robot):
+    """Near S = 0.56 of this path the max-S'' step map x -> x + 2 ds S''_max(x)
+    falls as x rises (a strongly speed-bound limit, 1 + 2 ds c2 < 0), so a
+    lower S'_k reaches a higher S'_{k+1} and the switching-point curves, which
+    leave the Limit Curve, miss the grid's optimum.  The plan says so in its
+    status, stays within every limit, and the gap to the convex optimum (same
+    grid) shrinks with the grid: measured 0.75 %, 0.056 %, 0.0125 % at N =
+    260, 520, 1040, about a factor 4 or more per halving of ds."""
     path = SplinePath([[2.8164, 0.0, -0.7191], [2.2737, 0.1482, -0.7191],
                        [2.7737, 0.1482, -0.7191]])
-    problem = MakePathProblem(robot, path, 260, 1, jet_force_N=2.0, motor_torque_Nm=2.0)
-    bdg, convex = PlanBdg(problem), PlanConvex(problem)
-    assert convex.LimitUse().max() <= 1 + 1e-6
-    assert bdg.duration == pytest.approx(convex.duration, rel=5e-3)
+    gaps = []
+    for n in (260, 520, 1040):
+        problem = MakePathProblem(robot, path, n, 1, jet_force_N=2.0, motor_torque_Nm=2.0)
+        bdg, convex = PlanBdg(problem), PlanConvex(problem)
+        assert convex.LimitUse().max() <= 1 + 1e-6
+        assert bdg.LimitUse().max() <= 1 + 1e-7
+        assert bdg.status.startswith("within every limit, possibly not optimal")
+        assert 0.55 < bdg.info["non_monotone_at"] < 0.58
+        gaps.append(bdg.duration / convex.duration - 1)
+    assert gaps[0] < 1e-2 and gaps[1] < gaps[0] / 4 and gaps[2] < gaps[1] / 4
+    assert gaps[2] < 2e-4

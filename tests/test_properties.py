@@ -128,9 +128,9 @@ def _make_path(shoulder, drawn):
     return path
 
 
-def _problem(robot, path, elbow_sign, **kwargs):
+def _problem(robot, path, elbow_sign, num_points=None, **kwargs):
     """The problem on a grid fine enough for the path (refined if refused)."""
-    n = int(150 * path.length) + 100
+    n = int(150 * path.length) + 100 if num_points is None else num_points
     try:
         return MakePathProblem(robot, path, n, elbow_sign, **kwargs)
     except ConfigError as e:
@@ -226,21 +226,33 @@ def test_every_plan_keeps_every_limit_under_the_limit_curve(robot, shoulder, **d
         assert conventional.duration >= min(p.duration for p in plans) * (1 - 1e-6)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known: the switching-point plan can be up to ~0.7 % slower than the "
-    "convex one (which keeps every limit) near a switching point on coarse grids; "
-    "see tests/test_planning_edges.py::test_bdg_suboptimal_near_a_switching_point",
-)
-# No shrinking: a known failure is reported as found (shrinking re-plans
-# hundreds of times).
+# No shrinking: a failure is reported as found (shrinking re-plans hundreds of
+# times).
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @planning_cases
 def test_switching_point_and_convex_planners_agree(robot, shoulder, **drawn):
-    _, _, bdg, convex = _plan_both(robot, shoulder, **drawn)
+    """Within 0.5 %; where the switching-point plan warns that it is possibly
+    not optimal on its grid (a falling step map, or steps its curves did not
+    join: see test_planning_edges), never faster than the convex optimum and
+    within 0.5 % on a grid four times finer."""
+    problem, _, bdg, convex = _plan_both(robot, shoulder, **drawn)
     if bdg is None or convex is None:
         return
     gap = convex.duration / bdg.duration - 1.0
+    if bdg.info["possibly_suboptimal"]:
+        event("bdg warned: possibly not optimal on this grid")
+        assert gap <= 1e-5  # the convex plan carries ~1e-6 of solver tolerance
+        if abs(gap) > AGREEMENT:
+            event("refined 4x")
+            path = bdg.problem.path
+            finer = _problem(robot, path, problem.elbow_sign,
+                             jet_force_N=drawn["jet_force_N"],
+                             motor_torque_Nm=drawn["motor_torque_Nm"],
+                             num_points=4 * problem.dynamics.num_points)
+            finer = dataclasses.replace(finer, start_speed=problem.start_speed,
+                                        end_speed=problem.end_speed)
+            bdg, convex = PlanBdg(finer), PlanConvex(finer)
+            gap = convex.duration / bdg.duration - 1.0
     event("agree to 0.01 %" if abs(gap) <= 1e-4 else
           "convex faster by > 0.01 %" if gap < 0 else "bdg faster by > 0.01 %")
     assert abs(gap) <= AGREEMENT

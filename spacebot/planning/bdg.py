@@ -74,6 +74,7 @@ class _Integrator:
         self.N = len(dyn.s)
         self.K = dyn.m.shape[1]
         self.velocity_dependent = dyn.velocity_dependent
+        self.dyn = dyn
         # Right-end rows: their speed term belongs to S'_{k+1}, not S'_k.
         right_end = np.zeros(2 * self.K, dtype=bool)
         right_end[self.K:] = True
@@ -134,14 +135,8 @@ class _Integrator:
         y = np.full(self.N, np.nan)
         y[k0] = y0
         for k in range(k0, self.N - 1):
-            a = self.amax(k, y[k])
+            a = self.amax_exact(k, y[k])
             x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
-            # Fixed point for the right-end limits' speed S'_{k+1}.
-            for _ in range(8):
-                if not np.isfinite(x_next) or x_next < 0:
-                    break
-                a = self.amax(k, y[k], math.sqrt(x_next))
-                x_next = y[k] ** 2 + 2.0 * self.ds[k] * a
             if not np.isfinite(x_next) or x_next < 0:
                 break  # stops: cannot move on (or no upper bound)
             y_next = math.sqrt(x_next)
@@ -149,6 +144,171 @@ class _Integrator:
                 break  # hits the Limit Curve
             y[k + 1] = min(y_next, self.ym[k + 1])
         return y
+
+    def amax_exact(self, k, y):
+        """S''_max on interval k from S'_k = y, with the right-end limits'
+        speed term at S'_{k+1} = u = sqrt(y^2 + 2 ds a) solved exactly.
+
+        A right-end row reads a <= C + c1 u with C = c0 + c2 y^2 and c1 <= 0
+        (capability falls with speed): its left side rises and its right side
+        falls with a, so the row allows a up to the crossing, where
+        u^2 - 2 ds c1 u - (y^2 + 2 ds C) = 0, the positive root
+        u = ds c1 + sqrt((ds c1)^2 + y^2 + 2 ds C); no a at all when
+        y^2 + 2 ds C < 0 (even stopping, u = 0, breaks it).
+        """
+        up = self.coeffs.upper[k]
+        K, ds, yy = self.K, self.ds[k], y * y
+        with np.errstate(invalid="ignore", over="ignore"):
+            left = up[:K, 0] + up[:K, 1] * y + up[:K, 2] * yy
+            C = up[K:, 0] + up[K:, 2] * yy
+            c1 = up[K:, 1]
+            reach = yy + 2.0 * ds * C
+            u = ds * c1 + np.sqrt(np.maximum((ds * c1) ** 2 + reach, 0.0))
+            right = np.where(reach >= 0, (u * u - yy) / (2.0 * ds), -np.inf)
+            right = np.where(np.isnan(right), np.where(np.isnan(C), np.inf, C), right)
+        return float(min(np.min(left), np.min(right)))
+
+    def forward_step(self, k, y):
+        """S'_{k+1} of the max-S'' step from S'_k = y (inf: no upper bound;
+        nan: the step cannot reach k + 1)."""
+        if self.velocity_dependent:
+            a = self.amax_exact(k, y)
+        else:
+            with np.errstate(invalid="ignore"):
+                a = float((self.up0[k] + self.up2[k] * (y * y)).min())
+        x_next = y * y + 2.0 * self.ds[k] * a
+        if x_next == math.inf:
+            return math.inf
+        return math.sqrt(x_next) if x_next >= 0 else math.nan
+
+    def backward_step(self, k, y_next):
+        """The largest S'_k from which a feasible step reaches S'_{k+1} =
+        y_next, capped at the Limit Curve (-1: none)."""
+        if not self.velocity_dependent and self.bw_affine[k]:
+            step = self._backward_step_affine(k, y_next)
+        else:
+            step = self._backward_step(k, y_next)
+        if step is None:  # every S'_k up to the Limit Curve reaches y_next
+            return self.ym[k]
+        return step
+
+    def Sweep(self, upper, start, end, max_rounds: int = 50):
+        """`_sweep`, repeated with the upper bound lowered where a step still
+        breaks a limit: with torque-speed lines the Limit Curve takes the
+        right-end limits' speed term at S'_k, not S'_{k+1}, so it can lie a
+        hair (O(ds)) above the speeds that allow any step."""
+        upper = np.minimum(np.asarray(upper, dtype=float), self.ym)
+        for _ in range(max_rounds):
+            y, stalled = self._sweep(upper, start, end)
+            bad = self.BrokenSteps(y)
+            if bad.size == 0 and not stalled:
+                break
+            for k in bad:
+                upper[k] = min(y[k], self.backward_step(k, y[k + 1])) * (1 - 1e-12)
+        return y
+
+    def _highest_moving_speed(self, k, y_high):
+        """The largest S'_k <= y_high from which the max-S'' step still reaches
+        k + 1 (where the step map falls as S' rises, a lower speed gets
+        further), by bisection; raises InfeasibleError if not even rest does."""
+        if not self.forward_step(k, 0.0) >= 0:
+            raise InfeasibleError(
+                f"the path cannot be traversed: the motion stops before "
+                f"S = {self.s[k + 1]:.6g}"
+            )
+        lo, hi = 0.0, y_high
+        while hi - lo > 1e-13 * max(1.0, y_high):
+            mid = 0.5 * (lo + hi)
+            if self.forward_step(k, mid) >= 0:
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    def NonMonotoneTouches(self, y, rtol: float = 1e-9):
+        """The first S where y rides the Limit Curve and the binding forward
+        step map x -> x + 2 ds S''_max(x) decreases (1 + 2 ds c2 < 0 for the
+        binding bound): there a lower S'_k could reach a higher S'_{k+1},
+        which the switching-point curves cannot see.  None if nowhere."""
+        up = self.coeffs.upper[:-1]
+        yk = y[:-1]
+        on = np.isfinite(self.ym[:-1]) & (yk >= self.ym[:-1] * (1 - rtol)) & (yk > 0)
+        if not on.any():
+            return None
+        k = np.flatnonzero(on)
+        with np.errstate(invalid="ignore"):
+            bounds = up[k, :, 0] + up[k, :, 1] * yk[k, None] + up[k, :, 2] * (
+                yk[k, None] ** 2)
+        j = np.argmin(np.where(np.isnan(bounds), np.inf, bounds), axis=1)
+        slope = 1.0 + self.two_ds[k] * up[k, j, 2]
+        falling = k[slope < 0]
+        return float(self.s[falling[0]]) if falling.size else None
+
+    def BrokenSteps(self, y, rtol: float = 1e-12) -> np.ndarray:
+        """Intervals k whose step from S'_k = y[k] to y[k+1] breaks a limit at
+        either end by more than rtol of the limit."""
+        dyn = self.dyn
+        x = y * y
+        a = np.diff(x) / self.two_ds
+        bad = np.zeros(self.N - 1, dtype=bool)
+        for k0, speed in ((slice(0, -1), y[:-1]), (slice(1, None), y[1:])):
+            T = dyn.m[k0] * a[:, None] + dyn.b[k0] * x[k0][:, None]
+            lo = dyn.lower[k0] + dyn.lower_slope[k0] * speed[:, None]
+            hi = dyn.upper[k0] + dyn.upper_slope[k0] * speed[:, None]
+            scale = rtol * np.maximum(np.abs(hi), np.abs(lo))
+            with np.errstate(invalid="ignore"):
+                bad |= np.any((T > hi + scale) | (T < lo - scale), axis=1)
+        return np.flatnonzero(bad)
+
+    def _sweep(self, upper, start, end):
+        """The fastest profile under `upper` (N,), an upper bound on S': a
+        backward sweep keeps every point able to slow down to the next, a
+        forward sweep every point reachable from the one before (as TOPP-RA's
+        controllable and reachable sets, for this model's monotone steps).
+
+        Raises InfeasibleError when no profile under `upper` joins the start
+        speed to the end speed.  Returns (y, stalled): stalled is True when the
+        forward sweep had to lower a speed (and upper with it).
+        """
+        N = self.N
+        y = np.minimum(np.asarray(upper, dtype=float), self.ym)
+        y[-1] = end
+        for k in range(N - 2, -1, -1):
+            bound = self.backward_step(k, y[k + 1])
+            if bound < 0:
+                raise InfeasibleError(
+                    f"the path cannot be traversed: no speed at S = {self.s[k]:.6g} "
+                    f"can be brought to {y[k + 1]:.6g} m/s at S = {self.s[k + 1]:.6g}"
+                )
+            y[k] = min(y[k], bound)
+        if start > y[0] * (1 + _CURVE_SLACK) + 1e-12:
+            raise InfeasibleError(
+                f"the start speed {start:.6g} m/s cannot be slowed down in time: at "
+                f"most {y[0]:.6g} m/s can reach the end state"
+            )
+        y[0] = start
+        stalled = False
+        for k in range(N - 1):
+            reach = self.forward_step(k, y[k])
+            if not reach >= 0:
+                # Too fast to go on (a falling step map): slower here, and the
+                # next round's backward sweep makes the steps before fit.
+                if k == 0:
+                    raise InfeasibleError(
+                        f"the start speed {start:.6g} m/s is too fast to move on at "
+                        f"S = {self.s[0]:.6g}"
+                    )
+                y[k] = upper[k] = self._highest_moving_speed(k, y[k])
+                reach = self.forward_step(k, y[k])
+                stalled = True
+            y[k + 1] = min(y[k + 1], reach)
+        if end > y[-1] * (1 + _CURVE_SLACK) + 1e-12:
+            raise InfeasibleError(
+                f"the end speed {end:.6g} m/s cannot be reached: at most "
+                f"{y[-1]:.6g} m/s at the end"
+            )
+        y[-1] = end
+        return y, stalled
 
     def _forward_affine(self, k0, y0, stop_below_curve):
         y = np.full(self.N, np.nan)
@@ -332,8 +492,20 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
             )
         add_switch(k)
         seeded += 1
+    # The lowest of the curves bounds every feasible profile from above.  Where
+    # two neighbouring points are joined by no curve (a switching point whose
+    # own curves leave at once, an end speed no curve reaches, a torque-speed
+    # line's O(ds) offset of the Limit Curve) a step of it breaks a limit;
+    # then backward and forward sweeps under it make every step feasible.
     profile = np.minimum(profile, ym)
     profile[0], profile[-1] = problem.start_speed, problem.end_speed
+    repaired = it.BrokenSteps(profile).size
+    if repaired:
+        profile = it.Sweep(profile, problem.start_speed, problem.end_speed)
+    coarse = it.NonMonotoneTouches(profile)
+    # Repaired steps, or a falling step map on the Limit Curve: the curves may
+    # have cut below this grid's optimum (the convex planner finds it).
+    suspect = bool(repaired) or coarse is not None
     interior_zero = np.flatnonzero(profile[1:-1] <= 0)
     if interior_zero.size:
         k = int(interior_zero[0]) + 1
@@ -345,13 +517,25 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
     plan = Plan.FromSpeeds(
         problem, profile, method="bdg",
         status=(
-            f"optimal (switching points: {len(candidates)} found, {seeded} seeded)"
+            ("optimal" if not suspect else "within every limit, possibly not optimal")
+            + f" (switching points: {len(candidates)} found, {seeded} seeded"
+            + (f"; {repaired} steps repaired by sweeps, so the curves did not bound "
+               "the optimum there: refine the grid or use the convex planner"
+               if repaired else "")
+            + ")"
+            + (f"; warning: the grid is coarse for the step near S = {coarse:.6g} "
+               "(the max-S'' step falls as S' rises there), where the profile can be "
+               "slower than this grid's optimum: refine the grid or use the convex "
+               "planner" if coarse is not None else "")
         ),
         info={
             "plan_time_s": elapsed,
             "switching_points": [float(it.s[k]) for k in candidates],
             "seeded_switches": seeded,
             "limit_curve": it.curve,
+            "repaired_steps": int(repaired),
+            "non_monotone_at": coarse,
+            "possibly_suboptimal": suspect,
         },
     )
     # Post-condition: never hand out a plan that breaks a limit (seen where two
@@ -364,5 +548,7 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
             f"{100 * (use[k, i] - 1):.3g} % at S = {it.s[k]:.6g}; try --method convex "
             "or another number of grid points"
         )
+    if suspect:
+        _logger.warning("bdg: %s", plan.status)
     _logger.info("bdg: %.6g s in %.3g s of planning", plan.duration, elapsed)
     return plan
