@@ -107,8 +107,6 @@ def main() -> int:
             f"| `{test}` | {entry} | {_cell(bad)} | `ConfigError` | "
             f"see `tests/test_model.py::{test}` |"
         )
-    for entry, bad, note in cat.PENDING_ROWS:
-        lines.append(f"| — | {entry} | {_cell(bad)} | — | {note} |")
     lines.append("")
     from spacebot.io import atomic_write_text
 

@@ -108,7 +108,7 @@ def MakeSizingTasks(
         if not (math.isfinite(T) and T > 0):
             raise ConfigError(
                 f"task {problem.name!r}: the required time must be a positive number "
-                f"of seconds, got {T!r}"
+                f"of seconds, got {float(T)!r}"
             )
         nj = problem.dynamics.num_jets
         na = problem.dynamics.m.shape[1] - nj

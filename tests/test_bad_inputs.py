@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 
 from spacebot import cli
+from spacebot.check import LoadMotion
 from spacebot.errors import (
     ConfigError,
     InfeasibleError,
@@ -47,8 +48,9 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.problem import LoadTask
-from spacebot.schema import MODELS_DIR, load_system_config
+from spacebot.schema import MODELS_DIR, MassModelConfig, load_mass_model, load_system_config
 from spacebot.simulation import Simulate
+from spacebot.sizing import JET, LightestDesign, MakeSizingTasks, SizeLimit
 
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
 REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
@@ -522,7 +524,78 @@ CLI_CASES = [
          OutputError, ("cannot create output folder", "file.txt is a file")),
 ]
 
-CASES = TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES
+def _sizing(c, time_s=3.0):
+    return MakeSizingTasks([c.line_problem(200)], time_s)
+
+
+def _motion(c, text):
+    return LoadMotion(c.write(text, "motion.csv"), c.line_problem(200))
+
+
+LINE_TASK = MODELS_DIR / "tasks" / "line.yaml"
+
+SIZE_CHECK_CASES = [
+    Case("size-time-below-floor", "API", "required time below what unlimited jets allow",
+         lambda c: SizeLimit(_sizing(c, 0.5), JET), InfeasibleError,
+         ("required time 0.5 s", "no finite jet_force_N")),
+    Case("size-time-negative", "API", "required time -1 s",
+         lambda c: _sizing(c, -1.0), ConfigError, ("required time", "positive", "-1")),
+    Case("size-time-nan", "API", "required time NaN",
+         lambda c: _sizing(c, float("nan")), ConfigError, ("required time", "nan")),
+    Case("size-times-count", "API", "3 required times for 1 task",
+         lambda c: _sizing(c, [3.0, 4.0, 5.0]), ConfigError,
+         ("one required time", "1 tasks, 3 times")),
+    Case("size-empty-task-set", "API", "an empty task set",
+         lambda c: MakeSizingTasks([], 3.0), ConfigError, ("task set is empty",)),
+    Case("size-negative-mass", "API", "negative kg per N of jet",
+         lambda c: LightestDesign(_sizing(c), MassModelConfig(-0.1, 0.1)), ConfigError,
+         ("jet_kg_per_N", "positive number of kg", "-0.1")),
+    Case("size-mass-model-file", "API", "mass model file with a zero coefficient",
+         lambda c: load_mass_model(c.write("jet_kg_per_N: 0.03\nmotor_kg_per_Nm: 0\n",
+                                           "mass.yaml")), ConfigError,
+         ("mass.yaml", "motor_kg_per_Nm", "positive")),
+    Case("size-unknown-method", "API", "sizing method 'guess'",
+         lambda c: SizeLimit(_sizing(c), JET, method="guess"), ConfigError,
+         ("unknown sizing method", "'guess'")),
+    Case("size-bad-fixed-limit", "API", "the other limit fixed at -2",
+         lambda c: SizeLimit(_sizing(c), JET, other=-2.0), ConfigError,
+         ("fixed motor_torque_Nm", "positive", "-2")),
+    Case("cli-size-infeasible-time", "CLI", "size --time 0.5 (below the floor)",
+         lambda c: ["size", os.fspath(LINE_TASK), "--time", "0.5", "--grid-points",
+                    "200"], InfeasibleError, ("required time 0.5 s", "no finite")),
+    Case("cli-size-no-time", "CLI", "size without --time",
+         lambda c: ["size", os.fspath(LINE_TASK)], USAGE, ("--time", "required")),
+    Case("cli-size-time-zero", "CLI", "size --time 0",
+         lambda c: ["size", os.fspath(LINE_TASK), "--time", "0"], USAGE,
+         ("--time", "positive")),
+    Case("cli-size-negative-mass", "CLI", "size --motor-kg-per-Nm -1",
+         lambda c: ["size", os.fspath(LINE_TASK), "--time", "3", "--grid-points", "200",
+                    "--motor-kg-per-Nm", "-1"], ConfigError,
+         ("motor_kg_per_Nm", "positive")),
+    Case("check-unsorted-times", "motion file", "times not sorted",
+         lambda c: _motion(c, "t,S\n0,0\n0.2,0.1\n0.1,0.2\n0.3,0.3\n"), ConfigError,
+         ("motion.csv", "not sorted", "row 3")),
+    Case("check-repeated-time", "motion file", "a time repeated",
+         lambda c: _motion(c, "t,S\n0,0\n0.1,0.1\n0.1,0.2\n0.3,0.3\n"), ConfigError,
+         ("motion.csv", "repeats", "rows 3 and 4")),
+    Case("check-missing-column", "motion file", "a joint column missing",
+         lambda c: _motion(c, "t,phi4,phi6\n0,1,1\n0.1,1,1\n0.2,1,1\n"), ConfigError,
+         ("motion.csv", "missing phi5")),
+    Case("check-nan", "motion file", "NaN in a sample",
+         lambda c: _motion(c, "t,S\n0,0\n0.1,nan\n0.2,0.2\n"), ConfigError,
+         ("motion.csv", "row 3", "nan")),
+    Case("check-zero-span", "motion file", "every sample at one time",
+         lambda c: _motion(c, "t,S\n1,0\n1,0.1\n1,0.2\n"), ConfigError,
+         ("motion.csv", "spans zero time")),
+    Case("cli-check-bad-motion", "CLI", "check --motion of unsorted times",
+         lambda c: ["check", os.fspath(LINE_TASK), "--grid-points", "200", "--motion",
+                    os.fspath(c.write("t,S\n0,0\n0.2,0.1\n0.1,0.2\n", "motion.csv"))],
+         ConfigError, ("motion.csv", "not sorted")),
+    Case("cli-check-no-motion", "CLI", "check without --motion",
+         lambda c: ["check", os.fspath(LINE_TASK)], USAGE, ("--motion", "required")),
+]
+
+CASES = TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [
@@ -539,14 +612,6 @@ TEST_MODEL_CASES = [
     ("system file", "model file not there", "test_missing_model_file"),
     ("system file", "arm joint not in the model", "test_unknown_arm_joint"),
 ]
-
-# Rows of features being built beside this one; filled in when they land.
-PENDING_ROWS = [
-    ("size (CLI, API)", "sizing target that no limit can meet", "see size/check"),
-    ("size (CLI, API)", "sizing time not positive / not finite", "see size/check"),
-    ("check (CLI, API)", "motion file malformed or of another model", "see size/check"),
-]
-
 
 def run_case(case: Case, ctx: Context):
     """Runs one case; returns (exception type name, message as printed).
