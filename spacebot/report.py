@@ -47,7 +47,7 @@ def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
               grid_points: int = 1000) -> dict:
     """Runs the paper's example; writes figures and summary to out_dir."""
     out = make_output_folder(out_dir)
-    steps = 9
+    steps = 10
     step = iter(range(1, steps + 1))
 
     def progress(text):
@@ -102,6 +102,8 @@ def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
         )[0],
     }
     _save(figures, out)
+    progress("the paper's sizing remark: how small the motors may be")
+    sizing = _sizing_remark(problem, bdg)
     progress("summary")
     summary = {
         "task": str(task),
@@ -110,6 +112,7 @@ def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
         "plans": {p.method: p.Summary() for p in (bdg, convex, conventional)},
         "conventional_over_optimal": conventional.duration / bdg.duration,
         "simulations": {k: v.Summary() for k, v in sims.items()},
+        "sizing": sizing,
         "paper": PAPER,
     }
     summary = _plain(summary)
@@ -117,6 +120,25 @@ def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
     atomic_write_text(out / "summary.md", _markdown(summary))
     progress(f"done: figures and summary in {out}")
     return summary
+
+
+def _sizing_remark(problem, plan) -> dict:
+    """The paper's closing claim, measured on the task: the motors are never
+    used to capacity and can shrink to the optimal plan's peak torque without
+    slowing it; the smallest motors and jets for (a hair above) that time."""
+    from spacebot.sizing import JET, MOTOR, MakeSizingTasks, MinimumTime, SizeLimit
+
+    nj = problem.dynamics.num_jets
+    peak = float(plan.PeakTstar()[nj:].max())
+    tasks = MakeSizingTasks([problem], plan.duration * (1 + 1e-6))
+    return {
+        "optimal_time_s": plan.duration,
+        "peak_motor_torque_Nm": peak,
+        "time_with_motors_at_peak_s": MinimumTime(problem, motor_torque_Nm=peak),
+        "min_motor_torque_Nm": SizeLimit(tasks, MOTOR).value,
+        "min_jet_force_N": SizeLimit(tasks, JET).value,
+        "required_time_s": tasks[0].required_time_s,
+    }
 
 
 def _save(figures, out):
@@ -158,6 +180,13 @@ def _markdown(s: dict) -> str:
         "below capacity |",
         f"| nominal base displacement | {sims['nominal']['max_base_displacement_m']:.2e} m"
         f" | < {s['paper']['nominal_base_displacement_m']} m |",
+        f"| optimal time with motors of the peak torque "
+        f"({s['sizing']['peak_motor_torque_Nm']:.2f} N m) | "
+        f"{s['sizing']['time_with_motors_at_peak_s']:.3f} s | the motors could be "
+        "smaller |",
+        f"| smallest motors / jets for {s['sizing']['required_time_s']:.4f} s | "
+        f"{s['sizing']['min_motor_torque_Nm']:.2f} N m / "
+        f"{s['sizing']['min_jet_force_N']:.2f} N | — |",
         "",
         "| simulation | base displacement [m] | base rotation [rad] | path error [m] | "
         "jet demand / capability |",

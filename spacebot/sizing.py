@@ -309,17 +309,18 @@ def _meets(task: SizingTask, limits: dict) -> bool:
 
 def _polish_up(task: SizingTask, kind: str, value: float, fixed: dict) -> float:
     """The solver's value raised, if needed, by the least relative step
-    (1e-9, doubling) with which the switching-point planner meets the
+    (1e-9, doubling to 1e-3) with which the switching-point planner meets the
     required time: the cone program's tolerance (~1e-8) can leave it a hair
-    short."""
+    short.  Near the floor time the minimum time is so flat in the limit that
+    1e-7 of time is a large step in the limit; there the bisection on the
+    switching-point planner decides."""
     step = 1e-9
     candidate = value
     while not _meets(task, {**fixed, kind: candidate}):
         if step > 1e-3:
-            raise InfeasibleError(
-                f"task {task.name!r}: the cone program's {kind} = {value:.6g} does not "
-                "meet the required time on the switching-point planner"
-            )
+            _logger.info("sizing %r: the cone program's %s = %.6g misses the time on "
+                         "the switching-point planner; bisecting", task.name, kind, value)
+            return _bisect_task(task, kind, fixed)
         candidate = value * (1 + step)
         step *= 2
     return candidate
