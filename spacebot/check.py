@@ -371,7 +371,8 @@ def ScaleMotion(motion: Motion, scale: float) -> Motion:
             plan, t=t0 + scale * (plan.t - t0), sdot=plan.sdot / scale,
             sddot=plan.sddot / scale**2, method=plan.method,
             status=f"{plan.status} (time scaled by {scale:.6g})",
-            info={"time_scale": scale},
+            info={**({"q": plan.info["q"]} if "q" in plan.info else {}),
+                  "time_scale": scale},
         )
         return dataclasses.replace(motion, plan=scaled)
     trajectory = motion.trajectory.Clone()
@@ -566,6 +567,8 @@ def _plan_samples(problem, plan: Plan, tolerance) -> _Samples:
                 f"the plan's path differs from the task's at S = {plan.s[k]:.6g} "
                 f"(by {gap[k]:.3g}); not the same path"
             )
+    if plan.problem is None:
+        _check_saved_path(problem, plan, tolerance)
     ds = np.diff(plan.s)
     n = np.maximum(np.ceil(ds / _grid_step(problem) * (1 - 1e-9)).astype(int), 1)
     k = np.repeat(np.arange(len(ds)), n + 1)
@@ -580,6 +583,28 @@ def _plan_samples(problem, plan: Plan, tolerance) -> _Samples:
         tau = np.where(denom > 0, 2.0 * (s - plan.s[k]) / denom, 0.0)
     t = np.where(frac == 1.0, plan.t[k + 1], plan.t[k] + tau)
     return _Samples(t, np.clip(s, 0.0, length), sdot, a)
+
+
+def _check_saved_path(problem, plan: Plan, tolerance) -> None:
+    """A plan loaded from a file: its joint angles along the grid (saved with
+    it) must trace this task's path (end-effector points, or the joint angles
+    of a joint-space path) within tolerance."""
+    q = plan.info.get("q")
+    if q is None or len(q) != len(plan.s):
+        raise ConfigError(
+            "the plan file does not record its path (saved by an older spacebot): "
+            "cannot check that it is this task's path; save it again with plan --save"
+        )
+    theirs, _, _ = _forward(problem, q)
+    length = problem.path.length
+    ours = problem.path.Evaluate(np.clip(plan.s, 0.0, length)).p
+    gap = np.linalg.norm(theirs - ours, axis=1)
+    if gap.max() > tolerance:
+        k = int(np.argmax(gap > tolerance))
+        raise ConfigError(
+            f"the plan's path differs from the task's at S = {plan.s[k]:.6g} "
+            f"(by {gap[k]:.3g}); not the same path"
+        )
 
 
 def _dynamics_rows(problem: PathProblem, s: np.ndarray):

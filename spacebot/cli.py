@@ -246,7 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="write the design chart to STEM.png and STEM.svg")
     size.add_argument("--chart-points", type=_positive_int, default=9)
     size.add_argument("--workers", type=_positive_int, default=None,
-                      help="process pool size for the sweeps (default: all cores)")
+                      help="a process pool of this size for every job (default: the "
+                      "per-task sizing runs here, the chart's sweeps on all cores)")
     size.add_argument("--json", action="store_true", help="print one JSON object")
     size.set_defaults(run=_size)
 
@@ -261,10 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
         "or a plan .npz from 'plan --save'"))
     check.add_argument("--grid-points", type=_positive_int, default=1000)
     check.add_argument("--path-tolerance", type=float, default=DEFAULT_PATH_TOLERANCE,
-                       help="how far a joint trajectory may leave the path [m]")
+                       help="how far a joint trajectory may leave the path, and a "
+                       "timing law run past its ends [m; rad on a joint-space path]")
     check.add_argument("--figure", default=None, help="write the phase plane (PNG+SVG)")
     check.add_argument("--save-scaled", default=None,
-                       help="write the motion slowed to fit (same format as --motion)")
+                       help="write the motion scaled by min_time_scale: slowed to fit, "
+                       "or sped up where it has margin (same format as --motion)")
     check.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
     check.add_argument("--json", action="store_true", help="print one JSON object")
     check.set_defaults(run=_check)
@@ -280,7 +283,9 @@ def _jsonable(value):
     if isinstance(value, np.ndarray):
         return _jsonable(value.tolist())
     if isinstance(value, (np.floating, np.integer)):
-        return value.item()
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None  # strict JSON has no inf or nan: null (e.g. no capability left)
     return value
 
 

@@ -94,7 +94,7 @@ def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
         )[0],
         "fig9_jet_saturation": PlotBaseDisplacement(
             [sims["nominal"], sims["jets-short"]],
-            ["jets as planned", "jets 20 % short"],
+            ["jets as planned", "plan 20 % above the jets"],
         )[0],
         "model_error_pd": PlotBaseDisplacement(
             [sims["model-error"], sims["model-error-no-pd"]],

@@ -298,7 +298,7 @@ class SimulationResult:
             "peak_feedforward_jet_force_N": float(ff),
             "peak_feedback_jet_force_N": float(fb),
             "simulated_time_s": float(self.t[-1]),
-            "plan_time_s": self.plan_duration_s,
+            "plan_duration_s": self.plan_duration_s,
             "real_time_factor": self.real_time_factor,
         }
 

@@ -466,7 +466,8 @@ def SizeLimit(
     other: the other kind's limit [N or N m] (None: each task's own, as in its
     task file or the model).  method: "convex" (one SOCP per task), "bisection"
     (on the switching-point planner) or "auto" (convex where it applies).
-    executor: where the per-task jobs run; None runs them here, in turn.
+    executor: where the per-task jobs run; None runs them here, in turn
+    (the sweeps, `CalcFrontier` and `CalcDesignChart`, default to a pool).
     Raises InfeasibleError when a required time is not above what that path
     allows with this kind unlimited.
     """
@@ -478,7 +479,11 @@ def SizeLimit(
     fixed = {_other(kind): other}
     jobs = [(task, kind, fixed, chosen) for task in tasks]
     if executor is None:
-        per_task = [_size_task(*job) for job in jobs]
+        per_task = []
+        for done, job in enumerate(jobs, 1):
+            per_task.append(_size_task(*job))
+            if progress is not None:
+                progress(done, len(jobs))
     else:
         per_task = RunJobs(_size_task, jobs, executor, progress, what=f"sizing {kind}")
     value = max(per_task)
@@ -598,7 +603,10 @@ def LightestDesign(
         weights = {JET: nj * mass_model.jet_kg_per_N,
                    MOTOR: na * mass_model.motor_kg_per_Nm}
         values = _solve_sizing(tasks, weights, {})
-        motor = values[MOTOR]
+        # The motor limit as the cone program gives it, plus a margin well
+        # above its tolerance (~1e-8), so that the jet polish below never sits
+        # on the motor floor's asymptote.
+        motor = values[MOTOR] * (1 + 1e-7)
         jet = max(_polish_up(t, JET, values[JET], {MOTOR: motor}) for t in tasks)
     else:
         frontier = CalcFrontier(tasks, 24, method=chosen, executor=executor,
@@ -706,10 +714,10 @@ class SizingReport:
                     "task": name,
                     "required_time_s": T,
                     "min_jet_force_N": jet,
-                    "time_at_min_jet_force_s": t_jet,
+                    "time_at_suite_min_jet_force_s": t_jet,
                     "fastest_with_unlimited_jets_s": floor_jet,
                     "min_motor_torque_Nm": motor,
-                    "time_at_min_motor_torque_s": t_motor,
+                    "time_at_suite_min_motor_torque_s": t_motor,
                     "fastest_with_unlimited_motors_s": floor_motor,
                     "time_at_lightest_s": t_design,
                 }

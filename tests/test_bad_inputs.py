@@ -380,7 +380,19 @@ def _plan_without_arrays(c):
     return path
 
 
+def _plan_with_edited_times(c):
+    path = c.saved_plan()
+    with np.load(path) as data:
+        arrays = dict(data)
+    arrays["t"] = 0.95 * arrays["t"]  # "5 % faster" by editing t alone
+    np.savez(path, **arrays)
+    return path
+
+
 API_CASES = [
+    Case("api-plan-load-edited-times", "API", "Plan.Load of a plan whose t was edited",
+         lambda c: Plan.Load(_plan_with_edited_times(c)), ConfigError,
+         ("plan.npz", "t does not follow from its S'", "ScalePlan")),
     Case("api-line-word", "API", "LinePath('abc', ...)",
          lambda c: LinePath("abc", [2.6, -0.5, -0.8]), ConfigError,
          ("path.line.start", "3 numbers", "'abc'")),

@@ -387,3 +387,20 @@ def test_scale_motion_keeps_the_start(optimal):
     assert plan.duration == pytest.approx(2 * optimal.duration)
     with pytest.raises(ConfigError, match="positive"):
         ScaleMotion(motion, 0.0)
+
+
+def test_a_saved_plan_of_another_path_of_the_same_length_is_refused(robot, tmp_path):
+    """A plan file records its path (joint angles at the grid): checked against a
+    task whose path has the same length but lies elsewhere, it is refused."""
+    line = LoadTask(MODELS_DIR / "tasks" / "line.yaml", 200, robot)
+    plan_file = tmp_path / "line.npz"
+    PlanBdg(line).Save(plan_file)
+    shifted = tmp_path / "shifted.yaml"
+    shifted.write_text(
+        "path:\n  line: {start: [2.0, 0.5, -0.55], end: [2.6, -0.5, -0.75]}\n")
+    other = LoadTask(shifted, 200, robot)
+    assert other.path.length == pytest.approx(line.path.length, rel=1e-12)
+    with pytest.raises(ConfigError, match=r"path differs from the task's at S = 0 \(by"):
+        CheckMotion(other, LoadMotion(plan_file, other))
+    # Its own task accepts it.
+    assert CheckMotion(line, LoadMotion(plan_file, line)).feasible

@@ -1,4 +1,4 @@
-# The example line of shared/DESIGN.md's command-line contract.
+# The example line of the command-line contract (the project's design card).
 path:
   line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}
 elbow_sign: 1

@@ -202,10 +202,51 @@ class _Integrator:
             y, stalled = self._sweep(upper, start, end)
             bad = self.BrokenSteps(y)
             if bad.size == 0 and not stalled:
-                break
+                return y
             for k in bad:
-                upper[k] = min(y[k], self.backward_step(k, y[k + 1])) * (1 - 1e-12)
-        return y
+                upper[k] = self._highest_feasible_speed(k, y[k])
+        raise PlannerError(
+            f"the switching-point sweeps did not settle in {max_rounds} rounds (steps "
+            f"at S = {', '.join(f'{self.s[k]:.6g}' for k in bad[:3])} still break a "
+            "limit); try another number of grid points"
+        )
+
+    def _step_breaks(self, k, y, y_next, rtol: float = 1e-12) -> bool:
+        dyn = self.dyn
+        a = (y_next * y_next - y * y) / self.two_ds[k]
+        a_noise = 8.0 * np.finfo(float).eps * max(y, y_next) ** 2 / self.two_ds[k]
+        for j, speed in ((k, y), (k + 1, y_next)):
+            T = dyn.m[j] * a + dyn.b[j] * (speed * speed)
+            lo = dyn.lower[j] + dyn.lower_slope[j] * speed
+            hi = dyn.upper[j] + dyn.upper_slope[j] * speed
+            scale = rtol * np.maximum(np.abs(hi), np.abs(lo)) + np.abs(dyn.m[j]) * a_noise
+            with np.errstate(invalid="ignore"):
+                if np.any((T > hi + scale) | (T < lo - scale)):
+                    return True
+        return False
+
+    def _highest_feasible_speed(self, k, y_high):
+        """The largest S'_k <= y_high whose max-S'' step keeps every limit at
+        both ends (by bisection; at rest the step is feasible, or the path is
+        not).  With torque-speed lines the Limit Curve can sit O(ds) above it."""
+        def ok(y):
+            y_next = self.forward_step(k, y)
+            return bool(y_next >= 0) and (
+                y_next == math.inf or not self._step_breaks(k, y, y_next))
+
+        if not ok(0.0):
+            raise InfeasibleError(
+                f"the path cannot be traversed: no step from S = {self.s[k]:.6g} "
+                f"to {self.s[k + 1]:.6g} keeps every limit"
+            )
+        lo, hi = 0.0, y_high
+        while hi - lo > 1e-13 * max(1.0, y_high):
+            mid = 0.5 * (lo + hi)
+            if ok(mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo
 
     def _highest_moving_speed(self, k, y_high):
         """The largest S'_k <= y_high from which the max-S'' step still reaches
@@ -226,10 +267,10 @@ class _Integrator:
         return lo
 
     def NonMonotoneTouches(self, y, rtol: float = 1e-9):
-        """The first S where y rides the Limit Curve and the binding forward
-        step map x -> x + 2 ds S''_max(x) decreases (1 + 2 ds c2 < 0 for the
-        binding bound): there a lower S'_k could reach a higher S'_{k+1},
-        which the switching-point curves cannot see.  None if nowhere."""
+        """The first S where y rides the Limit Curve, the binding forward step
+        map x -> x + 2 ds S''_max(x) decreases (1 + 2 ds c2 < 0 for the binding
+        bound) and a lower S'_k (sampled) does reach beyond y[k+1]: a gain the
+        switching-point curves cannot see.  None if nowhere."""
         up = self.coeffs.upper[:-1]
         yk = y[:-1]
         on = np.isfinite(self.ym[:-1]) & (yk >= self.ym[:-1] * (1 - rtol)) & (yk > 0)
@@ -241,8 +282,12 @@ class _Integrator:
                 yk[k, None] ** 2)
         j = np.argmin(np.where(np.isnan(bounds), np.inf, bounds), axis=1)
         slope = 1.0 + self.two_ds[k] * up[k, j, 2]
-        falling = k[slope < 0]
-        return float(self.s[falling[0]]) if falling.size else None
+        for i in k[slope < 0]:
+            # Only where a lower S'_k would in fact get past the profile's S'_{k+1}.
+            reach = max(self.forward_step(i, v) for v in np.linspace(0.0, y[i], 33)[:-1])
+            if reach > y[i + 1] * (1 + 1e-9):
+                return float(self.s[i])
+        return None
 
     def BrokenSteps(self, y, rtol: float = 1e-12) -> np.ndarray:
         """Intervals k whose step from S'_k = y[k] to y[k+1] breaks a limit at
@@ -250,12 +295,16 @@ class _Integrator:
         dyn = self.dyn
         x = y * y
         a = np.diff(x) / self.two_ds
+        # S'' = (x_{k+1} - x_k) / (2 ds) carries a rounding error of about
+        # eps x / ds: fine grids must not count it as a broken limit.
+        a_noise = 8.0 * np.finfo(float).eps * np.maximum(x[:-1], x[1:]) / self.two_ds
         bad = np.zeros(self.N - 1, dtype=bool)
         for k0, speed in ((slice(0, -1), y[:-1]), (slice(1, None), y[1:])):
             T = dyn.m[k0] * a[:, None] + dyn.b[k0] * x[k0][:, None]
             lo = dyn.lower[k0] + dyn.lower_slope[k0] * speed[:, None]
             hi = dyn.upper[k0] + dyn.upper_slope[k0] * speed[:, None]
-            scale = rtol * np.maximum(np.abs(hi), np.abs(lo))
+            scale = rtol * np.maximum(np.abs(hi), np.abs(lo)) + np.abs(
+                dyn.m[k0]) * a_noise[:, None]
             with np.errstate(invalid="ignore"):
                 bad |= np.any((T > hi + scale) | (T < lo - scale), axis=1)
         return np.flatnonzero(bad)
@@ -503,9 +552,13 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
     if repaired:
         profile = it.Sweep(profile, problem.start_speed, problem.end_speed)
     coarse = it.NonMonotoneTouches(profile)
-    # Repaired steps, or a falling step map on the Limit Curve: the curves may
-    # have cut below this grid's optimum (the convex planner finds it).
-    suspect = bool(repaired) or coarse is not None
+    # A falling step map on the Limit Curve, or (limits of position only)
+    # repaired steps: the curves may have cut below this grid's optimum (the
+    # convex planner finds it).  With torque-speed lines repairs are expected:
+    # their Limit Curve lies O(ds) above the speeds that allow a step.
+    velocity = it.velocity_dependent
+    suspect = coarse is not None or (bool(repaired) and not velocity)
+    advice = "refine the grid" + ("" if velocity else " or use the convex planner")
     interior_zero = np.flatnonzero(profile[1:-1] <= 0)
     if interior_zero.size:
         k = int(interior_zero[0]) + 1
@@ -519,14 +572,15 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
         status=(
             ("optimal" if not suspect else "within every limit, possibly not optimal")
             + f" (switching points: {len(candidates)} found, {seeded} seeded"
-            + (f"; {repaired} steps repaired by sweeps, so the curves did not bound "
-               "the optimum there: refine the grid or use the convex planner"
+            + (f"; {repaired} steps repaired by sweeps"
+               + ("" if velocity else
+                  f", so the curves did not bound the optimum there: {advice}")
                if repaired else "")
             + ")"
             + (f"; warning: the grid is coarse for the step near S = {coarse:.6g} "
                "(the max-S'' step falls as S' rises there), where the profile can be "
-               "slower than this grid's optimum: refine the grid or use the convex "
-               "planner" if coarse is not None else "")
+               f"slower than this grid's optimum: {advice}" if coarse is not None
+               else "")
         ),
         info={
             "plan_time_s": elapsed,
@@ -545,10 +599,11 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
         k, i = np.unravel_index(int(np.argmax(use)), use.shape)
         raise PlannerError(
             f"the switching-point plan would break {plan.limit_names[i]} by "
-            f"{100 * (use[k, i] - 1):.3g} % at S = {it.s[k]:.6g}; try --method convex "
-            "or another number of grid points"
+            f"{100 * (use[k, i] - 1):.3g} % at S = {it.s[k]:.6g}; try "
+            + ("another number of grid points" if velocity else
+               "--method convex or another number of grid points")
         )
     if suspect:
-        _logger.warning("bdg: %s", plan.status)
+        _logger.info("bdg: %s", plan.status)
     _logger.info("bdg: %.6g s in %.3g s of planning", plan.duration, elapsed)
     return plan

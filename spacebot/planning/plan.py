@@ -257,6 +257,10 @@ class Plan:
             model_signature=(
                 "" if self.problem is None else self.problem.dynamics.model_signature
             ),
+            # The path as the arm's joint angles at the grid (N, na) [rad], so
+            # that a loaded plan can be compared with another task's path.
+            q=(self.info.get("q", np.zeros((0, 0))) if self.problem is None
+               else self.problem.dynamics.kinematics.q),
         )
         atomic_write_bytes(filename, buffer.getvalue())
 
@@ -280,8 +284,11 @@ class Plan:
                 )
                 signature = str(data["model_signature"]) if (
                     "model_signature" in data.files) else ""
+                if "q" in data.files and data["q"].size:
+                    plan.info["q"] = np.array(data["q"])
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise ConfigError(f"{filename}: not a spacebot plan ({e})") from None
+        _check_consistent(filename, plan)
         if problem is not None:
             ours = problem.dynamics.model_signature.split("|", 1)[-1]
             if signature and signature.split("|", 1)[-1] != ours:
@@ -328,6 +335,32 @@ class Plan:
             "binding": self.BindingLimits(),
             "plan_time_s": self.info.get("plan_time_s"),
         }
+
+
+def _check_consistent(filename, plan: Plan) -> None:
+    """t and S'' of a loaded plan must follow from its S' (an edited file whose
+    arrays disagree would be checked or simulated as something it is not)."""
+    n = len(plan.s)
+    shapes = (plan.sdot.shape == (n,) and plan.t.shape == (n,)
+              and plan.sddot.shape == (n - 1,))
+    if n < 2 or not shapes:
+        raise ConfigError(f"{filename}: not a spacebot plan (arrays of mismatched sizes)")
+    if not all(np.all(np.isfinite(a)) for a in (plan.s, plan.sdot, plan.sddot, plan.t)):
+        raise ConfigError(f"{filename}: the plan holds values that are not finite")
+    t = plan.t[0] + times_from_speeds(plan.s, plan.sdot)
+    sddot = np.diff(plan.sdot**2) / (2.0 * np.diff(plan.s))
+    scale = max(1.0, float(np.max(np.abs(plan.sddot))))
+    for name, ours, theirs, tol in (("t", t, plan.t, 1e-9 * max(1.0, plan.t[-1])),
+                                    ("S''", sddot, plan.sddot, 1e-7 * scale)):
+        bad = np.flatnonzero(np.abs(ours - theirs) > tol)
+        if bad.size:
+            k = int(bad[0])
+            raise ConfigError(
+                f"{filename}: the plan's {name} does not follow from its S' (at grid "
+                f"point {k}, S = {plan.s[k]:.6g}: {theirs[k]:.6g} against "
+                f"{ours[k]:.6g}); was the file edited? Scale a plan's time with "
+                "spacebot.check.ScalePlan"
+            )
 
 
 def _refine(t: np.ndarray, n: int) -> np.ndarray:
