@@ -128,9 +128,17 @@ def _size(args):
             from spacebot.plotting import SaveFigure
             from spacebot.sizing_plots import PlotDesignChart
 
-            frontier = CalcFrontier(tasks, method=args.method, executor=executor)
+            def progress(what):
+                def report(done, total):  # about every 20 %, on stderr
+                    if done == total or done % -(-total // 5) == 0:
+                        _logger.warning("%s: %d of %d", what, done, total)
+                return report
+
+            frontier = CalcFrontier(tasks, method=args.method, executor=executor,
+                                    progress=progress("frontier"))
             jets, motors = ChartGrid(frontier, args.chart_points)
-            chart = CalcDesignChart(tasks, jets, motors, executor=executor)
+            chart = CalcDesignChart(tasks, jets, motors, executor=executor,
+                                    progress=progress("design chart"))
             fig, _ = PlotDesignChart(chart, frontier, report.design)
             png, svg = SaveFigure(fig, args.chart)
             summary["chart"] = [os.fspath(png), os.fspath(svg)]
