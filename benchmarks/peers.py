@@ -19,7 +19,6 @@ timed end to end by the caller.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.multibody.optimization import Toppra, ToppraDiscretization
 from pydrake.multibody.tree import MultibodyForces
 
 from spacebot.dynamics import uniform_grid
@@ -27,7 +26,7 @@ from spacebot.errors import InfeasibleError
 from spacebot.kinematics import SolvePathKinematics
 from spacebot.model import SpaceRobot
 from spacebot.paths import Path
-from spacebot.planning.drake_toppra import JointPathPolynomial, MakeWeldedArmPlant
+from spacebot.planning.drake_toppra import JointPathPolynomial, SolveDrakeToppra
 from spacebot.planning.plan import times_from_speeds
 
 
@@ -169,18 +168,9 @@ def SolveDrakeToppraOnGrid(
     """Drake's Toppra on a joint-space spline path, welded-base arm, symmetric
     joint-torque limits, with grid points at the spline parameters of
     spacebot's uniform arc-length grid (so both solve on the same grid)."""
-    plant = MakeWeldedArmPlant(robot)
     q_u = JointPathPolynomial(path)
     u = path.ParameterAt(uniform_grid(path.length, num_points))
     u[0], u[-1] = q_u.start_time(), q_u.end_time()
-    toppra = Toppra(q_u, plant, u)
-    tau = np.full(robot.num_arm_joints, motor_torque_Nm)
-    kind = {
-        "collocation": ToppraDiscretization.kCollocation,
-        "interpolation": ToppraDiscretization.kInterpolation,
-    }[discretization]
-    toppra.AddJointTorqueLimit(-tau, tau, kind)
-    s_t = toppra.SolvePathParameterization()
-    if s_t is None:
-        raise InfeasibleError("Drake's Toppra found no parameterization")
-    return float(s_t.end_time()), {"discretization": discretization}
+    duration = SolveDrakeToppra(robot, path, motor_torque_Nm, num_points,
+                                discretization, gridpoints=u)
+    return duration, {"discretization": discretization}

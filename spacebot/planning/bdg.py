@@ -227,40 +227,34 @@ class _Integrator:
 
     def _highest_feasible_speed(self, k, y_high):
         """The largest S'_k <= y_high whose max-S'' step keeps every limit at
-        both ends (by bisection; at rest the step is feasible, or the path is
-        not).  With torque-speed lines the Limit Curve can sit O(ds) above it."""
+        both ends.  With torque-speed lines the Limit Curve can sit O(ds)
+        above it."""
         def ok(y):
             y_next = self.forward_step(k, y)
             return bool(y_next >= 0) and (
                 y_next == math.inf or not self._step_breaks(k, y, y_next))
 
+        return self._largest_speed(k, y_high, ok, "keeps every limit")
+
+    def _highest_moving_speed(self, k, y_high):
+        """The largest S'_k <= y_high from which the max-S'' step still reaches
+        k + 1 (where the step map falls as S' rises, a lower speed gets
+        further)."""
+        return self._largest_speed(k, y_high, lambda y: self.forward_step(k, y) >= 0,
+                                   "reaches it")
+
+    def _largest_speed(self, k, y_high, ok, what):
+        """The largest S'_k in [0, y_high] where ok holds, by bisection (ok
+        holds below it); InfeasibleError if not even at rest."""
         if not ok(0.0):
             raise InfeasibleError(
                 f"the path cannot be traversed: no step from S = {self.s[k]:.6g} "
-                f"to {self.s[k + 1]:.6g} keeps every limit"
+                f"to {self.s[k + 1]:.6g} {what}"
             )
         lo, hi = 0.0, y_high
         while hi - lo > 1e-13 * max(1.0, y_high):
             mid = 0.5 * (lo + hi)
             if ok(mid):
-                lo = mid
-            else:
-                hi = mid
-        return lo
-
-    def _highest_moving_speed(self, k, y_high):
-        """The largest S'_k <= y_high from which the max-S'' step still reaches
-        k + 1 (where the step map falls as S' rises, a lower speed gets
-        further), by bisection; raises InfeasibleError if not even rest does."""
-        if not self.forward_step(k, 0.0) >= 0:
-            raise InfeasibleError(
-                f"the path cannot be traversed: the motion stops before "
-                f"S = {self.s[k + 1]:.6g}"
-            )
-        lo, hi = 0.0, y_high
-        while hi - lo > 1e-13 * max(1.0, y_high):
-            mid = 0.5 * (lo + hi)
-            if self.forward_step(k, mid) >= 0:
                 lo = mid
             else:
                 hi = mid

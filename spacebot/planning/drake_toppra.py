@@ -65,12 +65,17 @@ def SolveDrakeToppra(
     motor_torque_Nm: float | None = None,
     num_points: int = 1000,
     discretization: str = "collocation",
+    gridpoints: np.ndarray | None = None,
 ) -> float:
     """The optimal time [s] Drake's Toppra finds for a joint-space path under
-    symmetric joint-torque limits (the model's, or motor_torque_Nm)."""
+    symmetric joint-torque limits (the model's, or motor_torque_Nm).
+
+    gridpoints: Toppra's grid in the spline parameter u; default num_points
+    uniform in u."""
     plant = MakeWeldedArmPlant(robot)
     q_u = JointPathPolynomial(path)
-    gridpoints = np.linspace(q_u.start_time(), q_u.end_time(), num_points)
+    if gridpoints is None:
+        gridpoints = np.linspace(q_u.start_time(), q_u.end_time(), num_points)
     toppra = Toppra(q_u, plant, gridpoints)
     tau = robot.motor_max_Nm if motor_torque_Nm is None else np.full(
         robot.num_arm_joints, motor_torque_Nm
