@@ -82,10 +82,11 @@ def main() -> int:
         "",
         "The grid rule: between neighbouring grid points no joint may move more than",
         "`spacebot.planning.problem.MAX_JOINT_STEP_RAD` = 0.05 rad; a coarser grid is",
-        "refused with the number of grid points that would do.  The convex planner",
-        "(through `PlanPath` and the CLI) refuses grid spacings below",
-        "`spacebot.planning.CONVEX_MIN_SPACING` = 1e-5 (its solver tolerance would make",
-        "the time wrong); the switching-point planner has no such floor.",
+        "refused with the number of grid points that would do.  The cone programs (the",
+        "convex planner and convex sizing) refuse grid spacings below",
+        "`spacebot.planning.CONVEX_MIN_SPACING` = 1e-5 (the solver's tolerance would",
+        "make the time wrong); the switching-point planner and bisection sizing have no",
+        "such floor.",
         "",
         f"The catalogue below has {len(rows)} cases, each run by "
         "`tests/test_bad_inputs.py` (by id), plus "

@@ -438,7 +438,7 @@ API_CASES = [
          "PlanPath(..., 'convex') on a 1 mm line with 1000 grid points",
          lambda c: PlanPath(MakePathProblem(
              c.robot, LinePath([2.0, 0.5, -0.6], [2.001, 0.5, -0.6]), 1000), "convex"),
-         ConfigError, ("too fine", "convex", "--method bdg")),
+         ConfigError, ("too fine", "cone program", "--method bdg")),
     Case("api-conventional-moving-ends", "API", "conventional plan with a start speed",
          lambda c: PlanConventional(c.line_problem(start_speed=0.1)), ConfigError,
          ("starts and ends at rest",)),

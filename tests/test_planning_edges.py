@@ -27,6 +27,7 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.schema import REFERENCE_TASK_URL
+from spacebot.sizing import JET, MakeSizingTasks, SizeLimit
 
 # The two optimal planners solve one discrete model; they agree to the
 # interior-point tolerance (the issue asks for 0.5 %; they do far better).
@@ -127,7 +128,7 @@ def test_tiny_path_times_follow_the_square_root_law(robot):
             # 2e-4 long there (its tolerance), inside the issue's 0.5 %.
             _agree(problem, agreement=5e-3)
         if length == 1e-6:
-            with pytest.raises(ConfigError, match="too fine for the convex planner"):
+            with pytest.raises(ConfigError, match="too fine for the cone program"):
                 PlanPath(problem, "convex")
     for length in (1e-3, 1e-6):
         law = times[1e-2] * np.sqrt(length / 1e-2)
@@ -135,15 +136,19 @@ def test_tiny_path_times_follow_the_square_root_law(robot):
     print("tiny paths:", times)
 
 
-@pytest.mark.xfail(strict=True, reason="known: PlanConvex (not through PlanPath) "
-                   "loses accuracy below a grid spacing of ~1e-6 (Clarabel's absolute "
-                   "tolerances); PlanPath refuses it (CONVEX_MIN_SPACING)")
-def test_convex_on_a_micrometre_path(robot):
+def test_convex_refuses_a_micrometre_path(robot):
+    """Below CONVEX_MIN_SPACING the solver's tolerances would make the time wrong
+    (13 % long at a spacing of 1e-7, measured): the cone programs of planning
+    and of sizing refuse the grid, the switching-point planner plans it."""
     start = np.array([2.0, 0.5, -0.6])
     problem = MakePathProblem(robot, LinePath(start, start + [1e-6, 0, 0]), 100)
     assert np.min(np.diff(problem.s)) < CONVEX_MIN_SPACING
-    bdg, convex = PlanBdg(problem), PlanConvex(problem)
-    assert convex.duration == pytest.approx(bdg.duration, rel=5e-3)
+    with pytest.raises(ConfigError, match="too fine for the cone program"):
+        PlanConvex(problem)
+    tasks = MakeSizingTasks([problem], 2 * PlanBdg(problem).duration)
+    with pytest.raises(ConfigError, match="too fine for the cone program"):
+        SizeLimit(tasks, JET, method="convex")
+    assert SizeLimit(tasks, JET, method="bisection").value > 0
 
 
 def test_very_fine_grid(robot, reference):

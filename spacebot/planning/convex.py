@@ -52,6 +52,16 @@ _SOLVERS = {
 DEFAULT_SOLVER = ClarabelSolver.id().name()
 
 
+CONVEX_MIN_SPACING = 1e-5
+"""The finest grid spacing [m or rad] the cone programs (planning, sizing) take.
+
+Below it the interior-point solver's absolute tolerances are no longer small
+against the intervals' times: on a 1 mm line the convex time is 0.14 % long at
+a spacing of 1e-6 and 13 % long at 1e-7 (the switching-point time is exact
+there), so the program is refused rather than return a wrong time.
+"""
+
+
 def MakeSolver(name: str):
     """A Drake solver by its name ("Clarabel", "SCS", "Mosek", ...)."""
     cls = _SOLVERS.get(name)
@@ -111,6 +121,12 @@ def AddTraversal(prog: MathematicalProgram, dyn, start_speed: float, end_speed: 
     """
     N = dyn.num_points
     ds = np.diff(dyn.s)
+    if float(np.min(ds)) < CONVEX_MIN_SPACING:
+        raise ConfigError(
+            f"the grid spacing {float(np.min(ds)):.3g} is too fine for the cone program "
+            f"(at least {CONVEX_MIN_SPACING:g}; its solver tolerance would make the time "
+            "wrong): use fewer grid points, --method bdg, or sizing by bisection"
+        )
     x = prog.NewContinuousVariables(N, f"x{name}")
     a = prog.NewContinuousVariables(N - 1, f"a{name}")
     c = prog.NewContinuousVariables(N, f"c{name}")
