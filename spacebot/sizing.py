@@ -45,6 +45,7 @@ from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.convex import (
     DEFAULT_SOLVER,
     AddTraversal,
+    CheckSolved,
     LimitRows,
     MakeSolver,
     row_scale,
@@ -295,11 +296,8 @@ def _solve_sizing(tasks: Sequence[SizingTask], weights: dict, fixed: dict,
     )
     chosen = MakeSolver(solver)
     result = chosen.Solve(prog)
-    if not result.is_success():
-        raise InfeasibleError(
-            "no limits let " + ", ".join(repr(t.name) for t in tasks) + " finish in "
-            f"time ({chosen.solver_id().name()}: {result.get_solution_result().name})"
-        )
+    CheckSolved(result, chosen, "no limits let " + ", ".join(
+        repr(t.name) for t in tasks) + " finish in time")
     return {k: float(result.GetSolution(v)) for k, v in variables.items()}
 
 

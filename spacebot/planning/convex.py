@@ -34,10 +34,11 @@ from pydrake.solvers import (
     MosekSolver,
     ScsSolver,
     SnoptSolver,
+    SolutionResult,
 )
 
 from spacebot.dynamics import IntervalConstraints
-from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.errors import ConfigError, InfeasibleError, PlannerError
 from spacebot.planning.limit_curve import CalcLimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
@@ -160,6 +161,24 @@ def AddTraversal(prog: MathematicalProgram, dyn, start_speed: float, end_speed: 
     return z, t
 
 
+def CheckSolved(result, solver, infeasible: str) -> None:
+    """Raises InfeasibleError (with the text `infeasible`) when the program has
+    no solution, PlannerError when the solver failed for numerical reasons
+    (the problem may still be feasible: the switching-point planner, or
+    bisection sizing, do not depend on it)."""
+    if result.is_success():
+        return
+    status = result.get_solution_result()
+    detail = f"{solver.solver_id().name()}: {status.name}"
+    if status in (SolutionResult.kInfeasibleConstraints,
+                  SolutionResult.kInfeasibleOrUnbounded):
+        raise InfeasibleError(f"{infeasible} ({detail})")
+    raise PlannerError(
+        f"the cone program's solver failed ({detail}); the problem may still be "
+        "feasible: use --method bdg (planning) or --method bisection (sizing)"
+    )
+
+
 def _rescale_to_limits(problem, x_opt):
     """The interior-point tolerance leaves limits exceeded by ~1e-6.  T* is
     linear in (x, a), so scaling the profile's x by 1/u for the largest use u
@@ -208,11 +227,7 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
     built = time.perf_counter()
     result = chosen.Solve(prog)
     solved = time.perf_counter()
-    if not result.is_success():
-        raise InfeasibleError(
-            f"the path cannot be traversed within the limits ({chosen.solver_id().name()}"
-            f": {result.get_solution_result().name})"
-        )
+    CheckSolved(result, chosen, "the path cannot be traversed within the limits")
     x_opt = np.minimum(np.maximum(result.GetSolution(z[:N]), 0.0), x_upper)
     x_opt[0], x_opt[-1] = problem.start_speed**2, problem.end_speed**2
     x_opt = _rescale_to_limits(problem, x_opt)
