@@ -206,6 +206,12 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
     started = time.perf_counter()
     N = dyn.num_points
     curve = CalcLimitCurve(IntervalConstraints(dyn))
+    zero = np.flatnonzero(curve.sdot[1:-1] <= 0)
+    if zero.size:
+        raise InfeasibleError(
+            f"the limits allow no motion at S = {dyn.s[int(zero[0]) + 1]:.6g} (the "
+            "Limit Curve is zero there)"
+        )
     for name, k, speed in (("start", 0, problem.start_speed),
                            ("end", N - 1, problem.end_speed)):
         if speed > curve.sdot[k] * (1 + 1e-12):
