@@ -21,6 +21,10 @@ _logger = logging.getLogger("spacebot")
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # one line, exit 2, as for every other problem
         self.exit(2, f"spacebot: error: {message}\n")
 
@@ -209,8 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = sub.add_parser("plan", help="plan the fastest motion along a task's path")
     plan.add_argument("task", help="task YAML file")
-    plan.add_argument("--method", choices=METHODS, default="bdg")
-    plan.add_argument("--grid-points", type=_positive_int, default=1000)
+    plan.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    plan.add_argument("--grid-points", type=_positive_int, default=1000,
+                      help="grid points along the path")
     plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
     plan.add_argument("--save", default=None, help="write the plan to this .npz")
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
@@ -223,15 +228,18 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate", help="plan, then simulate the plan in the full nonlinear model"
     )
     simulate.add_argument("task", help="task YAML file")
-    simulate.add_argument("--variant", choices=VARIANTS, default="nominal")
-    simulate.add_argument("--method", choices=METHODS, default="bdg")
-    simulate.add_argument("--grid-points", type=_positive_int, default=1000)
+    simulate.add_argument("--variant", choices=VARIANTS, default="nominal",
+                          help="simulation variant")
+    simulate.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    simulate.add_argument("--grid-points", type=_positive_int, default=1000,
+                          help="grid points along the path")
     simulate.add_argument("--json", action="store_true", help="print one JSON object")
     simulate.set_defaults(run=_simulate)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
     reproduce.add_argument("--out", default="results", help="output folder")
-    reproduce.add_argument("--grid-points", type=_positive_int, default=1000)
+    reproduce.add_argument("--grid-points", type=_positive_int, default=1000,
+                           help="grid points along the path")
     reproduce.add_argument("--json", action="store_true", help="print the summary")
     reproduce.set_defaults(run=_reproduce)
 
@@ -245,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
                       metavar="T", help="required time [s]: one for all, or one per task")
     size.add_argument("--method", choices=SIZING_METHODS, default="auto",
                       help="convex: one cone program per task; bisection: on bdg")
-    size.add_argument("--grid-points", type=_positive_int, default=1000)
+    size.add_argument("--grid-points", type=_positive_int, default=1000,
+                      help="grid points along the path")
     size.add_argument("--mass-model", default=None,
                       help="mass model YAML (default models/sizing_mass_model.yaml)")
     size.add_argument("--jet-kg-per-N", type=float, default=None)
@@ -268,7 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--motion", required=True, help=(
         "CSV with columns t,S (timing law) or t,phi4,phi5,phi6 (joint trajectory), "
         "or a plan .npz from 'plan --save'"))
-    check.add_argument("--grid-points", type=_positive_int, default=1000)
+    check.add_argument("--grid-points", type=_positive_int, default=1000,
+                       help="grid points along the path")
     check.add_argument("--path-tolerance", type=float, default=DEFAULT_PATH_TOLERANCE,
                        help="how far a joint trajectory may leave the path, and a "
                        "timing law run past its ends [m; rad on a joint-space path]")
@@ -307,7 +317,11 @@ def main(argv=None) -> int:
     try:
         out = args.run(args)
     except SpacebotError as e:
-        print(f"spacebot: error: {' '.join(str(e).split())}", file=sys.stderr)
+        message = " ".join(str(e).split())
+        task = getattr(args, "task", None)
+        if task is not None and os.path.basename(os.fspath(task)) not in message:
+            message = f"{os.fspath(task)}: {message}"  # name the file it is about
+        print(f"spacebot: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("spacebot: interrupted", file=sys.stderr)

@@ -682,7 +682,10 @@ def test_cli_type_matches_api(ctx):
         _, line = run_case(
             Case("x", "CLI", "", lambda c: ["plan", os.fspath(path), "--grid-points",
                                             "100"], error, ()), ctx)
-        assert line == f"spacebot: error: {' '.join(str(info.value).split())}"
+        message = " ".join(str(info.value).split())
+        if path.name not in message:  # the CLI names the task file it is about
+            message = f"{path}: {message}"
+        assert line == f"spacebot: error: {message}"
 
 
 def test_catalogue_ids_unique_and_documented():
