@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from spacebot.errors import ConfigError, SpacebotError
+from spacebot.errors import ConfigError, OutputError, SpacebotError
 
 _logger = logging.getLogger("spacebot")
 
@@ -319,7 +319,9 @@ def main(argv=None) -> int:
     except SpacebotError as e:
         message = " ".join(str(e).split())
         task = getattr(args, "task", None)
-        if task is not None and os.path.basename(os.fspath(task)) not in message:
+        about_task = not isinstance(e, (ConfigError, OutputError))  # the path, its limits
+        if about_task and task is not None and (
+                os.path.basename(os.fspath(task)) not in message):
             message = f"{os.fspath(task)}: {message}"  # name the file it is about
         print(f"spacebot: error: {message}", file=sys.stderr)
         return 2
