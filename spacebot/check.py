@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import io
 import logging
 import os
 from typing import Optional, Union
@@ -59,7 +58,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from scipy.spatial import cKDTree
 
 from spacebot.errors import ConfigError
-from spacebot.io import atomic_write_text
+from spacebot.io import atomic_write_csv
 from spacebot.kinematics import _ArmKinematics
 from spacebot.planning import PlanPath
 from spacebot.planning.plan import Plan
@@ -166,10 +165,7 @@ class Motion:
                 [PATH_COLUMN] if self.kind == "timing"
                 else [f"q{i}" for i in range(values.shape[1])]
             )
-        out = io.StringIO()
-        out.write(",".join(columns) + "\n")
-        np.savetxt(out, np.column_stack([t, values]), delimiter=",", fmt="%.17g")
-        atomic_write_text(name, out.getvalue())
+        atomic_write_csv(name, columns, np.column_stack([t, values]), fmt="%.17g")
 
 
 _KIND_NAMES = {"timing": "timing law", "joints": "joint trajectory", "plan": "plan"}
@@ -796,10 +792,7 @@ class CheckResult:
         names += [f"F_{n}_N" for n in self.limit_names[:nj]]
         names += [f"tau_{n}_Nm" for n in self.limit_names[nj:]]
         table = np.column_stack([self.t, self.s, self.sdot, self.sddot, self.Tstar])
-        out = io.StringIO()
-        out.write(",".join(names) + "\n")
-        np.savetxt(out, table, delimiter=",", fmt="%.12g")
-        atomic_write_text(filename, out.getvalue())
+        atomic_write_csv(filename, names, table)
 
 
 def _use_and_scale(T, rows, sdot):

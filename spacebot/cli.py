@@ -8,6 +8,7 @@ Set SPACEBOT_DEBUG=1 to see tracebacks of unexpected errors.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import os
@@ -98,32 +99,26 @@ def _reproduce(args):
 
 def _size(args):
     from spacebot.planning import LoadTask
-    from spacebot.schema import MassModelConfig, check_mass_model, load_mass_model
+    from spacebot.schema import DEFAULT_MASS_MODEL_URL, check_mass_model, load_mass_model
     from spacebot.sizing import (
         CalcDesignChart,
         CalcFrontier,
         ChartGrid,
+        MakeProcessPool,
         MakeSizingTasks,
         SizeTasks,
     )
 
     problems = [LoadTask(task, num_points=args.grid_points) for task in args.tasks]
     tasks = MakeSizingTasks(problems, args.time)
-    mass_model = load_mass_model(args.mass_model) if args.mass_model else load_mass_model()
-    if args.jet_kg_per_N is not None or args.motor_kg_per_Nm is not None:
-        mass_model = MassModelConfig(
-            jet_kg_per_N=mass_model.jet_kg_per_N if args.jet_kg_per_N is None
-            else args.jet_kg_per_N,
-            motor_kg_per_Nm=mass_model.motor_kg_per_Nm if args.motor_kg_per_Nm is None
-            else args.motor_kg_per_Nm,
-        )
+    mass_model = load_mass_model(args.mass_model or DEFAULT_MASS_MODEL_URL)
+    overrides = {key: value for key, value in (("jet_kg_per_N", args.jet_kg_per_N),
+                                               ("motor_kg_per_Nm", args.motor_kg_per_Nm))
+                 if value is not None}
+    if overrides:
+        mass_model = dataclasses.replace(mass_model, **overrides)
         check_mass_model(mass_model, where="--jet-kg-per-N / --motor-kg-per-Nm")
-    executor = None
-    if args.workers is not None:
-        from concurrent.futures import ProcessPoolExecutor
-        from multiprocessing import get_context
-
-        executor = ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"))
+    executor = None if args.workers is None else MakeProcessPool(args.workers)
     try:
         report = SizeTasks(tasks, mass_model, args.method, executor)
         summary = report.Summary()
@@ -133,10 +128,10 @@ def _size(args):
             from spacebot.sizing_plots import PlotDesignChart
 
             def progress(what):
-                def report(done, total):  # about every 20 %, on stderr
+                def show(done, total):  # about every 20 %, on stderr
                     if done == total or done % -(-total // 5) == 0:
                         _logger.warning("%s: %d of %d", what, done, total)
-                return report
+                return show
 
             frontier = CalcFrontier(tasks, method=args.method, executor=executor,
                                     progress=progress("frontier"))

@@ -5,9 +5,12 @@ An interrupted run leaves either the old file or the new one, never half.
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from spacebot.errors import OutputError
 
@@ -70,3 +73,13 @@ def make_output_folder(folder: "str | os.PathLike") -> Path:
 def atomic_write_text(filename: "str | os.PathLike", text: str) -> Path:
     """Writes text (UTF-8) to filename atomically; returns the path."""
     return atomic_write_bytes(filename, text.encode("utf-8"))
+
+
+def atomic_write_csv(filename: "str | os.PathLike", columns, table,
+                     fmt: str = "%.12g") -> Path:
+    """Writes a header of column names and the rows of table (M, len(columns))
+    as CSV, atomically; returns the path."""
+    out = io.StringIO()
+    out.write(",".join(columns) + "\n")
+    np.savetxt(out, np.asarray(table), delimiter=",", fmt=fmt)
+    return atomic_write_text(filename, out.getvalue())

@@ -359,13 +359,17 @@ def _bisect_task(task: SizingTask, kind: str, fixed: dict,
 # Running jobs through an executor
 
 
-def _default_executor(num_jobs: int) -> concurrent.futures.Executor:
+def MakeProcessPool(max_workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """The default executor of the sweeps: a pool of max_workers processes."""
     # "spawn": the workers start clean instead of forking a process that holds
     # Drake's and the solvers' threads.
-    workers = max(1, min(os.cpu_count() or 1, num_jobs))
     return concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        max_workers=max_workers, mp_context=multiprocessing.get_context("spawn")
     )
+
+
+def _default_executor(num_jobs: int) -> concurrent.futures.Executor:
+    return MakeProcessPool(max(1, min(os.cpu_count() or 1, num_jobs)))
 
 
 def RunJobs(function, jobs: Sequence[tuple], executor=None,
@@ -442,12 +446,12 @@ def _choose_method(tasks, method: str) -> str:
 
 def _size_task(task: SizingTask, kind: str, fixed: dict, method: str,
                solver: str = DEFAULT_SOLVER) -> float:
-    """One task's smallest `kind` limit (a picklable job)."""
-    _floor_check(task, kind, fixed)
+    """One task's (smallest `kind` limit, floor time) (a picklable job)."""
+    floor = _floor_check(task, kind, fixed)
     if method == "convex":
         value = _solve_sizing([task], {kind: 1.0}, fixed, solver)[kind]
-        return _polish_up(task, kind, value, fixed)
-    return _bisect_task(task, kind, fixed)
+        return _polish_up(task, kind, value, fixed), floor
+    return _bisect_task(task, kind, fixed), floor
 
 
 def SizeLimit(
@@ -477,16 +481,17 @@ def SizeLimit(
     fixed = {_other(kind): other}
     jobs = [(task, kind, fixed, chosen) for task in tasks]
     if executor is None:
-        per_task = []
+        results = []
         for done, job in enumerate(jobs, 1):
-            per_task.append(_size_task(*job))
+            results.append(_size_task(*job))
             if progress is not None:
                 progress(done, len(jobs))
     else:
-        per_task = RunJobs(_size_task, jobs, executor, progress, what=f"sizing {kind}")
+        results = RunJobs(_size_task, jobs, executor, progress, what=f"sizing {kind}")
+    per_task = [value for value, _ in results]
+    floors = [floor for _, floor in results]
     value = max(per_task)
     times = [MinimumTime(t.problem, **{**fixed, kind: value}) for t in tasks]
-    floors = [FloorTime(t, kind, fixed) for t in tasks]
     return LimitSizing(
         kind=kind, value=value, per_task=per_task, method=chosen,
         task_names=[t.name for t in tasks],
@@ -511,7 +516,7 @@ class Frontier:
 
 def _frontier_point(tasks, motor, method):
     fixed = {MOTOR: motor}
-    return max(_size_task(t, JET, fixed, method) for t in tasks)
+    return max(_size_task(t, JET, fixed, method)[0] for t in tasks)
 
 
 def CalcFrontier(

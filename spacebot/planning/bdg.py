@@ -112,16 +112,6 @@ class _Integrator:
             self.g_top = x_m + self.two_ds * np.max(lo0 + lo2 * x_m[:, None], axis=1)
         self.g_top[~np.isfinite(ym)] = -np.inf
 
-    def amax(self, k, y, y_next=None):
-        """S''_max on interval k from S'_k = y (and S'_{k+1} = y_next for the
-        speed term of the right-end limits; default y)."""
-        up = self.coeffs.upper[k]
-        y_rows = np.full(up.shape[0], y)
-        if y_next is not None:
-            y_rows[self.K:] = y_next
-        with np.errstate(invalid="ignore"):
-            return float(np.min(up[:, 0] + up[:, 1] * y_rows + up[:, 2] * y * y))
-
     def astar(self):
         """S'' on the Limit Curve at every grid point (N,)."""
         ym = np.where(np.isfinite(self.ym), self.ym, 0.0)
@@ -211,19 +201,26 @@ class _Integrator:
             "limit); try another number of grid points"
         )
 
-    def _step_breaks(self, k, y, y_next, rtol: float = 1e-12) -> bool:
+    def _broken(self, k, y, y_next, rtol: float = 1e-12) -> np.ndarray:
+        """For intervals k (M,) stepping from S'_k = y (M,) to y_next (M,):
+        whether the step breaks a limit at either end by more than rtol of the
+        limit (M,)."""
         dyn = self.dyn
-        a = (y_next * y_next - y * y) / self.two_ds[k]
-        a_noise = 8.0 * np.finfo(float).eps * max(y, y_next) ** 2 / self.two_ds[k]
+        x, x_next = y * y, y_next * y_next
+        a = (x_next - x) / self.two_ds[k]
+        # S'' = (x_{k+1} - x_k) / (2 ds) carries a rounding error of about
+        # eps x / ds: fine grids must not count it as a broken limit.
+        a_noise = 8.0 * np.finfo(float).eps * np.maximum(x, x_next) / self.two_ds[k]
+        bad = np.zeros(len(k), dtype=bool)
         for j, speed in ((k, y), (k + 1, y_next)):
-            T = dyn.m[j] * a + dyn.b[j] * (speed * speed)
-            lo = dyn.lower[j] + dyn.lower_slope[j] * speed
-            hi = dyn.upper[j] + dyn.upper_slope[j] * speed
-            scale = rtol * np.maximum(np.abs(hi), np.abs(lo)) + np.abs(dyn.m[j]) * a_noise
+            T = dyn.m[j] * a[:, None] + dyn.b[j] * (speed * speed)[:, None]
+            lo = dyn.lower[j] + dyn.lower_slope[j] * speed[:, None]
+            hi = dyn.upper[j] + dyn.upper_slope[j] * speed[:, None]
+            scale = rtol * np.maximum(np.abs(hi), np.abs(lo)) + np.abs(
+                dyn.m[j]) * a_noise[:, None]
             with np.errstate(invalid="ignore"):
-                if np.any((T > hi + scale) | (T < lo - scale)):
-                    return True
-        return False
+                bad |= np.any((T > hi + scale) | (T < lo - scale), axis=1)
+        return bad
 
     def _highest_feasible_speed(self, k, y_high):
         """The largest S'_k <= y_high whose max-S'' step keeps every limit at
@@ -231,8 +228,8 @@ class _Integrator:
         above it."""
         def ok(y):
             y_next = self.forward_step(k, y)
-            return bool(y_next >= 0) and (
-                y_next == math.inf or not self._step_breaks(k, y, y_next))
+            return bool(y_next >= 0) and (y_next == math.inf or not self._broken(
+                np.array([k]), np.array([y]), np.array([y_next]))[0])
 
         return self._largest_speed(k, y_high, ok, "keeps every limit")
 
@@ -286,22 +283,7 @@ class _Integrator:
     def BrokenSteps(self, y, rtol: float = 1e-12) -> np.ndarray:
         """Intervals k whose step from S'_k = y[k] to y[k+1] breaks a limit at
         either end by more than rtol of the limit."""
-        dyn = self.dyn
-        x = y * y
-        a = np.diff(x) / self.two_ds
-        # S'' = (x_{k+1} - x_k) / (2 ds) carries a rounding error of about
-        # eps x / ds: fine grids must not count it as a broken limit.
-        a_noise = 8.0 * np.finfo(float).eps * np.maximum(x[:-1], x[1:]) / self.two_ds
-        bad = np.zeros(self.N - 1, dtype=bool)
-        for k0, speed in ((slice(0, -1), y[:-1]), (slice(1, None), y[1:])):
-            T = dyn.m[k0] * a[:, None] + dyn.b[k0] * x[k0][:, None]
-            lo = dyn.lower[k0] + dyn.lower_slope[k0] * speed[:, None]
-            hi = dyn.upper[k0] + dyn.upper_slope[k0] * speed[:, None]
-            scale = rtol * np.maximum(np.abs(hi), np.abs(lo)) + np.abs(
-                dyn.m[k0]) * a_noise[:, None]
-            with np.errstate(invalid="ignore"):
-                bad |= np.any((T > hi + scale) | (T < lo - scale), axis=1)
-        return np.flatnonzero(bad)
+        return np.flatnonzero(self._broken(np.arange(self.N - 1), y[:-1], y[1:], rtol))
 
     def _sweep(self, upper, start, end):
         """The fastest profile under `upper` (N,), an upper bound on S': a

@@ -26,7 +26,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.io import atomic_write_bytes, atomic_write_text
+from spacebot.io import atomic_write_bytes, atomic_write_csv
 from spacebot.planning.problem import PathProblem
 
 _logger = logging.getLogger(__name__)
@@ -315,10 +315,7 @@ class Plan:
         table = np.column_stack(
             [self.t, self.s, self.sdot, self.sddot_at_grid, dyn.kinematics.q, T]
         )
-        out = io.StringIO()
-        out.write(",".join(names) + "\n")
-        np.savetxt(out, table, delimiter=",", fmt="%.12g")
-        atomic_write_text(filename, out.getvalue())
+        atomic_write_csv(filename, names, table)
 
     def Summary(self) -> dict:
         """The plan's key numbers, as plain Python (for JSON)."""
