@@ -362,15 +362,7 @@ def ScaleMotion(motion: Motion, scale: float) -> Motion:
         raise ConfigError(f"a time scale must be finite and positive, got {scale!r}")
     t0 = motion.start_time
     if motion.kind == "plan":
-        plan = motion.plan
-        scaled = dataclasses.replace(
-            plan, t=t0 + scale * (plan.t - t0), sdot=plan.sdot / scale,
-            sddot=plan.sddot / scale**2, method=plan.method,
-            status=f"{plan.status} (time scaled by {scale:.6g})",
-            info={**({"q": plan.info["q"]} if "q" in plan.info else {}),
-                  "time_scale": scale},
-        )
-        return dataclasses.replace(motion, plan=scaled)
+        return dataclasses.replace(motion, plan=motion.plan.WithTimeScale(scale))
     trajectory = motion.trajectory.Clone()
     trajectory.ScaleTime(scale)
     trajectory.shiftRight(t0 - scale * t0)
@@ -585,7 +577,7 @@ def _check_saved_path(problem, plan: Plan, tolerance) -> None:
     """A plan loaded from a file: its joint angles along the grid (saved with
     it) must trace this task's path (end-effector points, or the joint angles
     of a joint-space path) within tolerance."""
-    q = plan.info.get("q")
+    q = plan.path_q
     if q is None or len(q) != len(plan.s):
         raise ConfigError(
             "the plan file does not record its path (saved by an older spacebot): "

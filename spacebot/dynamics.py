@@ -8,15 +8,18 @@ dynamics is linear in v' and, at fixed q, quadratic in v, so
     m = ID(q, v = 0, v' = [0, q'])          (the mass matrix times q')
     b = ID(q, v = [0, q'], v' = [0, q''])   (M q'' plus the Coriolis terms)
 
-give T = m S'' + b S'^2 exactly.  The base rows (a wrench on the base) become jet
-forces through the allocation, T* = [jet forces (nj), motor torques (na)].
+give the required generalized forces F = F_m S'' + F_b S'^2 exactly: the
+wrench on the base about its centre of mass, in B, and the joint torques.
 
-The limits are canonical arrays (toppra style): at grid point k,
+Every actuator limits F through named rows (`spacebot.limits`); substituted,
+they are the canonical arrays (toppra style) every planner sees (`Rows`): at
+grid point k,
 
     lower[k] + lower_slope[k] S' <= m[k] S'' + b[k] S'^2 <= upper[k] + upper_slope[k] S'
 
-with the slopes non-zero only for motors with a torque-speed line,
-tau_max (1 - |q'_j S'| / free_speed).
+and S' <= v_max[k].  For the paper's jets and motors the rows are
+T* = [jet forces (nj), motor torques (na)], the slopes non-zero only for motors
+with a torque-speed line, tau_max (1 - |q'_j S'| / free_speed).
 """
 
 from __future__ import annotations
@@ -34,6 +37,17 @@ from spacebot.kinematics import (
     PathKinematics,
     SolvePathKinematics,
 )
+from spacebot.limits import (
+    JET,
+    MOTOR,
+    DemandOverCapability,
+    ForceRows,
+    JetRows,
+    MotorRows,
+    SpeedBounds,
+    StackRows,
+    WithGroupLimit,
+)
 from spacebot.model import SpaceRobot, contiguous_index
 from spacebot.paths import Path
 from spacebot.schema import check_positive_limit
@@ -42,18 +56,22 @@ _logger = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
-class PathDynamics:
-    """The dynamics and limits of a path on N grid points, K = nj + na limits.
+class Rows:
+    """The limits every planner sees: K named rows on (S'', S'^2) at N grid
+    points and first-order bounds on S' (see `spacebot.limits`).
 
-    s: grid (N,) [m or rad].  kinematics: q, q', q'' at the grid.
-    m, b: (N, K), in N or N m per (m/s^2) and per (m/s)^2.
-    lower, upper: (N, K) limits [N, N m]; lower_slope, upper_slope: (N, K) their
-    change per unit S' (zero unless a motor has a torque-speed line).
-    limit_names: (K,) the jets' then the motors' names.
+    At grid point k, row i reads
+
+        lower[k, i] + lower_slope[k, i] S' <= m[k, i] S'' + b[k, i] S'^2
+                                           <= upper[k, i] + upper_slope[k, i] S'
+
+    and S' <= v_max[k].  s: grid (N,) [m or rad].  m, b: (N, K).  lower,
+    upper, lower_slope, upper_slope: (N, K).  limit_names: (K,).
+    speed_bounds: the first-order bounds (N, J), J >= 0.  Nothing here says
+    which actuator a row belongs to.
     """
 
     s: np.ndarray
-    kinematics: PathKinematics
     m: np.ndarray
     b: np.ndarray
     lower: np.ndarray
@@ -61,13 +79,25 @@ class PathDynamics:
     lower_slope: np.ndarray
     upper_slope: np.ndarray
     limit_names: list[str]
-    num_jets: int
-    system_file: str
-    model_signature: str
+    speed_bounds: SpeedBounds
+
+    @property
+    def v_max(self) -> np.ndarray:
+        """The lowest first-order bound on S' at each grid point (N,) (inf:
+        none)."""
+        return self.speed_bounds.Lowest()
+
+    @property
+    def speed_bound_names(self) -> list[str]:
+        return list(self.speed_bounds.names)
 
     @property
     def num_points(self) -> int:
         return len(self.s)
+
+    @property
+    def num_rows(self) -> int:
+        return self.m.shape[1]
 
     @property
     def velocity_dependent(self) -> bool:
@@ -75,19 +105,66 @@ class PathDynamics:
         return bool(np.any(self.lower_slope) or np.any(self.upper_slope))
 
     @property
+    def has_speed_bounds(self) -> bool:
+        return bool(np.any(np.isfinite(self.v_max)))
+
+    @property
     def length(self) -> float:
         return float(self.s[-1] - self.s[0])
 
-    def Tstar(self, sdot, sddot) -> np.ndarray:
-        """T* (N, K) at S' (N,) and S'' (N,)."""
+    def Tstar(self, sdot, sddot, k=None) -> np.ndarray:
+        """The rows' values m S'' + b S'^2 (M, K) at S' (M,), S'' (M,) and
+        grid points k (M,) (None: every grid point, M = N)."""
         sdot = np.asarray(sdot, dtype=float)
         sddot = np.asarray(sddot, dtype=float)
-        return self.m * sddot[:, None] + self.b * (sdot**2)[:, None]
+        m, b = (self.m, self.b) if k is None else (self.m[k], self.b[k])
+        return m * sddot[..., None] + b * (sdot**2)[..., None]
 
-    def Limits(self, sdot) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper limits (N, K) at path speeds S' (N,)."""
-        sdot = np.asarray(sdot, dtype=float)[:, None]
-        return self.lower + self.lower_slope * sdot, self.upper + self.upper_slope * sdot
+    def Limits(self, sdot, k=None) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits (M, K) at path speeds S' (M,) and grid
+        points k (None: every grid point)."""
+        sdot = np.asarray(sdot, dtype=float)[..., None]
+        if k is None:
+            return (self.lower + self.lower_slope * sdot,
+                    self.upper + self.upper_slope * sdot)
+        return (self.lower[k] + self.lower_slope[k] * sdot,
+                self.upper[k] + self.upper_slope[k] * sdot)
+
+    def LimitUse(self, sdot, sddot, k=None) -> np.ndarray:
+        """Demand over capability (M, K) of every row at grid points k with
+        (S', S'') (`spacebot.limits.DemandOverCapability`)."""
+        lo, hi = self.Limits(sdot, k)
+        return DemandOverCapability(self.Tstar(sdot, sddot, k), lo, hi)
+
+    def SpeedUse(self, sdot) -> np.ndarray:
+        """S' / v_max of every first-order bound (N, J) at the grid speeds."""
+        return np.asarray(sdot, dtype=float)[:, None] / self.speed_bounds.v_max
+
+
+@dataclasses.dataclass
+class PathDynamics(Rows):
+    """The dynamics and limits of a path on N grid points.
+
+    The rows (`Rows`) come from the required generalized forces
+    F = forces_m S'' + forces_b S'^2, forces_m, forces_b: (N, nF), nF = 6 + na
+    ([M; F] on the base about its centre of mass, in B, then the joint
+    torques) [N, N m per (m/s^2) and per (m/s)^2], through the actuators'
+    rows (`spacebot.limits.ForceRows`): m = forces_m G^T, b = forces_b G^T.
+    kinematics: q, q', q'' at the grid.  row_groups: (K,) the actuator group
+    of each row.  num_jets: the leading rows that are jet forces.
+    """
+
+    kinematics: PathKinematics = None
+    forces_m: np.ndarray = None
+    forces_b: np.ndarray = None
+    force_rows: ForceRows = None
+    num_jets: int = 0
+    system_file: str = ""
+    model_signature: str = ""
+
+    @property
+    def row_groups(self) -> list[str]:
+        return list(self.force_rows.groups)
 
     def WithLimits(
         self,
@@ -101,23 +178,43 @@ class PathDynamics:
         """
         check_positive_limit("limits", "jet_force_N", jet_force_N)
         check_positive_limit("limits", "motor_torque_Nm", motor_torque_Nm)
-        lower, upper = self.lower.copy(), self.upper.copy()
-        lower_slope, upper_slope = self.lower_slope.copy(), self.upper_slope.copy()
-        nj = self.num_jets
-        if jet_force_N is not None:
-            lower[:, :nj], upper[:, :nj] = -jet_force_N, jet_force_N
-        if motor_torque_Nm is not None:
-            scale = motor_torque_Nm / upper[:, nj:]
-            lower_slope[:, nj:] *= scale
-            upper_slope[:, nj:] *= scale
-            lower[:, nj:], upper[:, nj:] = -motor_torque_Nm, motor_torque_Nm
-        return dataclasses.replace(
-            self, lower=lower, upper=upper, lower_slope=lower_slope,
-            upper_slope=upper_slope,
+        rows = WithGroupLimit(self.force_rows, JET, jet_force_N)
+        rows = WithGroupLimit(rows, MOTOR, motor_torque_Nm)
+        return _with_force_rows(self, rows)
+
+
+    def WithRowScale(self, factor: np.ndarray) -> "PathDynamics":
+        """A copy with every row's limits (and their slopes) at every grid
+        point multiplied by factor (N, K) (<= 1 tightens)."""
+        factor = np.asarray(factor, dtype=float)
+        rows = dataclasses.replace(
+            self.force_rows, lower=self.lower * factor, upper=self.upper * factor,
+            lower_slope=self.lower_slope * factor,
+            upper_slope=self.upper_slope * factor,
         )
+        return _with_force_rows(self, rows)
+
+    def WithSpeedBounds(self, bounds: SpeedBounds) -> "PathDynamics":
+        """A copy with these first-order bounds (N, J) added to its own."""
+        if bounds.v_max.shape[0] != self.num_points:
+            raise ConfigError(
+                f"speed bounds on {bounds.v_max.shape[0]} grid points for a path of "
+                f"{self.num_points}"
+            )
+        own = self.speed_bounds
+        return dataclasses.replace(self, speed_bounds=SpeedBounds(
+            np.hstack([own.v_max, bounds.v_max]), own.names + list(bounds.names)))
 
 
-def IntervalConstraints(dyn: PathDynamics) -> PathDynamics:
+def _with_force_rows(dyn: PathDynamics, rows: ForceRows) -> PathDynamics:
+    """dyn with its limits taken from rows (same G: m and b stay)."""
+    return dataclasses.replace(
+        dyn, force_rows=rows, lower=rows.lower, upper=rows.upper,
+        lower_slope=rows.lower_slope, upper_slope=rows.upper_slope,
+    )
+
+
+def IntervalConstraints(dyn: Rows) -> Rows:
     """The limits of every interval as 2K rows in (S'_k, S''_k), k = 0..N-1.
 
     Row block 1 is the limit at the interval's left end, m_k a + b_k x_k.
@@ -130,8 +227,8 @@ def IntervalConstraints(dyn: PathDynamics) -> PathDynamics:
     ds = np.diff(dyn.s)
     nxt = lambda a: np.concatenate([a[1:], a[-1:]])  # noqa: E731
     two_ds = np.concatenate([2.0 * ds, [0.0]])[:, None]
-    return dataclasses.replace(
-        dyn,
+    return Rows(
+        s=dyn.s,
         m=np.hstack([dyn.m, nxt(dyn.m) + two_ds * nxt(dyn.b)]),
         b=np.hstack([dyn.b, nxt(dyn.b)]),
         lower=np.hstack([dyn.lower, nxt(dyn.lower)]),
@@ -139,6 +236,7 @@ def IntervalConstraints(dyn: PathDynamics) -> PathDynamics:
         lower_slope=np.hstack([dyn.lower_slope, nxt(dyn.lower_slope)]),
         upper_slope=np.hstack([dyn.upper_slope, nxt(dyn.upper_slope)]),
         limit_names=list(dyn.limit_names) * 2,
+        speed_bounds=dyn.speed_bounds,
     )
 
 
@@ -195,39 +293,33 @@ def CalcPathDynamics(
         vdot_b[arm_at] = ddq[k]
         SetState(context, x_b)
         tau_b[k] = InverseDynamics(context, vdot_b, forces)
-    m = np.empty((N, nj + na))
-    b = np.empty((N, nj + na))
     base = slice(robot.base_v_start, robot.base_v_start + 6)
-    pinv = robot.allocation_pseudo_inverse
-    for out, tau in ((m, tau_m), (b, tau_b)):
-        # Base rows (N, 6) -> wrench about Bcm in B (6, N) -> jet forces.
+    forces = []
+    for tau in (tau_m, tau_b):
+        # Base rows (N, 6) -> wrench [M; F] about Bcm in B (6, N); then the arm.
         wrench = robot.BaseWrenchAboutCm(tau[:, base].T, np.eye(3))
-        out[:, :nj] = (pinv @ wrench).T
-        out[:, nj:] = tau[:, arm]
+        forces.append(np.hstack([wrench.T, tau[:, arm]]))
     for name, value in (("jet_force_N", jet_force_N), ("motor_torque_Nm", motor_torque_Nm)):
         check_positive_limit("limits", name, value)
-    jet_lo = robot.jet_min_N if jet_force_N is None else np.full(nj, -jet_force_N)
-    jet_hi = robot.jet_max_N if jet_force_N is None else np.full(nj, jet_force_N)
-    tau_max = (
-        robot.motor_max_Nm if motor_torque_Nm is None else np.full(na, motor_torque_Nm)
-    )
-    lower = np.tile(np.concatenate([jet_lo, -tau_max]), (N, 1))
-    upper = np.tile(np.concatenate([jet_hi, tau_max]), (N, 1))
-    lower_slope = np.zeros((N, nj + na))
-    upper_slope = np.zeros((N, nj + na))
-    slope = tau_max / robot.motor_free_speed_rad_s * np.abs(kinematics.dq)
-    upper_slope[:, nj:] = -slope
-    lower_slope[:, nj:] = slope
+    # Every actuator's rows on F; a new actuator adds its rows here.
+    rows = StackRows([
+        JetRows(robot, N, jet_force_N),
+        MotorRows(robot, kinematics.dq, motor_torque_Nm),
+    ])
     return PathDynamics(
         s=kinematics.s,
+        m=forces[0] @ rows.G.T,
+        b=forces[1] @ rows.G.T,
+        lower=rows.lower,
+        upper=rows.upper,
+        lower_slope=rows.lower_slope,
+        upper_slope=rows.upper_slope,
+        limit_names=list(rows.names),
+        speed_bounds=SpeedBounds.Empty(N),
         kinematics=kinematics,
-        m=m,
-        b=b,
-        lower=lower,
-        upper=upper,
-        lower_slope=lower_slope,
-        upper_slope=upper_slope,
-        limit_names=robot.limit_names,
+        forces_m=forces[0],
+        forces_b=forces[1],
+        force_rows=rows,
         num_jets=nj,
         system_file=robot.system_file,
         model_signature=model_signature(robot),

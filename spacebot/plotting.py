@@ -284,10 +284,10 @@ def PlotPhasePlane(
     The paper's Fig. 4.  plans: one Plan or several (e.g. optimal and
     conventional) on the same path; each profile is drawn through its grid
     points, S (N,) [m] against S' (N,) [m/s], labelled with its method and time.
-    Switching points (``plan.info['switching_points']``, S values) are marked
+    Switching points (``plan.diagnostics.switching_points``, S values) are marked
     on the Limit Curve.
     limit_curve: the LimitCurve to draw; None takes it from the first plan's
-        ``info['limit_curve']`` or computes it from the first plan's problem.
+        ``diagnostics.limit_curve`` or computes it from the first plan's problem.
     ax: a matplotlib Axes to draw into, or None.
     Returns (fig, ax).
     """
@@ -296,7 +296,8 @@ def PlotPhasePlane(
         raise ValueError("PlotPhasePlane needs at least one plan")
     if limit_curve is None:
         limit_curve = next(
-            (p.info["limit_curve"] for p in plans if "limit_curve" in p.info), None
+            (p.diagnostics.limit_curve for p in plans
+             if p.diagnostics.limit_curve is not None), None
         )
     if limit_curve is None:
         limit_curve = CalcLimitCurve(_problem(plans[0]).dynamics)
@@ -326,7 +327,7 @@ def PlotPhasePlane(
             plan.s, plan.sdot, styles[i % len(styles)], color=colors[i % len(colors)],
             label=_plan_label(plan), gid=f"profile:{plan.method}",
         )
-        switches = np.asarray(plan.info.get("switching_points") or [], dtype=float)
+        switches = np.asarray(plan.diagnostics.switching_points, dtype=float)
         if switches.size:
             on_curve = np.interp(switches, limit_curve.s, curve)
             # A switching point the profile passes through is active; others are

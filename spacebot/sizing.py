@@ -185,7 +185,8 @@ def MinimumTime(problem: PathProblem, jet_force_N: Optional[float] = None,
     the path cannot be traversed (a limit too small to hold the arm up on it).
     """
     try:
-        return PlanBdg(_with(problem, jet_force_N, motor_torque_Nm)).duration
+        return PlanBdg(_with(problem, jet_force_N, motor_torque_Nm),
+                       hold_inside_intervals=False).duration
     except InfeasibleError:
         return math.inf
 

@@ -392,7 +392,7 @@ def _plan_with_edited_times(c):
 API_CASES = [
     Case("api-plan-load-edited-times", "API", "Plan.Load of a plan whose t was edited",
          lambda c: Plan.Load(_plan_with_edited_times(c)), ConfigError,
-         ("plan.npz", "t does not follow from its S'", "ScalePlan")),
+         ("plan.npz", "t does not follow from its S'", "Plan.WithTimeScale")),
     Case("api-line-word", "API", "LinePath('abc', ...)",
          lambda c: LinePath("abc", [2.6, -0.5, -0.8]), ConfigError,
          ("path.line.start", "3 numbers", "'abc'")),

@@ -64,12 +64,12 @@ def test_dynamic_singularity_on_the_reference_task(reference):
     bdg, _ = _agree(reference)
     # A switching point within a few grid spacings of the singular point.
     ds = dyn.s[1]
-    assert any(abs(s - near[0][0]) < 5 * ds for s in bdg.info["switching_points"])
+    assert any(abs(s - near[0][0]) < 5 * ds for s in bdg.diagnostics.switching_points)
     # The profile stays under the Limit Curve through it (no spike, no NaN).
     k = np.searchsorted(dyn.s, near[0][0])
     window = slice(k - 10, k + 10)
     assert np.all(bdg.sdot[window] <= curve.sdot[window] * (1 + 1e-9))
-    print("dynamic singularity:", near, "switching points", bdg.info["switching_points"],
+    print("dynamic singularity:", near, "switching points", bdg.diagnostics.switching_points,
           f"time {bdg.duration:.6f} s")
 
 
@@ -183,10 +183,12 @@ def test_bdg_never_returns_a_plan_that_breaks_a_limit(robot):
         robot, SplinePath(c["waypoints"]), c["num_points"], c["elbow_sign"],
         jet_force_N=c["jet_force_N"], motor_torque_Nm=c["motor_torque_Nm"],
     )
-    convex = PlanConvex(problem)
+    # The grid algorithms themselves (HoldInsideIntervals tightens each
+    # planner's own profile differently on so coarse a grid).
+    convex = PlanConvex(problem, hold_inside_intervals=False)
     assert convex.LimitUse().max() <= 1 + 1e-6
-    bdg = PlanBdg(problem)
-    assert bdg.info["repaired_steps"] > 0 and "repaired by sweeps" in bdg.status
+    bdg = PlanBdg(problem, hold_inside_intervals=False)
+    assert bdg.diagnostics.repaired_steps > 0 and "repaired by sweeps" in bdg.status
     assert bdg.status.startswith("within every limit, possibly not optimal")
     assert bdg.LimitUse().max() <= 1 + 1e-7
     assert convex.duration * (1 - 1e-6) <= bdg.duration < convex.duration * 1.05
@@ -210,11 +212,12 @@ def test_bdg_warns_where_the_grid_is_coarse_for_a_falling_step(robot):
     gaps = []
     for n in (260, 520, 1040):
         problem = MakePathProblem(robot, path, n, 1, jet_force_N=2.0, motor_torque_Nm=2.0)
-        bdg, convex = PlanBdg(problem), PlanConvex(problem)
+        bdg = PlanBdg(problem, hold_inside_intervals=False)
+        convex = PlanConvex(problem, hold_inside_intervals=False)
         assert convex.LimitUse().max() <= 1 + 1e-6
         assert bdg.LimitUse().max() <= 1 + 1e-7
         assert bdg.status.startswith("within every limit, possibly not optimal")
-        assert 0.55 < bdg.info["non_monotone_at"] < 0.58
+        assert 0.55 < bdg.diagnostics.non_monotone_at < 0.58
         gaps.append(bdg.duration / convex.duration - 1)
     assert gaps[0] < 1e-2 and gaps[1] < gaps[0] / 4 and gaps[2] < gaps[1] / 4
     assert gaps[2] < 2e-4

@@ -112,18 +112,18 @@ def test_phase_plane(bdg, conventional):
     assert f"conventional {conventional.duration:.3f} s" in legend
     assert "Limit Curve" in legend
     curve = next(line for line in ax.get_lines() if line.get_label() == "Limit Curve")
-    np.testing.assert_array_equal(curve.get_ydata(), bdg.info["limit_curve"].sdot)
+    np.testing.assert_array_equal(curve.get_ydata(), bdg.diagnostics.limit_curve.sdot)
     # Every switching point of the plan is marked, on the Limit Curve.
     marked = [
         line for line in ax.get_lines() if "switching" in line.get_label()
     ]
     xs = np.concatenate([line.get_xdata() for line in marked])
-    np.testing.assert_array_equal(np.sort(xs), np.sort(bdg.info["switching_points"]))
+    np.testing.assert_array_equal(np.sort(xs), np.sort(bdg.diagnostics.switching_points))
 
 
 def test_phase_plane_computes_limit_curve(conventional):
     # The conventional plan carries no Limit Curve: it is computed.
-    assert "limit_curve" not in conventional.info
+    assert conventional.diagnostics.limit_curve is None
     fig, ax = plotting.PlotPhasePlane(conventional)
     curve = next(line for line in ax.get_lines() if line.get_label() == "Limit Curve")
     expected = CalcLimitCurve(conventional.problem.dynamics).sdot

@@ -246,7 +246,7 @@ def test_switching_point_and_convex_planners_agree(robot, shoulder, **drawn):
     if bdg is None or convex is None:
         return
     gap = convex.duration / bdg.duration - 1.0
-    if bdg.info["possibly_suboptimal"]:
+    if bdg.diagnostics.possibly_suboptimal:
         event("bdg warned: possibly not optimal on this grid")
         assert gap <= 1e-4  # the cone program stops within ~1e-5 of its optimum
         if abs(gap) > AGREEMENT:

@@ -44,12 +44,14 @@ import numpy as np
 
 from spacebot.dynamics import IntervalConstraints
 from spacebot.errors import InfeasibleError, PlannerError
+from spacebot.planning.intervals import HoldInsideIntervals
 from spacebot.planning.limit_curve import (
     AccelerationBounds,
     CalcBoundCoefficients,
     CalcLimitCurve,
+    CheckAdmissible,
 )
-from spacebot.planning.plan import Plan
+from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem
 
 _logger = logging.getLogger(__name__)
@@ -68,8 +70,9 @@ class _Integrator:
         # Both ends of every interval, as constraints in (S'_k, S''_k).
         intervals = IntervalConstraints(dyn)
         self.coeffs = CalcBoundCoefficients(intervals)
-        self.curve = CalcLimitCurve(intervals, self.coeffs)
-        self.curve.limit_names = list(dyn.limit_names) * 2
+        # The actuators' curve alone: first-order bounds are swept in after
+        # the switching points (`PlanBdg`).
+        self.curve = CalcLimitCurve(intervals, self.coeffs, speed_bounds=False)
         self.ym = self.curve.sdot
         self.N = len(dyn.s)
         self.K = dyn.m.shape[1]
@@ -213,9 +216,8 @@ class _Integrator:
         a_noise = 8.0 * np.finfo(float).eps * np.maximum(x, x_next) / self.two_ds[k]
         bad = np.zeros(len(k), dtype=bool)
         for j, speed in ((k, y), (k + 1, y_next)):
-            T = dyn.m[j] * a[:, None] + dyn.b[j] * (speed * speed)[:, None]
-            lo = dyn.lower[j] + dyn.lower_slope[j] * speed[:, None]
-            hi = dyn.upper[j] + dyn.upper_slope[j] * speed[:, None]
+            T = dyn.Tstar(speed, a, j)
+            lo, hi = dyn.Limits(speed, j)
             scale = rtol * np.maximum(np.abs(hi), np.abs(lo)) + np.abs(
                 dyn.m[j]) * a_noise[:, None]
             with np.errstate(invalid="ignore"):
@@ -443,31 +445,31 @@ class _Integrator:
         return min(float(valid.min()), ym)
 
 
-def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
+def PlanBdg(problem: PathProblem, max_switches: int = 10000,
+            hold_inside_intervals: bool = True) -> Plan:
     """The time-optimal plan by the switching-point algorithm.
 
-    Supports limits that depend on S' (eq. 8) and non-zero start and end
-    speeds.  Raises InfeasibleError when the path cannot be traversed.
+    Supports limits that depend on S' (eq. 8), first-order bounds
+    S' <= v_max and non-zero start and end speeds.  hold_inside_intervals:
+    also hold every limit between the grid points (`HoldInsideIntervals`);
+    False plans on the grid alone (as sizing does).  Raises InfeasibleError
+    when the path cannot be traversed.
     """
+    def solve(p):
+        return _plan_on_grid(p, max_switches)
+
+    return HoldInsideIntervals(problem, solve) if hold_inside_intervals else solve(problem)
+
+
+def _plan_on_grid(problem: PathProblem, max_switches: int) -> Plan:
+    """`PlanBdg` with the limits held at the grid points."""
     started = time.perf_counter()
     it = _Integrator(problem)
     N, ym = it.N, it.ym
+    v_max = problem.dynamics.v_max
     if not np.all(np.isfinite(ym[:-1]) | np.isinf(ym[:-1])):
         raise InfeasibleError("the Limit Curve is not defined everywhere")
-    zero = np.flatnonzero(ym[1:-1] <= 0)
-    if zero.size:
-        k = int(zero[0]) + 1
-        raise InfeasibleError(
-            f"the limits allow no motion at S = {it.s[k]:.6g} (Limit Curve is zero; "
-            f"binding {', '.join(it.curve.BindingNames(k))})"
-        )
-    for name, k, speed in (("start", 0, problem.start_speed), ("end", N - 1,
-                                                               problem.end_speed)):
-        if speed > ym[k] * (1 + 1e-12):
-            raise InfeasibleError(
-                f"the {name} speed {speed:.6g} m/s is above the Limit Curve "
-                f"({ym[k]:.6g} m/s at S = {it.s[k]:.6g})"
-            )
+    CheckAdmissible(it.curve, problem.start_speed, problem.end_speed, v_max)
     curves = []
     forward = it.forward(0, problem.start_speed)
     if np.isnan(forward[1]) and problem.start_speed == 0:
@@ -523,17 +525,24 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
     # line's O(ds) offset of the Limit Curve) a step of it breaks a limit;
     # then backward and forward sweeps under it make every step feasible.
     profile = np.minimum(profile, ym)
+    # First-order bounds: the lowest curve clipped to them, then the sweeps
+    # make it the fastest profile under both (they bound every feasible
+    # profile from above, as the curves do).
+    speed_bounded = bool(np.any(profile > v_max))
+    profile = np.minimum(profile, v_max)
     profile[0], profile[-1] = problem.start_speed, problem.end_speed
     repaired = it.BrokenSteps(profile).size
-    if repaired:
+    if repaired or speed_bounded:
         profile = it.Sweep(profile, problem.start_speed, problem.end_speed)
     coarse = it.NonMonotoneTouches(profile)
     # A falling step map on the Limit Curve, or (limits of position only)
     # repaired steps: the curves may have cut below this grid's optimum (the
     # convex planner finds it).  With torque-speed lines repairs are expected:
-    # their Limit Curve lies O(ds) above the speeds that allow a step.
+    # their Limit Curve lies O(ds) above the speeds that allow a step; with
+    # first-order bounds, where the bounds cut the curves.
     velocity = it.velocity_dependent
-    suspect = coarse is not None or (bool(repaired) and not velocity)
+    suspect = coarse is not None or (bool(repaired) and not velocity
+                                     and not speed_bounded)
     advice = "refine the grid" + ("" if velocity else " or use the convex planner")
     interior_zero = np.flatnonzero(profile[1:-1] <= 0)
     if interior_zero.size:
@@ -558,23 +567,25 @@ def PlanBdg(problem: PathProblem, max_switches: int = 10000) -> Plan:
                f"slower than this grid's optimum: {advice}" if coarse is not None
                else "")
         ),
-        info={
-            "plan_time_s": elapsed,
-            "switching_points": [float(it.s[k]) for k in candidates],
-            "seeded_switches": seeded,
-            "limit_curve": it.curve,
-            "repaired_steps": int(repaired),
-            "non_monotone_at": coarse,
-            "possibly_suboptimal": suspect,
-        },
+        diagnostics=PlanDiagnostics(
+            plan_time_s=elapsed,
+            switching_points=[float(it.s[k]) for k in candidates],
+            seeded_switches=seeded,
+            limit_curve=it.curve,
+            repaired_steps=int(repaired),
+            non_monotone_at=coarse,
+            possibly_suboptimal=suspect,
+            speed_bounded=speed_bounded,
+        ),
     )
     # Post-condition: never hand out a plan that breaks a limit (seen where two
     # neighbouring Limit Curve points are joined by no integrated curve).
-    use = plan.LimitUse()
+    use = np.hstack([plan.LimitUse(), plan.SpeedUse()])
     if use.max() > 1.0 + _LIMIT_SLACK:
         k, i = np.unravel_index(int(np.argmax(use)), use.shape)
         raise PlannerError(
-            f"the switching-point plan would break {plan.limit_names[i]} by "
+            f"the switching-point plan would break "
+            f"{(plan.limit_names + problem.dynamics.speed_bound_names)[i]} by "
             f"{100 * (use[k, i] - 1):.3g} % at S = {it.s[k]:.6g}; try "
             + ("another number of grid points" if velocity else
                "--method convex or another number of grid points")

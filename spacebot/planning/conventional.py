@@ -16,7 +16,8 @@ import time
 import numpy as np
 
 from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.planning.plan import Plan
+from spacebot.planning.intervals import INTERVAL_TOLERANCE
+from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem
 
 _logger = logging.getLogger(__name__)
@@ -50,20 +51,29 @@ def PlanConventional(
     def demand(duration):
         sdot = trapezoid_speeds(problem.s, duration, acceleration_fraction)
         plan = Plan.FromSpeeds(problem, sdot, "conventional", "")
-        return plan, float(np.max(plan.LimitUse()))
+        return plan, float(np.max(plan.LimitUse())), float(
+            np.max(plan.SpeedUse(), initial=0.0))
 
-    unit, ratio = demand(1.0)
+    unit, ratio, speed_ratio = demand(1.0)
     if not np.isfinite(ratio):
         raise InfeasibleError("the conventional plan breaks a limit at every speed")
-    duration = np.sqrt(ratio)
+    # The rows' use scales as 1/T^2, a first-order bound's as 1/T.
+    duration = max(np.sqrt(ratio), speed_ratio)
     if problem.dynamics.velocity_dependent:
         lo, hi = duration, duration
-        while demand(hi)[1] > 1.0:
+        while max(demand(hi)[1:]) > 1.0:
             hi *= 2.0
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if demand(mid)[1] <= 1.0 else (mid, hi)
+            lo, hi = (lo, mid) if max(demand(mid)[1:]) <= 1.0 else (mid, hi)
         duration = hi
+    # Inside the intervals too (`spacebot.planning.intervals`): slower by the
+    # square root of the excess (exact for position-dependent limits).
+    for _ in range(8):
+        inside = float(demand(duration)[0].IntervalPeakUse().max())
+        if inside <= 1.0 + INTERVAL_TOLERANCE:
+            break
+        duration *= np.sqrt(inside) * (1.0 + 0.1 * INTERVAL_TOLERANCE)
     plan = Plan.FromSpeeds(
         problem,
         trapezoid_speeds(problem.s, duration, acceleration_fraction),
@@ -72,9 +82,9 @@ def PlanConventional(
             f"fastest trapezoid (acceleration over {acceleration_fraction:.0%} of "
             "the time, then cruise, then deceleration)"
         ),
-        info={
-            "plan_time_s": time.perf_counter() - started,
-            "acceleration_fraction": acceleration_fraction,
-        },
+        diagnostics=PlanDiagnostics(
+            plan_time_s=time.perf_counter() - started,
+            acceleration_fraction=acceleration_fraction,
+        ),
     )
     return plan

@@ -39,8 +39,9 @@ from pydrake.solvers import (
 
 from spacebot.dynamics import IntervalConstraints
 from spacebot.errors import ConfigError, InfeasibleError, PlannerError
-from spacebot.planning.limit_curve import CalcLimitCurve
-from spacebot.planning.plan import Plan
+from spacebot.planning.intervals import HoldInsideIntervals
+from spacebot.planning.limit_curve import CalcLimitCurve, CheckAdmissible
+from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem
 
 _logger = logging.getLogger(__name__)
@@ -190,12 +191,24 @@ def _rescale_to_limits(problem, x_opt):
     return x_opt
 
 
-def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
+def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER,
+               hold_inside_intervals: bool = True) -> Plan:
     """The time-optimal plan as a second-order cone program.
 
-    Raises ConfigError for velocity-dependent limits or an unknown solver, and
-    InfeasibleError when the path cannot be traversed.
+    First-order bounds S' <= v_max bound x = S'^2 directly.
+    hold_inside_intervals: also hold every limit between the grid points
+    (`HoldInsideIntervals`).  Raises ConfigError for velocity-dependent limits
+    or an unknown solver, and InfeasibleError when the path cannot be
+    traversed.
     """
+    def solve(p):
+        return _plan_on_grid(p, solver)
+
+    return HoldInsideIntervals(problem, solve) if hold_inside_intervals else solve(problem)
+
+
+def _plan_on_grid(problem: PathProblem, solver: str) -> Plan:
+    """`PlanConvex` with the limits held at the grid points."""
     dyn = problem.dynamics
     if dyn.velocity_dependent:
         raise ConfigError(
@@ -205,20 +218,9 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
     chosen = MakeSolver(solver)
     started = time.perf_counter()
     N = dyn.num_points
+    # The curve of both ends of every interval, with the first-order bounds.
     curve = CalcLimitCurve(IntervalConstraints(dyn))
-    zero = np.flatnonzero(curve.sdot[1:-1] <= 0)
-    if zero.size:
-        raise InfeasibleError(
-            f"the limits allow no motion at S = {dyn.s[int(zero[0]) + 1]:.6g} (the "
-            "Limit Curve is zero there)"
-        )
-    for name, k, speed in (("start", 0, problem.start_speed),
-                           ("end", N - 1, problem.end_speed)):
-        if speed > curve.sdot[k] * (1 + 1e-12):
-            raise InfeasibleError(
-                f"the {name} speed {speed:.6g} m/s is above the Limit Curve "
-                f"({curve.sdot[k]:.6g} m/s at S = {dyn.s[k]:.6g})"
-            )
+    CheckAdmissible(curve, problem.start_speed, problem.end_speed)
 
     prog = MathematicalProgram()
     x_upper = np.where(np.isfinite(curve.x), curve.x, np.inf)
@@ -243,14 +245,15 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER) -> Plan:
         method="convex",
         status=f"optimal ({chosen.solver_id().name()}: "
         f"{result.get_solution_result().name})",
-        info={
-            "plan_time_s": solved - started,
-            "build_time_s": built - started,
-            "solve_time_s": solved - built,
-            "solver": chosen.solver_id().name(),
-            "objective_s": float(result.get_optimal_cost()),
-            "limit_curve": curve,
-        },
+        diagnostics=PlanDiagnostics(
+            plan_time_s=solved - started,
+            build_time_s=built - started,
+            solve_time_s=solved - built,
+            solver=chosen.solver_id().name(),
+            objective_s=float(result.get_optimal_cost()),
+            limit_curve=curve,
+            speed_bounded=bool(np.any(np.sqrt(x_opt) >= dyn.v_max * (1 - 1e-6))),
+        ),
     )
     _logger.info("convex: %.6g s in %.3g s", plan.duration, solved - started)
     return plan

@@ -22,7 +22,8 @@ import dataclasses
 
 import numpy as np
 
-from spacebot.dynamics import PathDynamics
+from spacebot.dynamics import Rows
+from spacebot.errors import InfeasibleError
 
 # |m_i| below this fraction of the largest |m| of that limit on the path counts
 # as zero (the limit then bounds S' alone).
@@ -48,7 +49,7 @@ class BoundCoefficients:
     hi_slope: np.ndarray
 
 
-def CalcBoundCoefficients(dyn: PathDynamics) -> BoundCoefficients:
+def CalcBoundCoefficients(dyn: Rows) -> BoundCoefficients:
     """The quadratic S'' bounds of every limit at every grid point."""
     m, b = dyn.m, dyn.b
     scale = np.maximum(np.max(np.abs(m), axis=0, keepdims=True), 1e-300)
@@ -134,7 +135,8 @@ class LimitCurve:
 
     binding: (N, 2) indices (i, j) into limit_names; S''_min comes from limit i
     and S''_max from limit j at S'_m (i == j: the limit alone, e.g. a
-    torque-speed line or a singular limit).  -1 where the curve is unbounded.
+    torque-speed line, a singular limit or a first-order bound S' <= v_max,
+    whose names follow the rows').  -1 where the curve is unbounded.
     """
 
     s: np.ndarray
@@ -153,9 +155,13 @@ class LimitCurve:
 
 
 def CalcLimitCurve(
-    dyn: PathDynamics, coeffs: BoundCoefficients | None = None
+    dyn: Rows, coeffs: BoundCoefficients | None = None, speed_bounds: bool = True
 ) -> LimitCurve:
-    """The Limit Curve of the paper's eq. (10), exactly, at every grid point."""
+    """The Limit Curve of the paper's eq. (10), exactly, at every grid point.
+
+    speed_bounds: also take the first-order bounds S' <= v_max (the curve is
+    then the lower of the two; the switching-point planner takes them apart).
+    """
     c = CalcBoundCoefficients(dyn) if coeffs is None else coeffs
     N, K = dyn.m.shape
     # Pairs: L_i(y) - U_j(y) <= 0 for all i, j.  Shape (N, K, K).
@@ -178,8 +184,41 @@ def CalcLimitCurve(
     binding = np.stack([best_pair // K, best_pair % K], axis=1)
     use_sing = y_sing < y_pair
     binding[use_sing] = np.stack([best_sing, best_sing], axis=1)[use_sing]
+    names = list(dyn.limit_names)
+    if speed_bounds and dyn.has_speed_bounds:
+        # The binding bound's name follows the rows' (index K + j).
+        bounds = dyn.speed_bounds
+        names += bounds.names
+        j = np.argmin(bounds.v_max, axis=1)
+        v = bounds.v_max[np.arange(N), j]
+        first = v < sdot
+        sdot = np.minimum(sdot, v)
+        binding[first] = (K + j[first])[:, None]
     binding[~np.isfinite(sdot)] = -1
-    return LimitCurve(dyn.s, sdot, binding, list(dyn.limit_names))
+    return LimitCurve(dyn.s, sdot, binding, names)
+
+
+def CheckAdmissible(curve: LimitCurve, start_speed: float, end_speed: float,
+                    v_max: np.ndarray | None = None) -> None:
+    """The checks every planner makes before it plans: the curve (and the
+    first-order bounds v_max (N,), if given apart from it) must leave room to
+    move inside the path, and the start and end speeds must lie on or under
+    them.  Raises InfeasibleError naming the S and the binding limits."""
+    top = curve.sdot if v_max is None else np.minimum(curve.sdot, v_max)
+    zero = np.flatnonzero(top[1:-1] <= 0)
+    if zero.size:
+        k = int(zero[0]) + 1
+        raise InfeasibleError(
+            f"the limits allow no motion at S = {curve.s[k]:.6g} (Limit Curve is zero; "
+            f"binding {', '.join(curve.BindingNames(k))})"
+        )
+    N = len(top)
+    for name, k, speed in (("start", 0, start_speed), ("end", N - 1, end_speed)):
+        if speed > top[k] * (1 + 1e-12):
+            raise InfeasibleError(
+                f"the {name} speed {speed:.6g} m/s is above the Limit Curve "
+                f"({top[k]:.6g} m/s at S = {curve.s[k]:.6g})"
+            )
 
 
 def AccelerationBounds(coeffs: BoundCoefficients, k, sdot):

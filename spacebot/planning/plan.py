@@ -27,6 +27,8 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.errors import ConfigError, InfeasibleError
 from spacebot.io import atomic_write_bytes, atomic_write_csv
+from spacebot.limits import DemandOverCapability
+from spacebot.planning.limit_curve import LimitCurve
 from spacebot.planning.problem import PathProblem
 
 _logger = logging.getLogger(__name__)
@@ -46,13 +48,55 @@ def times_from_speeds(s: np.ndarray, sdot: np.ndarray) -> np.ndarray:
 
 
 @dataclasses.dataclass
+class PlanDiagnostics:
+    """What a planner found on the way, beside the plan (None: not measured
+    by that planner).
+
+    plan_time_s: planning time [s] (convex: build_time_s + solve_time_s);
+    solver, objective_s: the cone program's solver and optimal cost [s];
+    limit_curve: the Limit Curve the planner used; switching_points: S of the
+    switching points found; seeded_switches, repaired_steps: switching points
+    seeded where no curve covered the path, steps repaired by sweeps;
+    non_monotone_at: the S where a coarse grid may have cut below the
+    optimum; possibly_suboptimal: the plan holds every limit but may be
+    slower than this grid's optimum; speed_bounded: first-order bounds
+    lowered the profile; acceleration_fraction: the trapezoid's (conventional);
+    tightened_intervals, interval_rounds: intervals whose limits were
+    tightened at their ends so that the limits hold inside them too, and the
+    rounds of re-planning it took (`HoldInsideIntervals`); peak_interval_use:
+    the largest demand over capability inside any interval; time_scale: the
+    factor a scaled plan's time was multiplied by.
+    """
+
+    plan_time_s: Optional[float] = None
+    build_time_s: Optional[float] = None
+    solve_time_s: Optional[float] = None
+    solver: Optional[str] = None
+    objective_s: Optional[float] = None
+    limit_curve: Optional[LimitCurve] = None
+    switching_points: list[float] = dataclasses.field(default_factory=list)
+    seeded_switches: int = 0
+    repaired_steps: int = 0
+    non_monotone_at: Optional[float] = None
+    possibly_suboptimal: bool = False
+    speed_bounded: bool = False
+    acceleration_fraction: Optional[float] = None
+    tightened_intervals: int = 0
+    interval_rounds: int = 0
+    peak_interval_use: Optional[float] = None
+    time_scale: Optional[float] = None
+
+
+@dataclasses.dataclass
 class Plan:
     """A planned motion along a path.
 
     s: grid (N,) [m]; sdot: S' at the grid (N,) [m/s]; sddot: S'' on each
     interval (N-1,) [m/s^2]; t: grid times (N,) [s]; method: the planner;
     status: a sentence for a person; problem: the PathProblem (None after
-    `Plan.Load` without one).
+    `Plan.Load` without one); diagnostics: what the planner found on the
+    way; path_q: the arm's joint angles at the grid (N, na) [rad] recorded in
+    a plan file (None: take them from the problem).
     """
 
     s: np.ndarray
@@ -63,11 +107,12 @@ class Plan:
     status: str
     problem: Optional[PathProblem] = None
     limit_names: list[str] = dataclasses.field(default_factory=list)
-    info: dict = dataclasses.field(default_factory=dict)
+    diagnostics: PlanDiagnostics = dataclasses.field(default_factory=PlanDiagnostics)
+    path_q: Optional[np.ndarray] = None
 
     @classmethod
     def FromSpeeds(cls, problem: PathProblem, sdot, method: str, status: str,
-                   info: Optional[dict] = None) -> "Plan":
+                   diagnostics: Optional[PlanDiagnostics] = None) -> "Plan":
         """A plan from S' (N,) at the grid; S'' and t follow."""
         s = problem.s
         sdot = np.maximum(np.asarray(sdot, dtype=float), 0.0)
@@ -75,7 +120,8 @@ class Plan:
         return cls(
             s=s, sdot=sdot, sddot=sddot, t=times_from_speeds(s, sdot),
             method=method, status=status, problem=problem,
-            limit_names=list(problem.dynamics.limit_names), info=dict(info or {}),
+            limit_names=list(problem.dynamics.limit_names),
+            diagnostics=diagnostics or PlanDiagnostics(),
         )
 
     @property
@@ -116,20 +162,46 @@ class Plan:
         return self._dyn().Limits(self.sdot)
 
     def LimitUse(self) -> np.ndarray:
-        """Demand over capability (N, K): T*/hi where T* > 0, T*/lo where < 0,
-        the larger of the two sides of each grid point."""
-        lo, hi = self.LimitsAtGrid()
-        uses = []
-        for T in (self.TstarAtGrid(), self.TstarBeforeGrid()):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                use = np.where(T >= 0, T / hi, T / lo)
-            uses.append(np.where(np.isfinite(use), use, np.inf))
-        return np.maximum(*uses)
+        """Demand over capability (N, K) of every row, the larger of the two
+        sides of each grid point (`spacebot.limits.DemandOverCapability`)."""
+        dyn = self._dyn()
+        return np.maximum(dyn.LimitUse(self.sdot, self.sddot_at_grid),
+                          dyn.LimitUse(self.sdot, self.sddot_before_grid))
+
+    def SpeedUse(self) -> np.ndarray:
+        """S' over every first-order bound (N, J) at the grid."""
+        return self._dyn().SpeedUse(self.sdot)
 
     def BindingLimits(self, tolerance: float = 1e-4) -> list[str]:
-        """Names of the limits reached (within tolerance) somewhere on the plan."""
-        use = self.LimitUse()
-        return [n for n, u in zip(self.limit_names, use.max(axis=0)) if u >= 1 - tolerance]
+        """Names of the limits reached (within tolerance) somewhere on the
+        plan: rows, then first-order bounds."""
+        dyn = self._dyn()
+        use = np.concatenate([self.LimitUse().max(axis=0),
+                              self.SpeedUse().max(axis=0, initial=0.0)])
+        names = list(self.limit_names) + dyn.speed_bound_names
+        return [n for n, u in zip(names, use) if u >= 1 - tolerance]
+
+    def WithTimeScale(self, scale: float) -> "Plan":
+        """The plan run slower by scale (> 0; < 1 runs it faster) on its grid:
+        t -> t0 + scale (t - t0), S' / scale, S'' / scale^2 (exact)."""
+        if not (np.isfinite(scale) and scale > 0):
+            raise ConfigError(f"a time scale must be finite and positive, got {scale!r}")
+        t0 = self.t[0]
+        return dataclasses.replace(
+            self, t=t0 + scale * (self.t - t0), sdot=self.sdot / scale,
+            sddot=self.sddot / scale**2,
+            status=f"{self.status} (time scaled by {scale:.6g})",
+            diagnostics=PlanDiagnostics(time_scale=scale),
+        )
+
+    def PathJointAngles(self) -> np.ndarray:
+        """The arm's joint angles at the grid (N, na) [rad] (empty when
+        neither the problem nor the plan file gives them)."""
+        if self.path_q is not None:
+            return self.path_q
+        if self.problem is None:
+            return np.zeros((0, 0))
+        return self.problem.dynamics.kinematics.q
 
     def _dyn(self):
         if self.problem is None:
@@ -190,25 +262,26 @@ class Plan:
         state = self.Evaluate(t)
         return PiecewisePolynomial.CubicHermite(t, state["q"].T, state["qdot"].T)
 
-    def FeedforwardTrajectory(self, hold_s: float = 0.0) -> PiecewisePolynomial:
-        """T*(t) (K rows: jet forces [N], joint torques [N m]) as a Drake
-        piecewise cubic with breaks at the grid times.
+    # Samples of every interval at the normalised times r = tau / dt below:
+    # the ends reuse the grid's m*, b*, the thirds are new path points.
+    _INTERVAL_FRACTIONS = np.linspace(0.0, 1.0, 4)
 
-        T* jumps where S'' does (at the grid times), so each interval gets its
-        own cubic, interpolating the exact T* at four times inside it (left
-        end, thirds, right end); the interpolation error is O(dt^4) of an
-        interval dt, far below the planner's discretisation error.  The ends
-        reuse the grid's m*, b* (at S'_k and S'_k + S''_k dt with the
-        interval's S''), the thirds are new path points.  After the plan a
-        segment of zeros of length hold_s follows (the arm at rest).
+    def IntervalCubics(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rows' values inside every interval as cubics in the normalised
+        time r = (t - t_k) / dt_k: coefficients (N-1, 4, K) of r^0..r^3, and
+        dt (N-1,) [s].
+
+        The rows (for the paper's system T*: jet forces [N], joint torques
+        [N m]) jump where S'' does, at the grid times, so each interval gets
+        its own cubic through the exact values at four times inside it (left
+        end, thirds, right end); its error is O(dt^4) of an interval dt, far
+        below the planner's discretisation error.
         """
-        if self.problem is None:
-            raise ConfigError("this plan has no problem attached (load it with one)")
+        dyn = self._dyn()
         n = len(self.s) - 1
-        fractions = np.linspace(0.0, 1.0, 4)
+        fractions = self._INTERVAL_FRACTIONS
         dt = np.diff(self.t)
         a = self.sddot
-        # Path state at the two interior samples of every interval.
         tau = fractions[None, 1:3] * dt[:, None]  # (n, 2)
         s_in = np.minimum(
             self.s[:-1, None] + self.sdot[:-1, None] * tau + 0.5 * a[:, None] * tau**2,
@@ -216,18 +289,59 @@ class Plan:
         )
         sdot_in = np.maximum(self.sdot[:-1, None] + a[:, None] * tau, 0.0)
         inner = self.problem.DynamicsAt(s_in.ravel())
-        grid = self.problem.dynamics
-        K = grid.m.shape[1]
+        K = dyn.num_rows
         values = np.empty((n, 4, K))
         values[:, 1:3] = inner.Tstar(sdot_in.ravel(), np.repeat(a, 2)).reshape(n, 2, K)
         sdot_end = np.maximum(self.sdot[:-1] + a * dt, 0.0)
-        x_start, x_end = (self.sdot[:-1] ** 2)[:, None], (sdot_end**2)[:, None]
-        values[:, 0] = grid.m[:-1] * a[:, None] + grid.b[:-1] * x_start
-        values[:, 3] = grid.m[1:] * a[:, None] + grid.b[1:] * x_end
-        # Cubic through the 4 samples in the normalised time r = tau / dt:
-        # its values and time derivatives at both ends, one Hermite piece each.
+        k = np.arange(n)
+        values[:, 0] = dyn.Tstar(self.sdot[:-1], a, k)
+        values[:, 3] = dyn.Tstar(sdot_end, a, k + 1)
         vander = np.vander(fractions, 4, increasing=True)
-        c = np.linalg.solve(vander, values)  # (n, 4, K), r^0..r^3
+        return np.linalg.solve(vander, values), dt
+
+    def IntervalPeakUse(self) -> np.ndarray:
+        """The largest demand over capability (N-1, K) of every row inside
+        every interval, ends included, on the cubics of `IntervalCubics`.
+
+        A cubic's extremes on [0, 1] are at the ends or where its derivative
+        c1 + 2 c2 r + 3 c3 r^2 vanishes: those r are evaluated exactly.  The
+        limits take the path speed at each r (torque-speed lines) and are
+        interpolated linearly between the grid points.
+        """
+        dyn = self._dyn()
+        c, dt = self.IntervalCubics()
+        n, _, K = c.shape
+        A, B, C = 3.0 * c[:, 3], 2.0 * c[:, 2], c[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = np.sqrt(np.where(B * B - 4 * A * C >= 0, B * B - 4 * A * C, np.nan))
+            q = -0.5 * (B + np.where(B >= 0, disc, -disc))
+            roots = np.stack([q / A, C / q, -C / B], axis=-1)  # (n, K, 3)
+        roots = np.where(np.isfinite(roots) & (roots > 0) & (roots < 1), roots, 0.0)
+        r = np.concatenate([np.zeros((n, K, 1)), np.ones((n, K, 1)), roots], axis=-1)
+        value = (c[:, 0, :, None] + c[:, 1, :, None] * r + c[:, 2, :, None] * r**2
+                 + c[:, 3, :, None] * r**3)
+        sdot = np.maximum(self.sdot[:-1, None, None]
+                          + (self.sddot * dt)[:, None, None] * r, 0.0)
+        k = np.arange(n)
+        lo0, lo1 = dyn.lower[k][..., None], dyn.lower[k + 1][..., None]
+        hi0, hi1 = dyn.upper[k][..., None], dyn.upper[k + 1][..., None]
+        los0, los1 = dyn.lower_slope[k][..., None], dyn.lower_slope[k + 1][..., None]
+        his0, his1 = dyn.upper_slope[k][..., None], dyn.upper_slope[k + 1][..., None]
+        lower = lo0 + (lo1 - lo0) * r + (los0 + (los1 - los0) * r) * sdot
+        upper = hi0 + (hi1 - hi0) * r + (his0 + (his1 - his0) * r) * sdot
+        return DemandOverCapability(value, lower, upper).max(axis=-1)
+
+    def FeedforwardTrajectory(self, hold_s: float = 0.0) -> PiecewisePolynomial:
+        """The rows' values T*(t) (for the paper's system K rows: jet forces
+        [N], joint torques [N m]) as a Drake piecewise cubic with breaks at
+        the grid times: the cubics of `IntervalCubics`, one Hermite piece an
+        interval.  After the plan a segment of zeros of length hold_s follows
+        (the arm at rest).
+        """
+        if self.problem is None:
+            raise ConfigError("this plan has no problem attached (load it with one)")
+        c, dt = self.IntervalCubics()
+        n, _, K = c.shape
         start, end = c[:, 0], c.sum(axis=1)
         d_start = c[:, 1] / dt[:, None]
         d_end = (c[:, 1] + 2.0 * c[:, 2] + 3.0 * c[:, 3]) / dt[:, None]
@@ -259,8 +373,7 @@ class Plan:
             ),
             # The path as the arm's joint angles at the grid (N, na) [rad], so
             # that a loaded plan can be compared with another task's path.
-            q=(self.info.get("q", np.zeros((0, 0))) if self.problem is None
-               else self.problem.dynamics.kinematics.q),
+            q=self.PathJointAngles(),
         )
         atomic_write_bytes(filename, buffer.getvalue())
 
@@ -285,7 +398,7 @@ class Plan:
                 signature = str(data["model_signature"]) if (
                     "model_signature" in data.files) else ""
                 if "q" in data.files and data["q"].size:
-                    plan.info["q"] = np.array(data["q"])
+                    plan.path_q = np.array(data["q"])
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise ConfigError(f"{filename}: not a spacebot plan ({e})") from None
         _check_consistent(filename, plan)
@@ -330,7 +443,7 @@ class Plan:
             "peak_jet_force_N": peak[:nj].tolist(),
             "peak_joint_torque_Nm": peak[nj:].tolist(),
             "binding": self.BindingLimits(),
-            "plan_time_s": self.info.get("plan_time_s"),
+            "plan_time_s": self.diagnostics.plan_time_s,
         }
 
 
@@ -356,7 +469,7 @@ def _check_consistent(filename, plan: Plan) -> None:
                 f"{filename}: the plan's {name} does not follow from its S' (at grid "
                 f"point {k}, S = {plan.s[k]:.6g}: {theirs[k]:.6g} against "
                 f"{ours[k]:.6g}); was the file edited? Scale a plan's time with "
-                "spacebot.check.ScalePlan"
+                "Plan.WithTimeScale"
             )
 
 

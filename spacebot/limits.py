@@ -1,0 +1,185 @@
+"""The one form of limits every planner sees, and the actuators that produce it.
+
+Along a path the actuators must supply the required generalized forces
+
+    F(S) = F_m(S) S'' + F_b(S) S'^2,    F = [wrench on the base about its
+                                             centre of mass, in B, [M; F] (6);
+                                             the arm's joint torques (na)]
+
+(`spacebot.dynamics`).  Every limit, whatever actuator it belongs to, is a named
+row on F at each grid point k:
+
+    lower[k] + lower_slope[k] S' <= G F <= upper[k] + upper_slope[k] S'
+
+with a constant row matrix G (K, nF), plus first-order bounds S' <= v_max[k]
+(`SpeedBounds`).  Substituting F gives the rows on (S'', S'^2) that the Limit
+Curve, the planners, `check` and sizing consume (`spacebot.dynamics.Rows`):
+they never ask which actuator a row belongs to.  Each row carries a group name
+("jet", "motor", ...) for reports and for sizing, which scales one group's
+limits at a time.
+
+Adding an actuator
+------------------
+Write a function that returns its `ForceRows` (and, for a capacity such as a
+wheel's stored momentum or a joint's speed, its `SpeedBounds`), and stack them
+in `spacebot.dynamics.CalcPathDynamics`.  Nothing in `spacebot.planning`
+changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Optional, Sequence
+
+import numpy as np
+
+from spacebot.errors import ConfigError
+
+JET = "jet"
+MOTOR = "motor"
+
+
+@dataclasses.dataclass
+class ForceRows:
+    """K named rows on the required generalized forces F (nF,) at N grid points.
+
+    G: (K, nF) row matrix.  lower, upper: (N, K) bounds [N or N m];
+    lower_slope, upper_slope: (N, K) their change per unit S' [N s/m or
+    N m s/m] (torque-speed lines).  names, groups: (K,) a row's name and the
+    actuator group it limits.
+    """
+
+    G: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    lower_slope: np.ndarray
+    upper_slope: np.ndarray
+    names: list[str]
+    groups: list[str]
+
+    @property
+    def num_rows(self) -> int:
+        return self.G.shape[0]
+
+
+def StackRows(parts: Sequence[ForceRows]) -> ForceRows:
+    """The rows of parts, in order, as one `ForceRows`."""
+    return ForceRows(
+        G=np.vstack([p.G for p in parts]),
+        lower=np.hstack([p.lower for p in parts]),
+        upper=np.hstack([p.upper for p in parts]),
+        lower_slope=np.hstack([p.lower_slope for p in parts]),
+        upper_slope=np.hstack([p.upper_slope for p in parts]),
+        names=[n for p in parts for n in p.names],
+        groups=[g for p in parts for g in p.groups],
+    )
+
+
+@dataclasses.dataclass
+class SpeedBounds:
+    """First-order bounds S' <= v_max[:, j] at N grid points.
+
+    v_max: (N, J) [m/s or rad/s] (J = 0: none); names: (J,).
+    """
+
+    v_max: np.ndarray
+    names: list[str]
+
+    @classmethod
+    def Empty(cls, num_points: int) -> "SpeedBounds":
+        return cls(np.zeros((num_points, 0)), [])
+
+    @property
+    def num_bounds(self) -> int:
+        return self.v_max.shape[1]
+
+    def Lowest(self) -> np.ndarray:
+        """The binding bound at each grid point (N,) (inf where none)."""
+        if self.num_bounds == 0:
+            return np.full(self.v_max.shape[0], np.inf)
+        return self.v_max.min(axis=1)
+
+
+def JetRows(robot, num_points: int, jet_force_N: Optional[float] = None) -> ForceRows:
+    """The paper's allocation: one row a jet, its force = pinv(A) [M; F].
+
+    The jets' forces that produce the base wrench are the pseudo-inverse
+    (for six jets: the inverse) of the allocation A (6, nj) applied to it,
+    each between the jet's limits (or +-jet_force_N) [N].
+    """
+    nj, na = robot.num_jets, robot.num_arm_joints
+    G = np.zeros((nj, 6 + na))
+    G[:, :6] = robot.allocation_pseudo_inverse
+    lo = robot.jet_min_N if jet_force_N is None else np.full(nj, -jet_force_N)
+    hi = robot.jet_max_N if jet_force_N is None else np.full(nj, jet_force_N)
+    zeros = np.zeros((num_points, nj))
+    return ForceRows(
+        G=G, lower=np.tile(lo, (num_points, 1)), upper=np.tile(hi, (num_points, 1)),
+        lower_slope=zeros, upper_slope=zeros.copy(), names=list(robot.jet_names),
+        groups=[JET] * nj,
+    )
+
+
+def MotorRows(robot, dq: np.ndarray, motor_torque_Nm: Optional[float] = None
+              ) -> ForceRows:
+    """One row a joint motor: |tau_j| <= tau_max_j (1 - |q'_j S'| / free_speed_j).
+
+    dq: q'(S) at the grid (N, na) [rad per unit S]; motor_torque_Nm replaces
+    every motor's stall torque [N m].  Without a no-load speed (inf) the
+    slope is zero.
+    """
+    na, N = robot.num_arm_joints, len(dq)
+    G = np.zeros((na, 6 + na))
+    G[:, 6:] = np.eye(na)
+    tau_max = (
+        robot.motor_max_Nm if motor_torque_Nm is None else np.full(na, motor_torque_Nm)
+    )
+    slope = tau_max / robot.motor_free_speed_rad_s * np.abs(dq)
+    return ForceRows(
+        G=G, lower=np.tile(-tau_max, (N, 1)), upper=np.tile(tau_max, (N, 1)),
+        lower_slope=slope, upper_slope=-slope, names=list(robot.motor_names),
+        groups=[MOTOR] * na,
+    )
+
+
+def WithGroupLimit(rows: ForceRows, group: str, value: Optional[float]) -> ForceRows:
+    """A copy with every row of one group limited symmetrically to +-value.
+
+    A row's speed slope keeps its shape (a torque-speed line scales with its
+    stall torque).  value None: unchanged.
+    """
+    if value is None:
+        return rows
+    cols = np.array([g == group for g in rows.groups])
+    if not cols.any():
+        raise ConfigError(f"no limit of the group {group!r} to replace")
+    lower, upper = rows.lower.copy(), rows.upper.copy()
+    lower_slope, upper_slope = rows.lower_slope.copy(), rows.upper_slope.copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(upper[:, cols] != 0, value / upper[:, cols], 0.0)
+    lower_slope[:, cols] *= scale
+    upper_slope[:, cols] *= scale
+    lower[:, cols], upper[:, cols] = -value, value
+    return dataclasses.replace(
+        rows, lower=lower, upper=upper, lower_slope=lower_slope,
+        upper_slope=upper_slope,
+    )
+
+
+def DemandOverCapability(values: np.ndarray, lower: np.ndarray, upper: np.ndarray
+                         ) -> np.ndarray:
+    """The one rule for "within the limit": |value| over the capability on its
+    side (upper where the value is >= 0, -lower where it is < 0); <= 1 is
+    within.  A zero value uses nothing; a non-zero value on a side whose
+    capability is zero or negative (a one-way jet pulled, a torque-speed line
+    past its no-load speed) uses +inf.  Arrays broadcast; returns their shape.
+    """
+    values = np.asarray(values, dtype=float)
+    positive = values >= 0
+    capability = np.where(positive, upper, -np.asarray(lower))
+    demand = np.abs(values)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = np.where(
+            demand == 0, 0.0, np.where(capability > 0, demand / capability, np.inf)
+        )
+    return np.where(np.isnan(use), np.inf, use)
