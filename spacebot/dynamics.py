@@ -183,6 +183,22 @@ class PathDynamics(Rows):
         return _with_force_rows(self, rows)
 
 
+    def WithoutGroup(self, group: str) -> "PathDynamics":
+        """A copy without the rows of one actuator group (that actuator
+        unlimited)."""
+        keep = np.array([g != group for g in self.force_rows.groups])
+        fr = self.force_rows
+        rows = ForceRows(
+            G=fr.G[keep], lower=fr.lower[:, keep], upper=fr.upper[:, keep],
+            lower_slope=fr.lower_slope[:, keep], upper_slope=fr.upper_slope[:, keep],
+            names=[n for n, k in zip(fr.names, keep) if k],
+            groups=[g for g, k in zip(fr.groups, keep) if k],
+        )
+        return dataclasses.replace(
+            _with_force_rows(self, rows), m=self.m[:, keep], b=self.b[:, keep],
+            limit_names=list(rows.names), num_jets=rows.groups.count(JET),
+        )
+
     def WithRowScale(self, factor: np.ndarray) -> "PathDynamics":
         """A copy with every row's limits (and their slopes) at every grid
         point multiplied by factor (N, K) (<= 1 tightens)."""

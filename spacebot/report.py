@@ -103,7 +103,9 @@ def Reproduce(out_dir: "str | os.PathLike", task=REFERENCE_TASK_URL,
     }
     _save(figures, out)
     progress("the paper's sizing remark: how small the motors may be")
-    sizing = _sizing_remark(problem, bdg)
+    # Sizing works on the grid (its cone program holds the limits at the grid
+    # points), so the remark is measured on the grid plan.
+    sizing = _sizing_remark(problem, PlanBdg(problem, hold_inside_intervals=False))
     progress("summary")
     summary = {
         "task": str(task),

@@ -41,6 +41,8 @@ import scipy.sparse as sp
 from pydrake.solvers import MathematicalProgram
 
 from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.limits import JET as JET_GROUP
+from spacebot.limits import MOTOR as MOTOR_GROUP
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.convex import (
     DEFAULT_SOLVER,
@@ -149,18 +151,8 @@ def _other(kind: str) -> str:
 
 def _dropped(problem: PathProblem, kind: str) -> PathProblem:
     """The problem with the `kind` limits removed (unlimited)."""
-    dyn = problem.dynamics
-    keep = np.ones(dyn.m.shape[1], dtype=bool)
-    keep[_columns(dyn, kind)] = False
-    names = [n for n, k in zip(dyn.limit_names, keep) if k]
-    reduced = dataclasses.replace(
-        dyn,
-        m=dyn.m[:, keep], b=dyn.b[:, keep], lower=dyn.lower[:, keep],
-        upper=dyn.upper[:, keep], lower_slope=dyn.lower_slope[:, keep],
-        upper_slope=dyn.upper_slope[:, keep], limit_names=names,
-        num_jets=0 if kind == JET else dyn.num_jets,
-    )
-    return dataclasses.replace(problem, dynamics=reduced)
+    group = JET_GROUP if kind == JET else MOTOR_GROUP
+    return dataclasses.replace(problem, dynamics=problem.dynamics.WithoutGroup(group))
 
 
 def _with(problem: PathProblem, jet: Optional[float], motor: Optional[float]):

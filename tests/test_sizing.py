@@ -118,8 +118,9 @@ def test_minimum_time_scales_as_one_over_root_of_the_limits(reference, scale):
 def test_the_papers_remark_motors_shrink_to_their_peak(reference):
     """On the reference task the jets bind and the motors are never used to
     capacity: they can shrink to the largest torque the optimal plan uses
-    without slowing it, and no further."""
-    plan = PlanPath(reference)
+    without slowing it, and no further.  Sizing works on the grid, so the
+    plan is the grid's (limits held at the grid points only)."""
+    plan = PlanPath(reference, hold_inside_intervals=False)
     nj = reference.dynamics.num_jets
     peak = float(plan.PeakTstar()[nj:].max())
     model_limit = sizing.ReferenceLimit(reference, sizing.MOTOR)

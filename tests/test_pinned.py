@@ -1,0 +1,90 @@
+"""Every shipped result pinned: the optimal times, check results and sizing
+numbers of the shipped tasks, recorded (tests/data/pinned_results.json) on the
+code before the limits became one form on the required forces.
+
+The planners on the grid (hold_inside_intervals=False) must reproduce them to
+1e-12 relative: the rows are the same numbers, only reached through another
+product (G F instead of pinv(A) wrench).  Holding the limits inside every
+interval as well (the default since) may only lengthen a time by what the
+bulge between grid points costs: measured at most 4e-8 relative on these
+tasks at N = 1000 (the convex solver's own tolerance is 1e-6).
+"""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+from spacebot import sizing
+from spacebot.check import CheckMotion
+from spacebot.planning import LoadTask, PlanPath
+from spacebot.schema import REFERENCE_TASK_URL
+
+PINNED = json.loads(
+    (pathlib.Path(__file__).parent / "data" / "pinned_results.json").read_text()
+)
+TASKS = {"reference": REFERENCE_TASK_URL, "line": "package://spacebot/tasks/line.yaml"}
+N = 1000
+# The same rows through another product: rounding only.
+SAME = 1e-12
+# The convex planner's interior-point tolerance (its times differ from the
+# switching points' by ~1e-7 already).
+HELD = 1e-6
+
+
+@pytest.fixture(scope="module")
+def problems(robot):
+    return {name: LoadTask(url, N, robot) for name, url in TASKS.items()}
+
+
+@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("method", ["bdg", "convex", "conventional"])
+def test_grid_times_and_peaks_are_unchanged(problems, name, method):
+    options = {} if method == "conventional" else {"hold_inside_intervals": False}
+    plan = PlanPath(problems[name], method, **options)
+    assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=SAME)
+    np.testing.assert_allclose(plan.PeakTstar(), PINNED[f"{name}/{method}/peak"],
+                               rtol=SAME)
+
+
+@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("method", ["bdg", "convex"])
+def test_times_held_inside_intervals_stay_close(problems, name, method):
+    plan = PlanPath(problems[name], method)
+    pinned = PINNED[f"{name}/{method}/time_s"]
+    assert abs(plan.duration / pinned - 1) <= HELD
+    assert plan.IntervalPeakUse().max() <= 1 + 1e-9
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_check_results_are_unchanged(problems, name):
+    optimal = PlanPath(problems[name], "bdg", hold_inside_intervals=False)
+    fast = CheckMotion(problems[name], optimal.WithTimeScale(0.95), optimal_plan=optimal)
+    assert fast.worst_ratio == pytest.approx(PINNED[f"{name}/check095/worst_ratio"],
+                                             rel=SAME)
+    assert fast.Summary()["min_time_scale"] == pytest.approx(
+        PINNED[f"{name}/check095/min_time_scale"], rel=SAME)
+    assert fast.worst_time_s == pytest.approx(PINNED[f"{name}/check095/worst_time_s"],
+                                              rel=SAME)
+    assert fast.worst_limit == PINNED[f"{name}/check095/worst_limit"]
+    same = CheckMotion(problems[name], optimal, optimal_plan=optimal)
+    assert same.worst_ratio == pytest.approx(PINNED[f"{name}/check1/worst_ratio"],
+                                             rel=SAME)
+
+
+def test_sizing_numbers_are_unchanged(problems):
+    tasks = sizing.MakeSizingTasks([problems["reference"], problems["line"]], [3.0, 3.0])
+    report = sizing.SizeTasks(tasks).Summary()
+    pinned = PINNED["size"]
+    rel = SAME
+    assert report["min_jet_force_N"] == pytest.approx(pinned["min_jet_force_N"], rel=rel)
+    assert report["min_motor_torque_Nm"] == pytest.approx(
+        pinned["min_motor_torque_Nm"], rel=rel)
+    assert report["lightest"]["jet_force_N"] == pytest.approx(
+        pinned["lightest_jet_force_N"], rel=rel)
+    assert report["lightest"]["motor_torque_Nm"] == pytest.approx(
+        pinned["lightest_motor_torque_Nm"], rel=rel)
+    for task in report["tasks"]:
+        for key, value in pinned["tasks"][task["task"]].items():
+            assert task[key] == pytest.approx(value, rel=rel), (task["task"], key)
