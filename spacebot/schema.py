@@ -7,6 +7,7 @@ reported naming the file, the key and the value.
 
 
 import dataclasses
+import importlib.resources
 import math
 import os
 from pathlib import Path
@@ -17,8 +18,9 @@ from pydrake.common.yaml import yaml_load_typed
 
 from spacebot.errors import ConfigError
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
-"""The ``models/`` folder, which is the Drake package ``spacebot``."""
+MODELS_DIR = Path(importlib.resources.files("spacebot.models"))
+"""The ``models/`` folder (installed as ``spacebot.models``), the Drake package
+``spacebot``: a real directory, as Drake's package map needs one."""
 
 PACKAGE_XML = MODELS_DIR / "package.xml"
 DEFAULT_SYSTEM_URL = "package://spacebot/paper_system.yaml"
