@@ -50,7 +50,7 @@ $(BENCH_STAMP): $(STAMP) benchmarks/requirements.txt
 	touch $(BENCH_STAMP)
 
 bench: $(BENCH_STAMP)
-	$(PY) benchmarks/run.py --out benchmarks/results
+	$(PY) -m benchmarks.run --out benchmarks/results
 
 lint: $(STAMP)
 	$(PY) -m ruff check spacebot tests benchmarks

@@ -1,5 +1,6 @@
-"""`make bench` runs: a smoke test of benchmarks/run.py --quick (no timings
-are asserted; toppra is optional here, make bench installs it)."""
+"""`make bench` runs: a smoke test of `python -m benchmarks.run --quick` from
+the repository root (no timings are asserted; toppra is optional here, make
+bench installs it)."""
 
 import json
 import subprocess
@@ -11,8 +12,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_quick_benchmark_writes_the_tables(tmp_path):
     out = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--repeats",
-         "1", "--out", str(tmp_path)],
+        [sys.executable, "-m", "benchmarks.run", "--quick", "--repeats", "1", "--out",
+         str(tmp_path)],
         capture_output=True, text=True, cwd=ROOT,
     )
     assert out.returncode == 0, out.stderr

@@ -1,0 +1,138 @@
+"""What the benchmarks measure: the problems, the sizes and the targets.
+
+Each case is a dataclass; `benchmarks.run` times spacebot and the peers on
+them and `benchmarks.report` turns the numbers into tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from spacebot.model import MakeSpaceRobot, SpaceRobot
+from spacebot.paths import MakePath, Path, SplinePath
+from spacebot.planning import MakePathProblem, PathProblem
+from spacebot.schema import REFERENCE_TASK_URL, load_task_config
+
+
+@dataclasses.dataclass(frozen=True)
+class Targets:
+    """The speed issue's targets (`benchmarks.report.CheckTargets` checks them)."""
+
+    # Budget of spacebot end to end (path dynamics + BDG) at N = 1000 [s].
+    end_to_end_budget_s: float = 0.100
+    # Largest relative difference of the optimal time from toppra's on the
+    # same discrete model (interpolation), at N = 1000.
+    optimal_time_agreement: float = 1e-3
+    # Smallest real-time factor of the nominal simulation at the default accuracy.
+    real_time_factor: float = 5.0
+    # Range of the log-log slope of end-to-end time against N (>= 1000): linear.
+    linear_slope_range: tuple[float, float] = (0.8, 1.2)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationBounds:
+    """The simulation issue's bounds (nominal feedforward, reference task); the
+    field names are `SimulationResult` attributes and results.json keys."""
+
+    # Largest displacement of the base [m].
+    max_base_displacement_m: float = 1e-5
+    # Largest rotation of the base [rad].
+    max_base_rotation_rad: float = 5e-5
+    # Largest distance of the end effector from the path [m].
+    max_path_error_m: float = 1e-3
+
+    def items(self) -> list[tuple[str, float]]:
+        """(name, bound) pairs in field order."""
+        return list(dataclasses.asdict(self).items())
+
+
+@dataclasses.dataclass
+class TaskCase:
+    """A task-space problem: the robot, the path and the task's limits."""
+
+    robot: SpaceRobot
+    path: Path
+    # Sign of phi6 on the inverse-kinematics branch (+1 or -1).
+    elbow_sign: int
+    # The task's jet and motor limits [N], [N m]; None keeps the model's.
+    jet_force_N: float | None
+    motor_torque_Nm: float | None
+
+    @classmethod
+    def Load(cls, url: str = REFERENCE_TASK_URL) -> TaskCase:
+        """The task file at url (a package:// URL or a path) on its system."""
+        config = load_task_config(url)
+        return cls(robot=MakeSpaceRobot(config.system), path=MakePath(config.path),
+                   elbow_sign=config.elbow_sign,
+                   jet_force_N=config.limits.jet_force_N,
+                   motor_torque_Nm=config.limits.motor_torque_Nm)
+
+    def MakeProblem(self, num_points: int) -> PathProblem:
+        """The path problem on num_points grid points (path dynamics included)."""
+        return MakePathProblem(self.robot, self.path, num_points,
+                               jet_force_N=self.jet_force_N,
+                               motor_torque_Nm=self.motor_torque_Nm,
+                               elbow_sign=self.elbow_sign)
+
+
+@dataclasses.dataclass(frozen=True)
+class JointCase:
+    """Drake's Toppra's case: the joint-space path and torque limit of the
+    cross-check in tests/test_planning.py (jets unlimited in effect)."""
+
+    # Joint-space waypoints of the spline [rad].  Shape (3, na).
+    waypoints: tuple[tuple[float, ...], ...] = ((0.3, -0.5, 1.2), (0.9, -0.2, 0.8),
+                                                (1.5, 0.3, 1.0))
+    # |tau_j| <= motor_torque_Nm for every motor [N m].
+    motor_torque_Nm: float = 2.0
+    # A jet limit too large to bind [N].
+    jet_force_N: float = 1e6
+
+    def MakePath(self) -> SplinePath:
+        """The joint-space spline through the waypoints."""
+        return SplinePath([list(q) for q in self.waypoints], space="joint")
+
+    def MakeProblem(self, robot: SpaceRobot, path: Path, num_points: int) -> PathProblem:
+        """The path problem of path on num_points grid points under these limits."""
+        return MakePathProblem(robot, path, num_points, jet_force_N=self.jet_force_N,
+                               motor_torque_Nm=self.motor_torque_Nm)
+
+
+@dataclasses.dataclass(frozen=True)
+class Suite:
+    """Which sizes, accuracies and repeats one run measures."""
+
+    # Timed calls per measurement (after one untimed warm-up call).
+    repeats: int
+    # Grid sizes of planning and end to end.
+    sizes: tuple[int, ...]
+    # Grid sizes of the path dynamics (inverse kinematics + m*, b*).
+    dynamics_sizes: tuple[int, ...]
+    # Grid sizes of the Drake Toppra case.
+    drake_sizes: tuple[int, ...]
+    # Integrator accuracies of the nominal simulation.
+    accuracies: tuple[float, ...]
+    # Largest N the convex planner and the toppra library are timed at.
+    convex_max_n: int = 10000
+    toppra_max_n: int = 10000
+    # True for the smoke run (--quick).
+    quick: bool = False
+
+    @classmethod
+    def Full(cls, repeats: int | None = None) -> Suite:
+        """Every size (the README's tables); 7 repeats by default."""
+        return cls(repeats=repeats or 7, sizes=(100, 1000, 10000),
+                   dynamics_sizes=(100, 300, 1000, 3000, 10000),
+                   drake_sizes=(100, 1000, 10000), accuracies=(1e-9, 1e-6))
+
+    @classmethod
+    def Quick(cls, repeats: int | None = None) -> Suite:
+        """Small sizes and few repeats (2 by default): a smoke run."""
+        return cls(repeats=repeats or 2, sizes=(100, 1000), dynamics_sizes=(100, 1000),
+                   drake_sizes=(1000,), accuracies=(1e-9,), quick=True)
+
+    @property
+    def simulation_repeats(self) -> int:
+        """Simulations per variant (each takes about a second)."""
+        return min(self.repeats, 3)
+

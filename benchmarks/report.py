@@ -1,0 +1,341 @@
+"""The benchmark report: the targets checked and the Markdown tables.
+
+Everything here reads the results dict that results.json holds (rows are flat
+dicts of numbers, `benchmarks.run` documents the keys), so a report can be
+written again from a saved results.json.  Each table is a list of `Column`s;
+a row that lacks a column's keys (toppra not installed, the convex planner not
+run at that N) shows "—" in it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+
+from benchmarks.cases import JointCase, Targets
+from spacebot.simulation import VariantOptions
+
+MISSING = "—"
+
+
+@dataclasses.dataclass(frozen=True)
+class Target:
+    """One target of the speed issue, met or missed in this run."""
+
+    # What is asked, in words.
+    target: str
+    # This run's numbers, in words.
+    value: str
+    met: bool
+
+
+def log_log_slope(n, t) -> float:
+    """Least-squares slope of log t against log n (1: linear)."""
+    return float(np.polyfit(np.log(n), np.log(t), 1)[0])
+
+
+def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
+    """The issue's targets, met or missed, from this run's numbers."""
+    e2e = {row["N"]: row for row in results["end_to_end"]}
+    out = []
+    if 1000 in e2e:
+        row = e2e[1000]
+        out.append(Target(
+            "end to end at N = 1000 <= 100 ms",
+            f"{1e3 * row['spacebot_s']:.1f} ms wall "
+            f"({1e3 * row['spacebot_cpu_s']:.1f} ms CPU)",
+            row["spacebot_s"] <= targets.end_to_end_budget_s,
+        ))
+        if "toppra_interpolation_s" not in row:
+            out.append(Target(
+                "against toppra end to end (N = 1000)",
+                "not measured: toppra is not installed (make bench installs it)",
+                False,
+            ))
+        else:
+            out.append(Target(
+                "faster than toppra end to end (same problem, N = 1000)",
+                f"{row['speedup_vs_toppra']:.1f}x faster "
+                f"({1e3 * row['spacebot_s']:.1f} vs "
+                f"{1e3 * row['toppra_interpolation_s']:.1f} ms wall; "
+                f"{row['speedup_vs_toppra_cpu']:.1f}x in CPU time)",
+                row["speedup_vs_toppra"] > 1.0 and row["speedup_vs_toppra_cpu"] > 1.0,
+            ))
+            rel = row["toppra_interpolation_vs_spacebot"]
+            out.append(Target(
+                "optimal time within 0.1 % of toppra's (same discrete model)",
+                f"{row['spacebot_time_s']:.6f} s vs "
+                f"{row['toppra_interpolation_time_s']:.6f} s ({rel:+.1e})",
+                abs(rel) <= targets.optimal_time_agreement,
+            ))
+    sizes = sorted(n for n in e2e if n >= 1000)
+    if len(sizes) >= 2:
+        slope = log_log_slope(np.array(sizes, dtype=float),
+                              [e2e[k]["spacebot_s"] for k in sizes])
+        low, high = targets.linear_slope_range
+        out.append(Target(
+            "cost linear in N (end to end, log-log slope over N >= 1000)",
+            f"slope {slope:.2f}; "
+            + ", ".join(f"{1e6 * e2e[k]['spacebot_s'] / k:.0f} us/point at N = {k}"
+                        for k in sizes),
+            low <= slope <= high,
+        ))
+    default = VariantOptions("nominal").accuracy
+    for row in results["simulation"]:
+        if row["variant"] == "nominal" and row["accuracy"] == default:
+            out.append(Target(
+                "nominal simulation >= 5x real time at an accuracy that meets the bounds",
+                f"{row['real_time_factor']:.1f}x (integration), "
+                f"{row['real_time_factor_whole_call']:.1f}x (whole Simulate call) at "
+                f"accuracy {row['accuracy']:g}; bounds "
+                f"{'met' if row['meets_bounds'] else 'MISSED'}",
+                row["real_time_factor"] >= targets.real_time_factor
+                and row["meets_bounds"],
+            ))
+    return out
+
+
+# ---- Columns ---------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Column:
+    """One column of a table: its header, the row keys it needs and its cell."""
+
+    header: str
+    # The row keys the cell reads; a row without one of them shows MISSING.
+    needs: tuple[str, ...]
+    # The cell's text from a row that has every key of needs.
+    cell: Callable[[dict], str]
+
+    def Text(self, row: dict) -> str:
+        """The cell of row, or MISSING."""
+        return self.cell(row) if all(k in row for k in self.needs) else MISSING
+
+
+def _ms(x) -> str:
+    """x [s] in milliseconds, one decimal."""
+    return MISSING if x is None else f"{1e3 * x:.1f}"
+
+
+def Value(header: str, key: str, spec: str = "") -> Column:
+    """row[key] formatted by spec (a format spec such as '.6f')."""
+    return Column(header, (key,), lambda row: format(row[key], spec))
+
+
+def Ms(header: str, key: str) -> Column:
+    """row[key] [s] in milliseconds."""
+    return Column(header, (key,), lambda row: _ms(row[key]))
+
+
+def WallCpu(header: str, name: str) -> Column:
+    """'wall / CPU' [ms] of row's name_s and name_cpu_s."""
+    wall, cpu = f"{name}_s", f"{name}_cpu_s"
+    return Column(header, (wall, cpu), lambda row: f"{_ms(row[wall])} / {_ms(row[cpu])}")
+
+
+def Ratio(header: str, key: str) -> Column:
+    """A factor row[key], as '2.5x'."""
+    return Column(header, (key,), lambda row: f"{row[key]:.1f}x")
+
+
+def RelativeDifference(key: str) -> Column:
+    """row[key], a relative difference, as '+1.2e-06'."""
+    return Value("rel. diff", key, "+.1e")
+
+
+def Table(columns: list[Column], rows: list[dict]) -> list[str]:
+    """The Markdown lines of a table: header, rule and one line per row."""
+    lines = ["| " + " | ".join(c.header for c in columns) + " |",
+             "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(c.Text(r) for c in columns) + " |" for r in rows]
+    return lines
+
+
+TARGET_COLUMNS = [
+    Value("target", "target"),
+    Value("this run", "value"),
+    Column("met", ("met",), lambda t: "yes" if t["met"] else "NO"),
+]
+
+END_TO_END_COLUMNS = [
+    Value("N", "N"),
+    WallCpu("spacebot", "spacebot"),
+    Value("optimal time [s]", "spacebot_time_s", ".6f"),
+    WallCpu("toppra interp.", "toppra_interpolation"),
+    Value("optimal time [s]", "toppra_interpolation_time_s", ".6f"),
+    RelativeDifference("toppra_interpolation_vs_spacebot"),
+    WallCpu("toppra colloc.", "toppra_collocation"),
+    Value("optimal time [s]", "toppra_collocation_time_s", ".6f"),
+    RelativeDifference("toppra_collocation_vs_spacebot"),
+    Column("speed-up wall (CPU)", ("speedup_vs_toppra", "speedup_vs_toppra_cpu"),
+           lambda r: f"{r['speedup_vs_toppra']:.1f}x ({r['speedup_vs_toppra_cpu']:.1f}x)"),
+]
+
+PATH_DYNAMICS_COLUMNS = [
+    Value("N", "N"),
+    Ms("kinematics", "kinematics_s"),
+    Ms("m*, b*", "dynamics_s"),
+    WallCpu("total wall / CPU", "total"),
+    Value("per point [us]", "per_point_us", ".1f"),
+]
+
+PLANNING_COLUMNS = [
+    Value("N", "N"),
+    WallCpu("switching points", "bdg"),
+    Value("optimal time [s]", "bdg_time_s", ".6f"),
+    WallCpu("convex (Clarabel)", "convex"),
+    Value("optimal time [s]", "convex_time_s", ".6f"),
+    Value("convex vs BDG", "convex_vs_bdg", "+.1e"),
+]
+
+DRAKE_TOPPRA_COLUMNS = [
+    Value("N", "N"),
+    WallCpu("spacebot", "spacebot"),
+    Value("optimal time [s]", "spacebot_time_s", ".6f"),
+    WallCpu("Drake interp.", "drake_interpolation"),
+    Value("optimal time [s]", "drake_interpolation_time_s", ".6f"),
+    RelativeDifference("drake_interpolation_vs_spacebot"),
+    WallCpu("Drake colloc.", "drake_collocation"),
+    Value("optimal time [s]", "drake_collocation_time_s", ".6f"),
+    RelativeDifference("drake_collocation_vs_spacebot"),
+    WallCpu("toppra interp.", "toppra_interpolation"),
+    RelativeDifference("toppra_interpolation_vs_spacebot"),
+]
+
+
+def _bounds(row: dict) -> str:
+    if row["variant"] != "nominal":
+        return MISSING
+    return "met" if row["meets_bounds"] else "MISSED"
+
+
+SIMULATION_COLUMNS = [
+    Value("variant", "variant"),
+    Value("accuracy", "accuracy", "g"),
+    Value("simulated [s]", "simulated_s", ".3f"),
+    Ms("integration", "integration_s"),
+    Ms("whole call", "simulate_call_s"),
+    Ratio("real-time factor", "real_time_factor"),
+    Ratio("whole call", "real_time_factor_whole_call"),
+    Value("base [m]", "max_base_displacement_m", ".2e"),
+    Value("rotation [rad]", "max_base_rotation_rad", ".2e"),
+    Value("path error [m]", "max_path_error_m", ".2e"),
+    Column("bounds", ("variant", "meets_bounds"), _bounds),
+]
+
+
+# ---- Prose -------------------------------------------------------------------
+
+def _preamble(results: dict) -> str:
+    m = results["machine"]
+    v = m["versions"]
+    return (
+        f"Measured {m['date_utc']} on {m['cpu']}, {m['cores']} cores "
+        f"({m['usable_cores']} usable; load average "
+        f"{m['load_average_at_start'][0]:.2f} at start, "
+        f"{m['load_average_at_end'][0]:.2f} at end), Python {m['python']}, drake "
+        f"{v['drake']} (its Clarabel for the convex plan), numpy {v['numpy']}, scipy "
+        f"{v['scipy']}, toppra {v['toppra'] or 'NOT INSTALLED (make bench installs it)'}."
+        f"  Medians over {results['repeats']} repeats after a warm-up call; times in "
+        "ms, as wall / CPU time of the process where both are given (the machine may "
+        "be shared; every ratio below is between numbers of this one run).  "
+        "Reference task "
+        "(`models/tasks/reference.yaml`, jet-bound) unless said otherwise."
+    )
+
+
+def _where_the_time_goes(results: dict) -> list[str]:
+    dyn = {r["N"]: r for r in results["path_dynamics"]}
+    plan = {r["N"]: r for r in results["planning"]}
+    if 1000 not in dyn or 1000 not in plan:
+        return []
+    d, p = dyn[1000], plan[1000]
+    return [
+        "",
+        "Where the time goes at N = 1000 (wall): inverse kinematics "
+        f"{_ms(d['kinematics_s'])} ms (Drake's point position, Jacobian and bias "
+        f"acceleration per grid point), m*, b* {_ms(d['dynamics_s'])} ms (two "
+        f"`CalcInverseDynamics` per grid point), switching points {_ms(p['bdg_s'])} "
+        "ms (the Limit Curve over all pairs of interval limits, two forward and "
+        "two backward sweeps).",
+    ]
+
+
+def _toppra_spline_path(results: dict) -> list[str]:
+    spline = [r for r in results["end_to_end"] if "toppra_spline_path_time_s" in r]
+    if not spline:
+        return []
+    return [
+        "",
+        "toppra on a `SplineInterpolator` through q at the grid (its derivatives "
+        "instead of the exact q', q''): "
+        + "; ".join(
+            f"N = {r['N']}: {r['toppra_spline_path_time_s']:.6f} s "
+            f"({r['toppra_spline_path_vs_spacebot']:+.1e})" for r in spline
+        ) + ".",
+    ]
+
+
+END_TO_END_INTRO = (
+    "spacebot: IK + m*, b* + switching points.  toppra 0.6: `SecondOrderConstraint` "
+    "with the same inverse dynamics (Drake, base held still, jets through the "
+    "allocation), the same limits and grid, on spacebot's IK path, seidel solver; "
+    "*interpolation* imposes the limits at both ends of every interval (spacebot's "
+    "discrete model), *collocation* (toppra's default) at the grid points only."
+)
+
+DRAKE_TOPPRA_INTRO = (
+    "Welded-base arm, joint torques within "
+    f"{JointCase().motor_torque_Nm:g} N m (jets unlimited in effect), joint-space "
+    "spline; Drake's grid at the spline parameters of spacebot's arc-length grid. "
+    "Drake parametrizes in the spline parameter u (S'' constant in u, not in S), "
+    "so its discrete model differs from spacebot's by O(ds^2) even with "
+    "interpolation.  End to end: plant + problem + solve."
+)
+
+SIMULATION_INTRO = (
+    "Real-time factor: simulated time over the integration's wall time "
+    "(`SimulationResult.real_time_factor`), and over the whole `Simulate` call "
+    "(diagram, feedforward trajectory, integration, metrics)."
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Section:
+    """One section of the report: a heading, prose and a table of one results key."""
+
+    title: str
+    # The results key whose rows the table shows.
+    key: str
+    columns: list[Column]
+    # A paragraph between the heading and the table ("" for none).
+    intro: str = ""
+    # Lines after the table, from the whole results.
+    after: Callable[[dict], list[str]] = lambda results: []
+
+
+SECTIONS = [
+    Section("Targets", "targets", TARGET_COLUMNS, after=_where_the_time_goes),
+    Section("End to end: path dynamics + planning, against toppra", "end_to_end",
+            END_TO_END_COLUMNS, END_TO_END_INTRO, _toppra_spline_path),
+    Section("Path dynamics against N", "path_dynamics", PATH_DYNAMICS_COLUMNS),
+    Section("Planning against N", "planning", PLANNING_COLUMNS),
+    Section("Drake's Toppra on the case its class accepts", "drake_toppra",
+            DRAKE_TOPPRA_COLUMNS, DRAKE_TOPPRA_INTRO),
+    Section("Simulation (reference task, N = 1000 plan)", "simulation",
+            SIMULATION_COLUMNS, SIMULATION_INTRO),
+]
+
+
+def Markdown(results: dict) -> str:
+    """results.md: the machine, then every section of SECTIONS."""
+    lines = ["# spacebot benchmarks", "", _preamble(results)]
+    for section in SECTIONS:
+        lines += ["", f"## {section.title}", ""]
+        if section.intro:
+            lines += [section.intro, ""]
+        lines += Table(section.columns, results[section.key])
+        lines += section.after(results)
+    return "\n".join(lines) + "\n"
