@@ -177,7 +177,8 @@ def _positive_float(text):
 
 
 def _check(args):
-    from spacebot.check import CheckMotion, LoadMotion
+    from spacebot.check import CheckMotion
+    from spacebot.motion import LoadMotion
     from spacebot.planning import LoadTask
 
     problem = LoadTask(args.task, num_points=args.grid_points)

@@ -86,6 +86,33 @@ class _ArmKinematics:
         )[:, 0]
 
 
+def CalcEndEffectorMotion(
+    robot: SpaceRobot,
+    q: np.ndarray,
+    qdot: np.ndarray | None = None,
+    qddot: np.ndarray | None = None,
+):
+    """The end effector's motion at arm angles q (M, na) [rad], base at rest
+    at the identity pose (W = B).
+
+    Returns p_BE (M, 3) [m] and, when the rates qdot (M, na) [rad/s] and
+    qddot (M, na) [rad/s^2] are given, its velocity J q' (M, 3) [m/s] and
+    acceleration J q'' + J'q' (M, 3) [m/s^2] (else None, None).
+    """
+    kin = _ArmKinematics(robot)
+    p = np.empty((len(q), 3))
+    pdot = np.empty_like(p) if qdot is not None else None
+    pddot = np.empty_like(p) if qdot is not None else None
+    for k in range(len(q)):
+        kin.set(q[k], None if qdot is None else qdot[k])
+        p[k] = kin.position()
+        if qdot is not None:
+            J = kin.jacobian()
+            pdot[k] = J @ qdot[k]
+            pddot[k] = J @ qddot[k] + kin.bias()
+    return p, pdot, pddot
+
+
 def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
     """p_WE (N, 3) and the arm columns of its translational Jacobian (N, 3, na)
     at joint angles q (N, na), one reused context."""

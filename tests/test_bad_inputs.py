@@ -29,7 +29,6 @@ import numpy as np
 import pytest
 
 from spacebot import cli
-from spacebot.check import LoadMotion
 from spacebot.errors import (
     ConfigError,
     InfeasibleError,
@@ -38,6 +37,7 @@ from spacebot.errors import (
     UnreachableError,
 )
 from spacebot.model import MakeSpaceRobot
+from spacebot.motion import LoadMotion
 from spacebot.paths import LinePath, SplinePath
 from spacebot.planning import (
     MakePathProblem,

@@ -22,6 +22,12 @@ from spacebot.check import (  # noqa: E402
     DEFAULT_PATH_TOLERANCE,
     FEASIBILITY_TOLERANCE,
     CheckMotion,
+)
+from spacebot.cli import main  # noqa: E402
+from spacebot.errors import ConfigError  # noqa: E402
+from spacebot.kinematics import SolvePathKinematics  # noqa: E402
+from spacebot.model import MakeSpaceRobot  # noqa: E402
+from spacebot.motion import (  # noqa: E402
     JointMotion,
     LoadMotion,
     Motion,
@@ -29,10 +35,6 @@ from spacebot.check import (  # noqa: E402
     ScalePlan,
     TimingLaw,
 )
-from spacebot.cli import main  # noqa: E402
-from spacebot.errors import ConfigError  # noqa: E402
-from spacebot.kinematics import SolvePathKinematics  # noqa: E402
-from spacebot.model import MakeSpaceRobot  # noqa: E402
 from spacebot.paths import LinePath, SplinePath  # noqa: E402
 from spacebot.planning import LoadTask, MakePathProblem, Plan, PlanBdg  # noqa: E402
 from spacebot.schema import (  # noqa: E402
