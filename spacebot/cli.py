@@ -1,7 +1,8 @@
 """The command line: ``python -m spacebot plan|simulate|size|check|reproduce ...``.
 
-The contract (shared/DESIGN.md): ``--json`` prints one JSON object on stdout;
-any problem exits non-zero with one line on stderr naming it, no traceback.
+The contract: ``--json`` prints one JSON object on stdout; any problem exits
+with code 2 and one line on stderr naming it (usage errors included), no
+traceback; an unexpected failure exits with code 3, also on one line.
 Set SPACEBOT_DEBUG=1 to see tracebacks of unexpected errors.
 """
 
@@ -42,13 +43,15 @@ def _positive_int(text):
 
 def _plan(args):
     from spacebot.planning import LoadTask, PlanPath
+    from spacebot.planning.convex import MakeSolver
 
-    problem = LoadTask(args.task, num_points=args.grid_points)
     options = {}
-    if args.solver is not None:
+    if args.solver is not None:  # before the task loads: a wrong option fails fast
         if args.method != "convex":
             raise ConfigError("--solver applies to --method convex only")
+        MakeSolver(args.solver)  # raises ConfigError for an unknown solver
         options["solver"] = args.solver
+    problem = LoadTask(args.task, num_points=args.grid_points)
     plan = PlanPath(problem, args.method, **options)
     if args.save:
         plan.Save(args.save)
@@ -98,15 +101,19 @@ def _reproduce(args):
 
 
 def _size(args):
+    from spacebot.jobs import MakeProcessPool
     from spacebot.planning import LoadTask
     from spacebot.schema import DEFAULT_MASS_MODEL_URL, check_mass_model, load_mass_model
     from spacebot.sizing import (
+        JET,
+        MOTOR,
         CalcDesignChart,
         CalcFrontier,
         ChartGrid,
-        MakeProcessPool,
+        LightestDesign,
         MakeSizingTasks,
-        SizeTasks,
+        SizeLimit,
+        SizingReport,
     )
 
     problems = [LoadTask(task, num_points=args.grid_points) for task in args.tasks]
@@ -118,9 +125,17 @@ def _size(args):
     if overrides:
         mass_model = dataclasses.replace(mass_model, **overrides)
         check_mass_model(mass_model, where="--jet-kg-per-N / --motor-kg-per-Nm")
-    executor = None if args.workers is None else MakeProcessPool(args.workers)
-    try:
-        report = SizeTasks(tasks, mass_model, args.method, executor)
+    # --workers N: every job on a pool of N processes.  Without it the per-task
+    # sizing runs here and the sweeps (the bisection design's frontier, the
+    # chart) on a pool of all cores; workers start only when jobs come.
+    pool = MakeProcessPool(args.workers)
+    per_task = None if args.workers is None else pool
+    with pool:
+        report = SizingReport(
+            SizeLimit(tasks, JET, method=args.method, executor=per_task),
+            SizeLimit(tasks, MOTOR, method=args.method, executor=per_task),
+            LightestDesign(tasks, mass_model, args.method, executor=pool),
+        )
         summary = report.Summary()
         summary["grid_points"] = args.grid_points
         if args.chart:
@@ -133,17 +148,16 @@ def _size(args):
                         _logger.warning("%s: %d of %d", what, done, total)
                 return show
 
-            frontier = CalcFrontier(tasks, method=args.method, executor=executor,
-                                    progress=progress("frontier"))
+            frontier = report.design.frontier  # bisection: the design's own
+            if frontier is None:
+                frontier = CalcFrontier(tasks, method=args.method, executor=pool,
+                                        progress=progress("frontier"))
             jets, motors = ChartGrid(frontier, args.chart_points)
-            chart = CalcDesignChart(tasks, jets, motors, executor=executor,
+            chart = CalcDesignChart(tasks, jets, motors, executor=pool,
                                     progress=progress("design chart"))
             fig, _ = PlotDesignChart(chart, frontier, report.design)
             png, svg = SaveFigure(fig, args.chart)
             summary["chart"] = [os.fspath(png), os.fspath(svg)]
-    finally:
-        if executor is not None:
-            executor.shutdown()
     if args.json:
         return summary
     lines = [
@@ -260,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--chart-points", type=_positive_int, default=9)
     size.add_argument("--workers", type=_positive_int, default=None,
                       help="a process pool of this size for every job (default: the "
-                      "per-task sizing runs here, the chart's sweeps on all cores)")
+                      "per-task sizing runs here, the sweeps on all cores)")
     size.add_argument("--json", action="store_true", help="print one JSON object")
     size.set_defaults(run=_size)
 
@@ -316,8 +330,7 @@ def main(argv=None) -> int:
         message = " ".join(str(e).split())
         task = getattr(args, "task", None)
         about_task = not isinstance(e, (ConfigError, OutputError))  # the path, its limits
-        if about_task and task is not None and (
-                os.path.basename(os.fspath(task)) not in message):
+        if about_task and task is not None and e.source is None:
             message = f"{os.fspath(task)}: {message}"  # name the file it is about
         print(f"spacebot: error: {message}", file=sys.stderr)
         return 2

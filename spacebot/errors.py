@@ -5,9 +5,24 @@ problem (file, key, value, or the point of the path).  The CLI prints the
 message on one line and exits non-zero.
 """
 
+from __future__ import annotations
+
+from typing import Optional
+
 
 class SpacebotError(Exception):
-    """Base class of every error spacebot raises on purpose."""
+    """Base class of every error spacebot raises on purpose.
+
+    source: the file the message names, set where the error is raised or
+    re-raised with that file in its message (`spacebot.planning.LoadTask`
+    re-raises errors about a task with the task file); None when the message
+    names no file.  The command line names the task file itself for errors
+    about the path and its limits whose source is None.
+    """
+
+    def __init__(self, *args, source: Optional[str] = None):
+        super().__init__(*args)
+        self.source = source
 
 
 class ConfigError(SpacebotError, ValueError):

@@ -193,6 +193,6 @@ def LoadTask(
         )
     except SpacebotError as e:
         # The same kind of error, now naming the task file.
-        if str(e).startswith(where):
+        if e.source == where:
             raise
-        raise type(e)(f"{where}: {e}") from None
+        raise type(e)(f"{where}: {e}", source=where) from None

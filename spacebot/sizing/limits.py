@@ -1,0 +1,237 @@
+"""Sizing tasks and their limits: which limits a task keeps or drops, its
+minimum time with them, and the floor times (one kind unlimited).
+
+A sizing study sizes one system: every jet at one force limit F [N], every
+motor at one torque limit tau [N m].  ``JET`` and ``MOTOR`` name the two kinds
+of limit; a limit given as None keeps each task's own, math.inf removes it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.planning.bdg import PlanBdg
+from spacebot.planning.problem import PathProblem
+from spacebot.schema import MassModelConfig
+
+JET = "jet_force_N"
+MOTOR = "motor_torque_Nm"
+KINDS = (JET, MOTOR)
+SIZING_METHODS = ("auto", "convex", "bisection")
+
+# Bisection stops when the bracket is this narrow (relative).
+BISECTION_RTOL = 1e-6
+
+
+@dataclasses.dataclass
+class SizingTask:
+    """One task of a sizing study: its problem and its required time [s].
+
+    problem keeps only NumPy data (no Drake plant), so it pickles to any
+    executor's workers.
+    """
+
+    problem: PathProblem
+    required_time_s: float
+
+    @property
+    def name(self) -> str:
+        return self.problem.name
+
+
+def MakeSizingTasks(
+    problems: Sequence[PathProblem], required_time_s: "float | Sequence[float]"
+) -> list[SizingTask]:
+    """Pairs each problem with its required time (one time for all, or one each).
+
+    Raises ConfigError for an empty task set, a count mismatch, or a required
+    time that is not a positive finite number.
+    """
+    problems = TaskList(problems)
+    times = np.atleast_1d(np.asarray(required_time_s, dtype=float))
+    if times.ndim != 1 or len(times) not in (1, len(problems)):
+        raise ConfigError(
+            f"give one required time for all tasks or one per task: {len(problems)} "
+            f"tasks, {times.size} times"
+        )
+    times = np.broadcast_to(times, (len(problems),))
+    tasks = []
+    for problem, T in zip(problems, times):
+        if not (math.isfinite(T) and T > 0):
+            raise ConfigError(
+                f"task {problem.name!r}: the required time must be a positive number "
+                f"of seconds, got {float(T)!r}"
+            )
+        nj = problem.dynamics.num_jets
+        na = problem.dynamics.m.shape[1] - nj
+        if nj == 0 or na == 0:
+            raise ConfigError(f"task {problem.name!r}: sizing needs both jets and motors")
+        if tasks and (nj, na) != CountActuators(tasks):
+            raise ConfigError(
+                f"task {problem.name!r} has {nj} jets and {na} motors, task "
+                f"{tasks[0].name!r} {CountActuators(tasks)[0]} and "
+                f"{CountActuators(tasks)[1]}: a sizing study sizes one system"
+            )
+        tasks.append(SizingTask(_portable(problem), float(T)))
+    return tasks
+
+
+def TaskList(tasks: Sequence) -> list:
+    """The tasks as a list; raises ConfigError when there are none."""
+    tasks = list(tasks)
+    if not tasks:
+        raise ConfigError("sizing needs at least one task; the task set is empty")
+    return tasks
+
+
+def _portable(problem: PathProblem) -> PathProblem:
+    """The problem without its robot and path (Drake objects do not pickle);
+    planning needs only the dynamics and the end speeds."""
+    return dataclasses.replace(problem, robot=None, path=None)
+
+
+def _columns(dyn, kind: str) -> slice:
+    nj = dyn.num_jets
+    return slice(0, nj) if kind == JET else slice(nj, dyn.m.shape[1])
+
+
+def OtherKind(kind: str) -> str:
+    """MOTOR for kind JET, JET for kind MOTOR."""
+    return MOTOR if kind == JET else JET
+
+
+def _dropped(problem: PathProblem, kind: str) -> PathProblem:
+    """The problem with the `kind` limits removed (unlimited)."""
+    dyn = problem.dynamics
+    keep = np.ones(dyn.m.shape[1], dtype=bool)
+    keep[_columns(dyn, kind)] = False
+    names = [n for n, k in zip(dyn.limit_names, keep) if k]
+    reduced = dataclasses.replace(
+        dyn,
+        m=dyn.m[:, keep], b=dyn.b[:, keep], lower=dyn.lower[:, keep],
+        upper=dyn.upper[:, keep], lower_slope=dyn.lower_slope[:, keep],
+        upper_slope=dyn.upper_slope[:, keep], limit_names=names,
+        num_jets=0 if kind == JET else dyn.num_jets,
+    )
+    return dataclasses.replace(problem, dynamics=reduced)
+
+
+def ReplaceLimits(
+    problem: PathProblem, jet: Optional[float], motor: Optional[float]
+) -> PathProblem:
+    """The problem with the limits set to jet [N] and motor [N m] (every jet,
+    every motor): None keeps one, math.inf drops it."""
+    for kind, value in ((JET, jet), (MOTOR, motor)):
+        if value is not None and math.isinf(value):
+            problem = _dropped(problem, kind)
+    finite = {k: v for k, v in ((JET, jet), (MOTOR, motor))
+              if v is not None and not math.isinf(v)}
+    if finite:
+        problem = problem.WithLimits(
+            jet_force_N=finite.get(JET), motor_torque_Nm=finite.get(MOTOR)
+        )
+    return problem
+
+
+def MinimumTime(problem: PathProblem, jet_force_N: Optional[float] = None,
+                motor_torque_Nm: Optional[float] = None) -> float:
+    """The minimum time [s] of the problem with the limits replaced.
+
+    None keeps the problem's limit, math.inf removes it.  Returns math.inf when
+    the path cannot be traversed (a limit too small to hold the arm up on it).
+    """
+    try:
+        return PlanBdg(ReplaceLimits(problem, jet_force_N, motor_torque_Nm)).duration
+    except InfeasibleError:
+        return math.inf
+
+
+def ReferenceLimit(problem: PathProblem, kind: str) -> float:
+    """The problem's own (largest) limit of a kind [N or N m]."""
+    dyn = problem.dynamics
+    cols = _columns(dyn, kind)
+    return float(np.max(np.maximum(np.abs(dyn.lower[:, cols]), dyn.upper[:, cols])))
+
+
+def _describe(task: SizingTask, kind: str, fixed: dict) -> str:
+    value = fixed.get(kind)
+    value = ReferenceLimit(task.problem, kind) if value is None else value
+    what, unit = ("jets", "N") if kind == JET else ("motors", "N m")
+    return f"the {what} at {value:.6g} {unit}"
+
+
+def FloorTime(task: SizingTask, kind: str, fixed: Optional[dict] = None) -> float:
+    """The fastest the task can go with the `kind` limit removed and the other
+    as fixed (None: the task's own; math.inf: removed too, when any positive
+    time is possible for position-dependent limits) [s]."""
+    fixed = fixed or {}
+    if fixed.get(OtherKind(kind)) == math.inf:
+        return 0.0
+    return MinimumTime(task.problem, **{**fixed, kind: math.inf})
+
+
+def CheckAboveFloor(task: SizingTask, kind: str, fixed: dict) -> float:
+    """FloorTime(task, kind, fixed) [s], raising InfeasibleError when the
+    task's required time is not above it."""
+    floor = FloorTime(task, kind, fixed)
+    if task.required_time_s <= floor * (1 + 1e-9):
+        raise InfeasibleError(
+            f"task {task.name!r}: the required time {task.required_time_s:.6g} s is "
+            f"not above {floor:.6g} s, the fastest this path allows with "
+            f"{_describe(task, OtherKind(kind), fixed)} and no {kind} limit at all: no "
+            f"finite {kind} does it"
+        )
+    return floor
+
+
+def CheckFixedLimit(kind: str, value) -> None:
+    """Raises ConfigError unless value, the fixed limit of kind [N or N m], is
+    None, math.inf or a positive finite number."""
+    if value is None or value == math.inf:
+        return
+    if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)
+            and value > 0):
+        raise ConfigError(
+            f"the fixed {kind} must be a positive number (or math.inf for none), "
+            f"got {value!r}"
+        )
+
+
+def ChooseMethod(tasks: Sequence[SizingTask], method: str) -> str:
+    """The sizing method for the tasks: method ("auto", "convex" or
+    "bisection") with "auto" resolved (convex unless a limit depends on S').
+    Raises ConfigError for an unknown method or convex on S'-dependent limits."""
+    if method not in SIZING_METHODS:
+        raise ConfigError(
+            f"unknown sizing method {method!r}; choose one of {', '.join(SIZING_METHODS)}"
+        )
+    velocity = any(t.problem.dynamics.velocity_dependent for t in tasks)
+    if method == "convex" and velocity:
+        raise ConfigError(
+            "convex sizing takes position-dependent limits only; these tasks' motor "
+            "torque-speed lines depend on S' (use method 'bisection')"
+        )
+    if method == "auto":
+        return "bisection" if velocity else "convex"
+    return method
+
+
+def CountActuators(tasks: Sequence[SizingTask]) -> tuple[int, int]:
+    """(number of jets, number of motors) of the tasks' system."""
+    dyn = tasks[0].problem.dynamics
+    return dyn.num_jets, dyn.m.shape[1] - dyn.num_jets
+
+
+def ActuatorMass(tasks, mass_model: MassModelConfig, jet_force_N, motor_torque_Nm):
+    """The mass model's actuator mass [kg] of the tasks' system with every jet
+    at jet_force_N [N] and every motor at motor_torque_Nm [N m] (arrays
+    broadcast)."""
+    nj, na = CountActuators(list(tasks))
+    return (nj * mass_model.jet_kg_per_N * np.asarray(jet_force_N)
+            + na * mass_model.motor_kg_per_Nm * np.asarray(motor_torque_Nm))
+

@@ -1,0 +1,250 @@
+"""The smallest limit of one kind: a cone program, or a bisection.
+
+Where the limits depend on position only the feasible set of (F, tau) for a
+required time is convex: the limits enter the time-optimal program
+(`spacebot.planning.convex`) linearly, so F, tau become decision variables of
+the same second-order cone program and the smallest F is one SOCP per task
+(method "convex"), polished up onto the switching-point planner.  With
+torque-speed lines (limits that depend on S') the program is not convex, and
+sizing is a monotone bisection on the switching-point planner ("bisection"):
+the minimum time never increases when a limit grows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from pydrake.solvers import MathematicalProgram
+
+from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.jobs import Progress, RunJobs
+from spacebot.planning.convex import (
+    DEFAULT_SOLVER,
+    AddTraversal,
+    CheckSolved,
+    LimitRows,
+    MakeSolver,
+    row_scale,
+)
+from spacebot.sizing.limits import (
+    BISECTION_RTOL,
+    JET,
+    KINDS,
+    MOTOR,
+    CheckAboveFloor,
+    CheckFixedLimit,
+    ChooseMethod,
+    MinimumTime,
+    OtherKind,
+    ReferenceLimit,
+    ReplaceLimits,
+    SizingTask,
+    TaskList,
+)
+
+_logger = logging.getLogger(__name__)
+
+# A limit this many times the task's own is taken as "no finite limit does it".
+_MAX_GROWTH = 1e6
+
+
+def _add_task(prog, task: SizingTask, variables: dict, fixed: dict):
+    """Adds one task's traversal with |T*_i| <= its kind's limit, which is a
+    decision variable (variables[kind]) or fixed (fixed[kind], None: the
+    problem's own), and sum(t) <= the required time."""
+    problem = ReplaceLimits(task.problem, fixed.get(JET), fixed.get(MOTOR))
+    dyn = problem.dynamics
+    z, t = AddTraversal(prog, dyn, problem.start_speed, problem.end_speed,
+                        name=f"_{task.name}")
+    N, K = dyn.m.shape
+    scale = row_scale(dyn)
+    kind_of = np.where(np.arange(K) < dyn.num_jets, 0, 1)
+    row_kind = np.tile(kind_of, N)
+    for right_end in (False, True):
+        A = sp.diags(scale) @ LimitRows(dyn, right_end)
+        for index, kind in enumerate(KINDS):
+            rows = np.flatnonzero(row_kind == index)
+            A_kind = A[rows].tocsc()
+            if kind in variables:
+                # -L <= T* <= L, scaled:  s T* - s L <= 0  and  s T* + s L >= 0.
+                s_col = sp.csc_matrix(scale[rows][:, None])
+                for sign, lo, hi in ((-1.0, -np.inf, 0.0), (1.0, 0.0, np.inf)):
+                    prog.AddLinearConstraint(
+                        sp.hstack([A_kind, sign * s_col]).tocsc(),
+                        np.full(rows.size, lo), np.full(rows.size, hi),
+                        np.concatenate([z, [variables[kind]]]),
+                    )
+            else:
+                prog.AddLinearConstraint(
+                    A_kind, dyn.lower.ravel()[rows] * scale[rows],
+                    dyn.upper.ravel()[rows] * scale[rows], z,
+                )
+    prog.AddLinearConstraint(np.ones((1, N - 1)), [-np.inf], [task.required_time_s], t)
+
+
+def SolveSizing(tasks: Sequence[SizingTask], weights: dict, fixed: dict,
+                solver: str = DEFAULT_SOLVER) -> dict:
+    """Minimises sum(weights[k] * L_k) over the limits in weights, the others
+    fixed; returns {kind: value}.  Raises InfeasibleError if no limits do it.
+
+    tasks: every task must meet its required time.  weights: {kind: cost per
+    N or N m}, the limits that are decision variables.  fixed: {kind: limit}
+    of the others (None: each task's own).  solver: the Drake solver's name.
+    """
+    prog = MathematicalProgram()
+    variables = {}
+    for kind in weights:
+        variables[kind] = prog.NewContinuousVariables(1, kind)[0]
+        prog.AddBoundingBoxConstraint(0.0, np.inf, variables[kind])
+    for task in tasks:
+        _add_task(prog, task, variables, fixed)
+    # The cost divided by its value at the tasks' own limits: O(1) for the solver.
+    ref = sum(weights[k] * max(ReferenceLimit(t.problem, k) for t in tasks)
+              for k in weights)
+    prog.AddLinearCost(
+        np.array([weights[k] / ref for k in weights]), 0.0,
+        np.array([variables[k] for k in weights]),
+    )
+    chosen = MakeSolver(solver)
+    result = chosen.Solve(prog)
+    CheckSolved(result, chosen, "no limits let " + ", ".join(
+        repr(t.name) for t in tasks) + " finish in time")
+    return {k: float(result.GetSolution(v)) for k, v in variables.items()}
+
+
+def _meets(task: SizingTask, limits: dict) -> bool:
+    return MinimumTime(task.problem, **limits) <= task.required_time_s
+
+
+def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict) -> float:
+    """The solver's value of the task's `kind` limit (others as fixed) raised,
+    if needed, by the least relative step (1e-9, doubling to 1e-3) with which
+    the switching-point planner meets the required time: the cone program's
+    tolerance (~1e-8) can leave it a hair short.  Near the floor time the
+    minimum time is so flat in the limit that 1e-7 of time is a large step in
+    the limit; there the bisection on the switching-point planner decides."""
+    step = 1e-9
+    candidate = value
+    while not _meets(task, {**fixed, kind: candidate}):
+        if step > 1e-3:
+            _logger.info("sizing %r: the cone program's %s = %.6g misses the time on "
+                         "the switching-point planner; bisecting", task.name, kind, value)
+            return BisectTask(task, kind, fixed)
+        candidate = value * (1 + step)
+        step *= 2
+    return candidate
+
+
+# --------------------------------------------------------------------------
+# Bisection on the switching-point planner
+
+
+def BisectTask(task: SizingTask, kind: str, fixed: dict,
+               rtol: float = BISECTION_RTOL) -> float:
+    """The smallest `kind` limit with which the task meets its time, the
+    others as fixed, by bisection on the (monotone) minimum time to a
+    relative bracket rtol."""
+    ref = ReferenceLimit(task.problem, kind)
+    hi = ref
+    while not _meets(task, {**fixed, kind: hi}):
+        hi *= 2.0
+        if hi > _MAX_GROWTH * ref:
+            raise InfeasibleError(
+                f"task {task.name!r}: no {kind} up to {hi:.6g} lets it finish in "
+                f"{task.required_time_s:.6g} s"
+            )
+    lo = hi / 2.0
+    while _meets(task, {**fixed, kind: lo}):
+        hi, lo = lo, lo / 2.0
+        if lo < ref / _MAX_GROWTH:
+            return hi
+    while hi - lo > rtol * hi:
+        mid = math.sqrt(lo * hi)
+        if _meets(task, {**fixed, kind: mid}):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+
+@dataclasses.dataclass
+class LimitSizing:
+    """The smallest limit of one kind with which every task meets its time.
+
+    kind: "jet_force_N" or "motor_torque_Nm"; value: that limit [N or N m];
+    per_task: each task's own smallest limit; method: "convex" or "bisection";
+    fixed: the other limit (None: each task's own); task_times_s: each task's
+    minimum time at value [s], by the switching-point planner; floor_s: each
+    task's fastest time with this kind unlimited [s].
+    """
+
+    kind: str
+    value: float
+    per_task: list[float]
+    method: str
+    task_names: list[str]
+    required_times_s: list[float]
+    task_times_s: list[float]
+    floor_s: list[float]
+    fixed: Optional[float] = None
+
+    def Summary(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+
+def SizeTask(task: SizingTask, kind: str, fixed: dict, method: str,
+             solver: str = DEFAULT_SOLVER) -> tuple[float, float]:
+    """One task's (smallest `kind` limit [N or N m], floor time [s]), the
+    others as fixed, by method "convex" (with solver) or "bisection": a
+    picklable job."""
+    floor = CheckAboveFloor(task, kind, fixed)
+    if method == "convex":
+        value = SolveSizing([task], {kind: 1.0}, fixed, solver)[kind]
+        return PolishUp(task, kind, value, fixed), floor
+    return BisectTask(task, kind, fixed), floor
+
+
+def SizeLimit(
+    tasks: Sequence[SizingTask],
+    kind: str,
+    other: Optional[float] = None,
+    method: str = "auto",
+    executor=None,
+    progress: Optional[Progress] = None,
+) -> LimitSizing:
+    """The smallest limit of `kind` ("jet_force_N" or "motor_torque_Nm") with
+    which every task takes at most its required time.
+
+    other: the other kind's limit [N or N m] (None: each task's own, as in its
+    task file or the model).  method: "convex" (one SOCP per task), "bisection"
+    (on the switching-point planner) or "auto" (convex where it applies).
+    executor: where the per-task jobs run (None: here, in turn; see
+    `spacebot.jobs`).  progress: progress(done, total) after each task.
+    Raises InfeasibleError when a required time is not above what that path
+    allows with this kind unlimited.
+    """
+    if kind not in KINDS:
+        raise ConfigError(f"unknown limit {kind!r}; choose one of {', '.join(KINDS)}")
+    tasks = TaskList(tasks)
+    CheckFixedLimit(OtherKind(kind), other)
+    chosen = ChooseMethod(tasks, method)
+    fixed = {OtherKind(kind): other}
+    jobs = [(task, kind, fixed, chosen) for task in tasks]
+    results = RunJobs(SizeTask, jobs, executor, progress, what=f"sizing {kind}")
+    per_task = [value for value, _ in results]
+    floors = [floor for _, floor in results]
+    value = max(per_task)
+    times = [MinimumTime(t.problem, **{**fixed, kind: value}) for t in tasks]
+    return LimitSizing(
+        kind=kind, value=value, per_task=per_task, method=chosen,
+        task_names=[t.name for t in tasks],
+        required_times_s=[t.required_time_s for t in tasks],
+        task_times_s=times, floor_s=floors, fixed=other,
+    )
