@@ -1,7 +1,7 @@
 # The space manipulator system of Dubowsky, Vance & Torres (Table I).
 # The robot (masses, inertias, lengths, joint axes, motor effort limits) lives in
 # the SDFormat file; this file names its parts and holds the reaction jets.
-# Layout of the jets (the project's design card; the paper gives eq. 6 only):
+# Layout of the jets (spacebot's assumption; the paper gives eq. 6 only):
 # jets at +-dy = 0.4 m on Y_B, +-dz = 0.4 m on Z_B, +-dx = 1.25 m on X_B.
 model: package://spacebot/space_manipulator.sdf
 base_body: spacecraft

@@ -115,8 +115,10 @@ def PlotCheckLimitUse(
         label = name if name.startswith(kind) else f"{kind} {name}"
         ax.plot(result.t, use[:, k], "-" if k < nj else "--", color=colors[k],
                 linewidth=1.3, label=label)
-    ax.axhline(1.0, color="0.3", linewidth=2.5, alpha=0.35, label="capability",
-               zorder=1)
+    # On top of the traces (a saturated jet runs along it), dotted so that
+    # the trace under it still shows.
+    ax.axhline(1.0, color="black", linestyle=":", linewidth=1.6, label="capability",
+               zorder=3)
     f = result.first_violation
     if f is not None:
         ax.axvline(f.time_s, color="tab:red", linestyle=":", linewidth=1.2,

@@ -322,8 +322,8 @@ def AddSpaceRobotToBuilder(
 def paper_angles_from_rotation(R_NB: np.ndarray) -> np.ndarray:
     """The paper's attitude (phi1, phi2, phi3) [rad] of a rotation R_NB (3x3).
 
-    Convention (the paper gives no sequence; see DESIGN.md): body-fixed
-    rotations about Y_B by phi1, then Z_B by phi2, then X_B by phi3, i.e.
+    Convention (the paper gives no sequence; this one is spacebot's choice):
+    body-fixed rotations about Y_B by phi1, then Z_B by phi2, then X_B by phi3, i.e.
     R_NB = Ry(phi1) Rz(phi2) Rx(phi3).  To first order phi_i is the small
     rotation about the named axis.
     """
@@ -364,13 +364,6 @@ def DrakePositions(robot: SpaceRobot, paper_q: np.ndarray) -> np.ndarray:
     R_WB = RotationMatrix(rotation_from_paper_angles(paper_q[3:6]))
     p_WBo = paper_q[:3] - R_WB.multiply(robot.p_BBcm_B)
     return robot.FullPositions(paper_q[6:], RigidTransform(R_WB, p_WBo))
-
-
-def PaperGeneralizedForces(robot: SpaceRobot, wrench_Bcm_B: np.ndarray,
-                           tau_arm: np.ndarray) -> np.ndarray:
-    """The paper's T = (F_X, F_Y, F_Z, M_Y, M_Z, M_X, tau...) from a base
-    wrench [M; F] about Bcm in B (6,) and arm torques (na,)."""
-    return np.concatenate([np.asarray(wrench_Bcm_B)[PAPER_WRENCH_ORDER], tau_arm])
 
 
 def PaperAllocationInverse(robot: SpaceRobot) -> np.ndarray:

@@ -190,6 +190,12 @@ class SplinePath(Path):
         self._s = np.concatenate([[0.0], np.cumsum(lengths)])
         self.length = float(self._s[-1])
 
+    @property
+    def spline(self) -> CubicSpline:
+        """The SciPy cubic c(u) through the waypoints, u the cumulative chord
+        length [m, or rad on a joint-space path]: P(S) = c(u(S))."""
+        return self._c
+
     def _speed(self, u):
         return np.linalg.norm(self._dc(u), axis=-1)
 

@@ -463,8 +463,10 @@ def PlotLimitUse(plan: Plan, ax: Optional[Axes] = None) -> tuple[Figure, Axes]:
             plan.s, np.minimum(use[:, k], 10.0), "-" if k < nj else "--",
             color=colors[k], linewidth=1.3, label=label,
         )
-    ax.axhline(1.0, color="0.3", linewidth=2.5, alpha=0.35, label="capability",
-               zorder=1)
+    # On top of the traces (a saturated jet runs along it), dotted so that
+    # the trace under it still shows.
+    ax.axhline(1.0, color="black", linestyle=":", linewidth=1.6, label="capability",
+               zorder=3)
     top = float(np.max(np.minimum(use, 10.0)))
     ax.set_ylim(0.0, max(1.1, 1.05 * top))
     ax.set_xlim(plan.s[0], plan.s[-1])

@@ -101,7 +101,9 @@ def PlotJetFeedforwardFeedback(
         a.set_ylabel("force [N]")
     for a in axes[-2:]:
         a.set_xlabel("time t [s]")
-    axes[0].legend(loc="best")
+    # Below the panels: inside one it would cover that jet's traces.
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=2)
     fig.suptitle(
         f"Reaction jet forces, open-loop and control components ({result.variant})"
     )

@@ -28,7 +28,7 @@ from spacebot.schema import (
     resolve_url,
 )
 
-DX, DY, DZ = 1.25, 0.4, 0.4  # jet lever arms [m], DESIGN.md / Table I
+DX, DY, DZ = 1.25, 0.4, 0.4  # jet lever arms [m], the assumed layout / Table I
 TAU_MAX = 15.0  # motor limit [N m], Table I
 NUM_POINTS = 21
 

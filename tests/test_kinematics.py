@@ -1,7 +1,7 @@
 """Tests of spacebot.kinematics: q(S), q'(S), q''(S) of the paper's arm.
 
 References are independent of the code under test: the forward kinematics of
-DESIGN.md written out by hand, finite differences of q(S) from separate calls,
+the paper's arm written out by hand, finite differences of q(S) from separate calls,
 and (for the Newton solver) the closed form.
 """
 
@@ -15,8 +15,8 @@ from spacebot.kinematics import SolvePathKinematics
 from spacebot.model import MakeSpaceRobot
 from spacebot.paths import ArcPath, LinePath, SplinePath
 
-P_BM = np.array([1.5, 0.0, 0.0])  # shoulder (roll and pitch axes meet here), DESIGN.md
-L1 = L2 = 1.0  # link lengths [m], DESIGN.md
+P_BM = np.array([1.5, 0.0, 0.0])  # shoulder (roll and pitch axes meet here)
+L1 = L2 = 1.0  # link lengths [m], Table I
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def newton_robot():
 
 
 def fk(q):
-    """p_BE (N, 3) of the paper's arm, by hand (DESIGN.md):
+    """p_BE (N, 3) of the paper's arm, by hand:
     p_BM + Rx(phi4) [L1 cos phi5 + L2 cos(phi5+phi6), 0, -L1 sin phi5 - L2 sin(..)]."""
     q = np.atleast_2d(q)
     phi4, phi5, phi6 = q.T
@@ -56,7 +56,7 @@ TASK_WAYPOINTS = [
     [2.1, -0.2, 0.1],
 ]
 PATHS = {
-    # The task file example of DESIGN.md.
+    # The example line task (models/tasks/line.yaml).
     "line": LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8]),
     "arc": ArcPath(
         center=[2.4, 0.0, -0.6], start=[2.4, 0.4, -0.6], axis=[0.3, 0.0, 1.0],

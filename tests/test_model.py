@@ -1,7 +1,8 @@
 """Tests of spacebot.model and the system schema against independent derivations.
 
 Reference values come from the paper (Dubowsky, Vance & Torres, Table I and
-eq. (6)) and from shared/DESIGN.md, typed in here, never read from the model files.
+eq. (6)) and from spacebot's stated assumptions where it is silent (the
+model files' comments), typed in here, never read from the model files.
 """
 
 import re
@@ -30,7 +31,7 @@ from spacebot.schema import MODELS_DIR, load_system_config
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
 PAPER_SDF = MODELS_DIR / "space_manipulator.sdf"
 
-# DESIGN.md: the arm's mount point in B [m].
+# Assumed (the paper is silent): the arm's mount point in B [m].
 P_BM = np.array([1.5, 0.0, 0.0])
 # An offset of the spacecraft's centre of mass from its body frame origin, used to
 # check that everything about "the base centre of mass" really uses it [m].
@@ -87,7 +88,7 @@ def offset_robot(offset_system_file):
     [
         # Table I: spacecraft, centre of mass at the origin of B.
         ("spacecraft", 80.0, [0.0, 0.0, 0.0], [20.0, 70.0, 70.0]),
-        # DESIGN.md: a massless turret between phi4 and phi5.
+        # Assumed: a massless turret between phi4 and phi5.
         ("turret", 0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
         # Table I: links 1 m long, centre of mass at mid-length along link X.
         ("link1", 4.0, [0.5, 0.0, 0.0], [0.01, 0.34, 0.34]),
@@ -141,7 +142,7 @@ def test_forward_kinematics_closed_form(robot):
     for _ in range(20):
         phi4, phi5, phi6 = rng.uniform(-np.pi, np.pi, 3)
         plant.SetPositions(context, robot.FullPositions(np.array([phi4, phi5, phi6])))
-        # DESIGN.md's closed form: roll about X_B, then a planar two-link arm in the
+        # The closed form: roll about X_B, then a planar two-link arm in the
         # turret's X-Z plane (rotations about +Y tilt X towards -Z).
         r = Rx(phi4)
         p_BE = P_BM + r @ [
@@ -175,7 +176,7 @@ def test_limits_from_model_files(robot):
     np.testing.assert_array_equal(robot.jet_min_N, np.full(6, -10.0))
     assert robot.motor_names == ["phi4", "phi5", "phi6"]
     assert robot.plant.num_positions() == 10 and robot.plant.num_velocities() == 9
-    # DESIGN.md: zero gravity (CalcInverseDynamics would not show it otherwise).
+    # In orbit: zero gravity (CalcInverseDynamics would not show it otherwise).
     np.testing.assert_array_equal(robot.plant.gravity_field().gravity_vector(), 0.0)
     assert robot.base_body.is_floating_base_body()
 
@@ -418,7 +419,7 @@ def test_allocation_jet1_by_hand(robot):
 
 
 def test_allocation_about_offset_centre_of_mass(offset_robot):
-    # Moments are about the base CoM: lever arm p_BJ - p_BBcm (DESIGN.md jet table).
+    # Moments are about the base CoM: lever arm p_BJ - p_BBcm (the assumed jet layout).
     p_BJ = np.array([[0, 0.4, 0], [0, -0.4, 0], [0, 0, -0.4],
                      [0, 0, 0.4], [-1.25, 0, 0], [1.25, 0, 0]])
     u = np.repeat(np.eye(3), 2, axis=0)
@@ -582,7 +583,7 @@ def test_paper_coordinates_round_trip(robot, offset_robot, which):
 
 @pytest.mark.parametrize("angle", [-1.2, -0.3, 0.05, 0.7, 1.4])
 def test_paper_angles_single_axis(angle):
-    # phi1 about Y_B, phi2 about Z_B, phi3 about X_B (DESIGN.md); 1e-12 for
+    # phi1 about Y_B, phi2 about Z_B, phi3 about X_B (spacebot's choice); 1e-12 for
     # asin/atan2 of exact rotation matrices.
     cases = [
         (RotationMatrix.MakeYRotation(angle), [angle, 0, 0]),

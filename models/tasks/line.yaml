@@ -1,4 +1,4 @@
-# The example line of the command-line contract (the project's design card).
+# The example line of the command-line examples (README): a straight-line move.
 path:
   line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}
 elbow_sign: 1

@@ -48,7 +48,7 @@ def JointPathPolynomial(path: SplinePath) -> PiecewisePolynomial:
     """The exact Drake polynomial q(u) of a joint-space spline (u: its knots)."""
     if path.space != "joint":
         raise ConfigError("Drake's Toppra cross-check takes a joint-space path")
-    spline = path._c
+    spline = path.spline
     breaks = spline.x
     pieces = []
     for i in range(len(breaks) - 1):
