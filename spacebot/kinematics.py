@@ -92,8 +92,8 @@ def CalcEndEffectorMotion(
     qdot: np.ndarray | None = None,
     qddot: np.ndarray | None = None,
 ):
-    """The end effector's motion at arm angles q (M, na) [rad], base at rest
-    at the identity pose (W = B).
+    """The end effector's motion at arm angles q (M, na) [rad] of robot's arm,
+    base at rest at the identity pose (W = B).
 
     Returns p_BE (M, 3) [m] and, when the rates qdot (M, na) [rad/s] and
     qddot (M, na) [rad/s^2] are given, its velocity J q' (M, 3) [m/s] and

@@ -47,7 +47,8 @@ class SizingTask:
 def MakeSizingTasks(
     problems: Sequence[PathProblem], required_time_s: "float | Sequence[float]"
 ) -> list[SizingTask]:
-    """Pairs each problem with its required time (one time for all, or one each).
+    """Pairs each of problems with its required time: required_time_s [s], one
+    for all or one each.
 
     Raises ConfigError for an empty task set, a count mismatch, or a required
     time that is not a positive finite number.
@@ -140,7 +141,8 @@ def ReplaceLimits(
 
 def MinimumTime(problem: PathProblem, jet_force_N: Optional[float] = None,
                 motor_torque_Nm: Optional[float] = None) -> float:
-    """The minimum time [s] of the problem with the limits replaced.
+    """The minimum time [s] of the problem with the limits replaced: every jet
+    at jet_force_N [N], every motor at motor_torque_Nm [N m].
 
     None keeps the problem's limit, math.inf removes it.  Returns math.inf when
     the path cannot be traversed (a limit too small to hold the arm up on it).
@@ -228,7 +230,7 @@ def CountActuators(tasks: Sequence[SizingTask]) -> tuple[int, int]:
 
 
 def ActuatorMass(tasks, mass_model: MassModelConfig, jet_force_N, motor_torque_Nm):
-    """The mass model's actuator mass [kg] of the tasks' system with every jet
+    """mass_model's actuator mass [kg] of the tasks' system with every jet
     at jet_force_N [N] and every motor at motor_torque_Nm [N m] (arrays
     broadcast)."""
     nj, na = CountActuators(list(tasks))

@@ -220,7 +220,7 @@ def SizeLimit(
     progress: Optional[Progress] = None,
 ) -> LimitSizing:
     """The smallest limit of `kind` ("jet_force_N" or "motor_torque_Nm") with
-    which every task takes at most its required time.
+    which every one of tasks takes at most its required time.
 
     other: the other kind's limit [N or N m] (None: each task's own, as in its
     task file or the model).  method: "convex" (one SOCP per task), "bisection"

@@ -184,7 +184,8 @@ class DesignChart:
 
 
 def ChartGrid(frontier: Frontier, num_points: int = 9) -> tuple[np.ndarray, np.ndarray]:
-    """A (jet limits (P,) [N], motor limits (Q,) [N m]) grid around a frontier:
+    """A (jet limits (P,) [N], motor limits (Q,) [N m]) grid of num_points
+    each way around a frontier:
     from 0.8 times each floor to 1.25 times the frontier's largest jet limit
     and 1.3 times its largest motor limit."""
     jets = np.linspace(0.8 * frontier.jet_floor_N, 1.25 * frontier.jet_force_N.max(),
@@ -208,7 +209,7 @@ def CalcDesignChart(
     progress: Optional[Progress] = None,
 ) -> DesignChart:
     """Each task's minimum time at every (jet limit, motor limit) of the grid,
-    by the switching-point planner: one job per task and jet limit.
+    by the switching-point planner: one job per task (of tasks) and jet limit.
 
     jet_force_N (P,) [N], motor_torque_Nm (Q,) [N m]: the grid.  executor:
     where the jobs run (None: here, in turn; see `spacebot.jobs`).  progress:
