@@ -22,17 +22,18 @@ from spacebot.check import (  # noqa: E402
     DEFAULT_PATH_TOLERANCE,
     FEASIBILITY_TOLERANCE,
     CheckMotion,
-    JointMotion,
-    LoadMotion,
-    Motion,
-    ScaleMotion,
-    ScalePlan,
-    TimingLaw,
 )
 from spacebot.cli import main  # noqa: E402
 from spacebot.errors import ConfigError  # noqa: E402
 from spacebot.kinematics import SolvePathKinematics  # noqa: E402
 from spacebot.model import MakeSpaceRobot  # noqa: E402
+from spacebot.motion import (  # noqa: E402
+    JointMotion,
+    LoadMotion,
+    Motion,
+    ScaleMotion,
+    TimingLaw,
+)
 from spacebot.paths import LinePath, SplinePath  # noqa: E402
 from spacebot.planning import LoadTask, MakePathProblem, Plan, PlanBdg  # noqa: E402
 from spacebot.schema import (  # noqa: E402
@@ -63,7 +64,7 @@ def optimal(problem):
 @pytest.fixture(scope="module")
 def fast_check(problem, optimal):
     """The optimal plan run 5 % faster (t -> 0.95 t)."""
-    return CheckMotion(problem, ScalePlan(optimal, 0.95), optimal_plan=optimal)
+    return CheckMotion(problem, optimal.WithTimeScale(0.95), optimal_plan=optimal)
 
 
 def _csv(path, header, rows):
@@ -122,13 +123,13 @@ def _assert_scale_is_tight(problem, motion, result):
 
 
 def test_slow_down_fits_and_one_percent_less_does_not(problem, optimal, fast_check):
-    motion = Motion("plan", plan=ScalePlan(optimal, 0.95))
+    motion = Motion("plan", plan=optimal.WithTimeScale(0.95))
     _assert_scale_is_tight(problem, motion, fast_check)
 
 
 def test_slow_down_of_a_timing_law_file(problem, optimal, tmp_path):
     # An S(t) CSV of the 5 %-faster plan, read back as a C2 spline.
-    fast = ScalePlan(optimal, 0.95)
+    fast = optimal.WithTimeScale(0.95)
     t = np.linspace(0.0, fast.duration, 120)
     s = fast.PathStateAt(t)[0]
     motion = LoadMotion(_csv(tmp_path / "timing.csv", ["t", "S"], np.c_[t, s]), problem)
@@ -153,7 +154,7 @@ def test_slow_down_with_a_torque_speed_line_matches_bisection():
     )
     assert problem.dynamics.velocity_dependent
     optimal = PlanBdg(problem)
-    motion = Motion("plan", plan=ScalePlan(optimal, 0.8))
+    motion = Motion("plan", plan=optimal.WithTimeScale(0.8))
     result = CheckMotion(problem, motion, optimal_plan=optimal)
     assert not result.feasible
     assert result.min_time_scale < np.sqrt(result.worst_ratio) * (1 - 1e-6)
@@ -316,7 +317,7 @@ def test_bad_samples_in_the_api(problem):
 
 def test_cli_check_json_and_outputs(optimal, tmp_path, capsys):
     plan_file = tmp_path / "fast.npz"
-    ScalePlan(optimal, 0.95).Save(plan_file)
+    optimal.WithTimeScale(0.95).Save(plan_file)
     code = main([
         "check", str(REFERENCE_TASK), "--motion", str(plan_file), "--json",
         "--figure", str(tmp_path / "phase.png"), "--save-scaled",
@@ -383,7 +384,7 @@ def test_scale_motion_keeps_the_start(optimal):
     slow = ScaleMotion(motion, 2.0)
     assert slow.start_time == 1.0 and slow.end_time == pytest.approx(7.0)
     assert slow.trajectory.value(3.0)[0, 0] == pytest.approx(0.1)
-    plan = dataclasses.replace(ScalePlan(optimal, 2.0))
+    plan = dataclasses.replace(optimal.WithTimeScale(2.0))
     assert plan.duration == pytest.approx(2 * optimal.duration)
     with pytest.raises(ConfigError, match="positive"):
         ScaleMotion(motion, 0.0)

@@ -69,7 +69,8 @@ def test_dynamic_singularity_on_the_reference_task(reference):
     k = np.searchsorted(dyn.s, near[0][0])
     window = slice(k - 10, k + 10)
     assert np.all(bdg.sdot[window] <= curve.sdot[window] * (1 + 1e-9))
-    print("dynamic singularity:", near, "switching points", bdg.diagnostics.switching_points,
+    print("dynamic singularity:", near, "switching points",
+          bdg.diagnostics.switching_points,
           f"time {bdg.duration:.6f} s")
 
 

@@ -10,8 +10,9 @@ from typing import Optional
 
 import numpy as np
 
-from spacebot.dynamics import CalcPathDynamics, PathDynamics, uniform_grid
+from spacebot.dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
 from spacebot.errors import ConfigError, SpacebotError
+from spacebot.limits import SpeedBounds
 from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
 from spacebot.model import MakeSpaceRobot, SpaceRobot
 from spacebot.paths import MakePath, Path
@@ -106,6 +107,34 @@ class PathProblem:
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm
         )
 
+    def RowsAt(self, s: np.ndarray) -> tuple[Rows, np.ndarray]:
+        """The rows (`spacebot.dynamics.Rows`) at any path coordinates s (M,)
+        and the arm's angles there (M, na) [rad]: the grid's where s is a grid
+        point, else `DynamicsAt`.  First-order bounds are interpolated
+        linearly between grid points."""
+        s = np.asarray(s, dtype=float)
+        dyn = self.dynamics
+        grid = self.s
+        i = np.clip(np.searchsorted(grid, s), 0, len(grid) - 1)
+        on_grid = grid[i] == s
+        names = ("m", "b", "lower", "upper", "lower_slope", "upper_slope")
+        arrays = {n: getattr(dyn, n)[i].copy() for n in names}
+        q = dyn.kinematics.q[i].copy()
+        if not np.all(on_grid):
+            unique, inverse = np.unique(s[~on_grid], return_inverse=True)
+            _logger.info("dynamics at %d path points", unique.size)
+            extra = self.DynamicsAt(unique)
+            for n in names:
+                arrays[n][~on_grid] = getattr(extra, n)[inverse]
+            q[~on_grid] = extra.kinematics.q[inverse]
+        bounds = dyn.speed_bounds
+        v_max = np.column_stack(
+            [np.interp(s, grid, bounds.v_max[:, j]) for j in range(bounds.num_bounds)]
+        ) if bounds.num_bounds else np.zeros((len(s), 0))
+        rows = Rows(s=s, limit_names=list(dyn.limit_names),
+                    speed_bounds=SpeedBounds(v_max, bounds.names), **arrays)
+        return rows, q
+
     def WithLimits(self, jet_force_N=None, motor_torque_Nm=None) -> "PathProblem":
         """A copy with symmetric jet and/or motor limits replaced."""
         jet = self.jet_force_N if jet_force_N is None else jet_force_N
@@ -193,6 +222,6 @@ def LoadTask(
         )
     except SpacebotError as e:
         # The same kind of error, now naming the task file.
-        if str(e).startswith(where):
+        if e.source == where:
             raise
-        raise type(e)(f"{where}: {e}") from None
+        raise type(e)(f"{where}: {e}", source=where) from None
