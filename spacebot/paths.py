@@ -13,6 +13,7 @@ import dataclasses
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
 
 from spacebot.errors import ConfigError
 from spacebot.schema import PathConfig
@@ -55,6 +56,65 @@ class Path:
 
     def _evaluate(self, s):  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def Project(self, points, num_samples: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+        """The path coordinate S (M,) of the path point nearest to each of
+        points (M, d) -- in the path's space: p_BE in B [m] for task-space
+        paths, joint angles [rad] for joint-space ones -- and the distance
+        (M,) from it [m or rad].
+
+        The nearest point of a polyline through num_samples path points (a
+        k-d tree on the vertices, then the two segments at the nearest
+        vertex), then Newton's method on the foot of the perpendicular,
+        f(S) = (P(S) - p) . P'(S) = 0 with f' = 1 + (P - p) . P'' (|P'| = 1):
+        exact to rounding.  A point whose Newton step leaves its polyline
+        segment, or where f' < 1/2 (far from a curved path, where the distance
+        is not convex), takes the nearest point of a polyline ten times finer
+        instead (chord error length^2 kappa / (8 (10 num_samples)^2)).  Points
+        beyond an end project onto that end.
+        """
+        d = self.Evaluate([0.0]).p.shape[1]
+        points = _as_points("points to project", points, d)
+        L = self.length
+        s = np.linspace(0.0, L, int(num_samples))
+        u, _ = _nearest_on_polyline(self.Evaluate(s).p, s, points)
+        ok = np.ones(len(u), dtype=bool)
+        for _ in range(4):
+            e = self.Evaluate(u)
+            r = e.p - points
+            f = np.sum(r * e.dp, axis=1)
+            df = 1.0 + np.sum(r * e.ddp, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = np.where(df > 0.5, f / df, np.inf)
+            new = np.clip(u - np.where(np.isfinite(step), step, 0.0), 0.0, L)
+            ok &= np.isfinite(step) & (np.abs(new - u) <= s[1])
+            u = np.where(ok, new, u)
+        distance = np.linalg.norm(self.Evaluate(u).p - points, axis=1)
+        if not ok.all():
+            fine = np.linspace(0.0, L, 10 * (int(num_samples) - 1) + 1)
+            u[~ok], distance[~ok] = _nearest_on_polyline(
+                self.Evaluate(fine).p, fine, points[~ok]
+            )
+        return u, distance
+
+
+def _nearest_on_polyline(vertices: np.ndarray, s: np.ndarray, points: np.ndarray):
+    """(S (M,), distance (M,)) of the nearest points of the polyline through
+    vertices (n, d) at path coordinates s (n,) to points (M, d): exact for
+    the polyline (the segments on both sides of the nearest vertex hold the
+    nearest point when the vertices are dense against the curvature)."""
+    _, idx = cKDTree(vertices).query(points)
+    best = np.full(len(points), np.inf)
+    foot = np.zeros(len(points))
+    for shift in (-1, 0):
+        i0 = np.clip(idx + shift, 0, len(vertices) - 2)
+        a, b = vertices[i0], vertices[i0 + 1]
+        ab = b - a
+        r = np.clip(np.sum((points - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0, 1)
+        d = np.linalg.norm(points - (a + r[:, None] * ab), axis=1)
+        foot = np.where(d < best, s[i0] + r * (s[i0 + 1] - s[i0]), foot)
+        best = np.minimum(best, d)
+    return foot, best
 
 
 def _plain(value):
@@ -224,6 +284,37 @@ class SplinePath(Path):
         dp = t
         ddp = (d2 - np.sum(d2 * t, axis=1)[:, None] * t) / speed[:, None] ** 2
         return self._c(u), dp, ddp
+
+
+class PolylinePath(Path):
+    """The polyline through vertices (n, d), parameterised by its arc length.
+
+    For sampled curves, e.g. the end effector's path in B of a joint-space
+    path (the image of P(S) under the forward kinematics, sampled densely).
+    P'' is zero on every segment; `Project` is exact for the polyline.
+    """
+
+    def __init__(self, vertices, space: str = "task", where: str = "polyline"):
+        self.space = space
+        points = _as_points(where, vertices, 3 if space == "task" else None)
+        chords = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        if len(points) < 2 or np.any(chords < 1e-15):
+            raise ConfigError(f"{where} needs at least 2 distinct consecutive points")
+        self.vertices = points
+        self._s = np.concatenate([[0.0], np.cumsum(chords)])
+        self.length = float(self._s[-1])
+
+    def _evaluate(self, s):
+        i = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._s) - 2)
+        a, b = self.vertices[i], self.vertices[i + 1]
+        dp = (b - a) / (self._s[i + 1] - self._s[i])[:, None]
+        return a + (s - self._s[i])[:, None] * dp, dp, np.zeros_like(dp)
+
+    def Project(self, points, num_samples: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """S (M,) and distance (M,) of the nearest polyline points to points
+        (M, d) (exact; num_samples is unused: the vertices are the samples)."""
+        points = _as_points("points to project", points, self.vertices.shape[1])
+        return _nearest_on_polyline(self.vertices, self._s, points)
 
 
 def MakePath(config: PathConfig) -> Path:

@@ -8,11 +8,24 @@ controllers, build):
     plant state ──► BaseHoldController (PD on base pose, through the allocation)
     plan T*(t) ──► joint torques (+ optional joint PD) ──► Saturation ──► plant
 
+The simulated actuators are the planned ones: the jets saturate at the plan's
+jet limits, and the motors at the plan's motor limits -- both in the
+Saturation block and in the plant itself, whose joint actuators' effort limits
+(MultibodyPlant clamps its actuation input to them; parsed from the SDFormat
+file's ``<effort>``) are set to the plan's.  So a task that raises a motor
+limit above the robot file's simulates motors of that strength, the answer to
+"what if my motors gave 21 N m".  `SimulationOptions.motor_limits = "model"`
+keeps the robot file's motors instead (a modelling error: the plan asks for
+motors the robot does not have).
+
 The simulated plant may differ from the planning model (modelling errors: body
 masses and inertias, jet misalignment and force scale) and its jets may be
 weaker than the plan assumes (jets-short) or silent (jets-off).
 `Simulate` runs it and returns a `SimulationResult` with the logged arrays and
-the metrics of DESIGN.md.
+the metrics of DESIGN.md.  The demand over capability of jets and motors is
+taken on the logged commands and on the feedforward T*(t) the simulator
+applies, sampled densely inside every interval (so that an excess between
+grid points shows).
 """
 
 from __future__ import annotations
@@ -40,17 +53,23 @@ from pydrake.systems.primitives import (
     Saturation,
     TrajectorySource,
 )
-from scipy.spatial import cKDTree
 
 from spacebot.dynamics import model_signature
 from spacebot.errors import ConfigError
 from spacebot.kinematics import SolvePathKinematics
 from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
+from spacebot.paths import PolylinePath
 from spacebot.planning.plan import Plan
 
 _logger = logging.getLogger(__name__)
 
 VARIANTS = ("nominal", "model-error", "jets-off", "jets-short")
+MOTOR_LIMITS = ("plan", "model")
+
+# Samples of the feedforward T*(t) per plan interval for the demand over
+# capability: T*(t) is a cubic on each interval, whose largest departure from
+# the limits inside it is found to ~0.5 % of that departure.
+FEEDFORWARD_SAMPLES_PER_INTERVAL = 16
 
 
 @dataclasses.dataclass
@@ -83,6 +102,11 @@ class SimulationOptions:
     jet_misalignment_rad: float = 0.0
     # Simulated jet force per unit command (1: exact).
     jet_force_scale: float = 1.0
+    # The simulated motors' torque limits (the Saturation block's and the
+    # plant's joint-actuator effort limits): "plan", the limits the plan was
+    # made with (the task's motor_torque_Nm, else the robot file's); "model",
+    # the robot file's <effort> limits whatever the task asked.
+    motor_limits: str = "plan"
     # Time simulated after the plan ends, arm at rest [s].
     hold_s: float = 0.5
     # Integrator accuracy (Drake's error-controlled RK3) and log period [s].
@@ -101,6 +125,11 @@ class SimulationOptions:
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"simulation option {key} must be > 0, got {value!r}")
+        if self.motor_limits not in MOTOR_LIMITS:
+            raise ConfigError(
+                f"simulation option motor_limits must be one of "
+                f"{', '.join(MOTOR_LIMITS)}, got {self.motor_limits!r}"
+            )
         if self.random_error_fraction >= 1:
             raise ConfigError("simulation option random_error_fraction must be < 1")
         for name, value in self.body_errors.items():
@@ -233,17 +262,48 @@ def _rotation_vector(R: np.ndarray) -> np.ndarray:
     return angle * axis / np.linalg.norm(axis)
 
 
+@dataclasses.dataclass(frozen=True)
+class DemandPeak:
+    """Where an actuator came nearest to (or beyond) its capability."""
+
+    # The jet's or motor's name.
+    actuator: str
+    # Demand over capability (> 1: it saturated, or would have).
+    ratio: float
+    # When [s].
+    t_s: float
+    # "feedforward at a grid point", "feedforward inside an interval" or
+    # "logged command" (feedforward + feedback, as the simulator logged it).
+    source: str
+
+
 @dataclasses.dataclass
 class SimulationResult:
     """Logged arrays (M samples) and metrics of one simulation.
 
     t (M,) [s]; base_position (M, 3): displacement of the base centre of mass
     in W [m]; base_angles (M, 3): the paper's (phi1, phi2, phi3) [rad];
-    base_rotation (M,): rotation angle from the start [rad]; q (M, na) [rad];
-    p_BE (M, 3) end effector in B [m]; path_error (M,) its distance from the
-    path [m]; jet_feedforward, jet_feedback, jet_applied (M, nj) [N];
-    joint_torque (M, na) [N m]; momentum (M, 6): [L about the system centre of
-    mass; p] in W.
+    base_rotation (M,): rotation angle from the start [rad]; q, qdot (M, na)
+    [rad, rad/s]; p_BE (M, 3) end effector in B [m]; path_error (M,) its
+    distance from the path [m]; jet_feedforward, jet_feedback, jet_applied
+    (M, nj) [N]; joint_torque_demand (M, na): feedforward (+ joint PD) torque
+    commands, joint_torque (M, na): the torques applied after the motors'
+    saturation [N m]; momentum (M, 6): [L about the system centre of mass; p]
+    in W.
+
+    The simulated actuators: jet_lower_N, jet_upper_N (nj,) the jets'
+    saturation [N] (jet_capability_N (nj,) the larger magnitude of the two);
+    motor_capability_Nm (na,) the motors' stall torque (the plant's
+    joint-actuator effort limits) [N m] and motor_free_speed_rad_s (na,) their
+    torque-speed lines (inf: none), |tau| <= stall (1 - |qdot| / free speed).
+
+    feedforward_t (P,) [s], feedforward_Tstar (P, nj + na) [N, N m],
+    feedforward_qdot (P, na) [rad/s]: the feedforward the simulator applies
+    (the jets' zero in jets-off) and the planned joint rates, sampled at
+    FEEDFORWARD_SAMPLES_PER_INTERVAL points inside every plan interval and
+    at both of its ends (the right one from inside the interval);
+    feedforward_at_grid (P,): True at those ends.  actuator_names
+    (nj + na): the jets', then the motors' names.
     """
 
     variant: str
@@ -253,13 +313,24 @@ class SimulationResult:
     base_angles: np.ndarray
     base_rotation: np.ndarray
     q: np.ndarray
+    qdot: np.ndarray
     p_BE: np.ndarray
     path_error: np.ndarray
     jet_feedforward: np.ndarray
     jet_feedback: np.ndarray
     jet_applied: np.ndarray
     jet_capability_N: np.ndarray
+    jet_lower_N: np.ndarray
+    jet_upper_N: np.ndarray
+    joint_torque_demand: np.ndarray
     joint_torque: np.ndarray
+    motor_capability_Nm: np.ndarray
+    motor_free_speed_rad_s: np.ndarray
+    feedforward_t: np.ndarray
+    feedforward_Tstar: np.ndarray
+    feedforward_qdot: np.ndarray
+    feedforward_at_grid: np.ndarray
+    actuator_names: list
     momentum: np.ndarray
     plan_duration_s: float
     wall_time_s: float
@@ -278,8 +349,61 @@ class SimulationResult:
 
     @property
     def max_jet_demand_over_capability(self) -> float:
-        demand = np.abs(self.jet_feedforward + self.jet_feedback)
-        return float(np.max(demand / self.jet_capability_N))
+        """`PeakDemand("jets")`'s ratio: <= 1, the jets never saturated."""
+        return self.PeakDemand("jets").ratio
+
+    @property
+    def max_motor_demand_over_capability(self) -> float:
+        """`PeakDemand("motors")`'s ratio: <= 1, the motors never saturated."""
+        return self.PeakDemand("motors").ratio
+
+    def PeakDemand(self, kind: str, where: str = "anywhere") -> "DemandPeak":
+        """The largest demand over capability of the jets or the motors.
+
+        kind: "jets" (F/hi where F > 0, F/lo where F < 0; inf for a pull on
+        a one-way jet) or "motors" (|tau| over the stall torque on the
+        torque-speed line at the joint's rate).  where: "anywhere", over the
+        logged commands (feedforward + feedback, at the simulated rates)
+        and the densely sampled feedforward (at the planned rates); "grid",
+        over the feedforward at the grid points only (both sides of each),
+        where the planners keep the limits.
+        """
+        if kind not in ("jets", "motors"):
+            raise ConfigError(f"kind must be 'jets' or 'motors', got {kind!r}")
+        if where not in ("anywhere", "grid"):
+            raise ConfigError(f"where must be 'anywhere' or 'grid', got {where!r}")
+        nj = len(self.jet_upper_N)
+        ff = self.feedforward_at_grid if where == "grid" else slice(None)
+        if kind == "jets":
+            names = self.actuator_names[:nj]
+            cases = [(self.feedforward_Tstar[ff, :nj], None, self.feedforward_t[ff])]
+            if where == "anywhere":
+                cases.append((self.jet_feedforward + self.jet_feedback, None, self.t))
+        else:
+            names = self.actuator_names[nj:]
+            cases = [(self.feedforward_Tstar[ff, nj:], self.feedforward_qdot[ff],
+                      self.feedforward_t[ff])]
+            if where == "anywhere":
+                cases.append((self.joint_torque_demand, self.qdot, self.t))
+        best = DemandPeak("", 0.0, 0.0, "")
+        for source, (T, qdot, t) in zip(("feedforward", "logged command"), cases):
+            if kind == "jets":
+                use = _demand_over_capability(T, self.jet_lower_N, self.jet_upper_N)
+            else:
+                cap = self.motor_capability_Nm * np.maximum(
+                    0.0, 1.0 - np.abs(qdot) / self.motor_free_speed_rad_s
+                )
+                use = _demand_over_capability(T, -cap, cap)
+            if use.size == 0:
+                continue
+            i, j = np.unravel_index(int(np.argmax(use)), use.shape)
+            if use[i, j] > best.ratio or not best.actuator:
+                if source == "feedforward":
+                    at_grid = self.feedforward_at_grid[ff][i]
+                    source = "feedforward " + (
+                        "at a grid point" if at_grid else "inside an interval")
+                best = DemandPeak(names[j], float(use[i, j]), float(t[i]), source)
+        return best
 
     @property
     def real_time_factor(self) -> float:
@@ -295,12 +419,25 @@ class SimulationResult:
             "max_base_rotation_rad": self.max_base_rotation_rad,
             "max_path_error_m": self.max_path_error_m,
             "max_jet_demand_over_capability": self.max_jet_demand_over_capability,
+            "max_motor_demand_over_capability": self.max_motor_demand_over_capability,
             "peak_feedforward_jet_force_N": float(ff),
             "peak_feedback_jet_force_N": float(fb),
             "simulated_time_s": float(self.t[-1]),
             "plan_duration_s": self.plan_duration_s,
             "real_time_factor": self.real_time_factor,
         }
+
+
+def _demand_over_capability(T: np.ndarray, lower: np.ndarray,
+                            upper: np.ndarray) -> np.ndarray:
+    """T/upper where T > 0, T/lower where T < 0, 0 where T = 0, inf where the
+    actuator cannot push that way at all.  T (M, k); lower, upper (k,) or
+    (M, k), lower <= 0 <= upper."""
+    T = np.asarray(T, dtype=float)
+    lower, upper = np.broadcast_to(lower, T.shape), np.broadcast_to(upper, T.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = np.where(T > 0, T / upper, np.where(T < 0, T / lower, 0.0))
+    return np.where(np.isnan(use), np.inf, use)
 
 
 def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
@@ -379,9 +516,8 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
             f"({plan.problem.dynamics.system_file} vs {robot.system_file})"
         )
     nj, na = robot.num_jets, robot.num_arm_joints
-    feedforward = builder.AddSystem(
-        TrajectorySource(plan.FeedforwardTrajectory(hold_s=options.hold_s))
-    )
+    feedforward_trajectory = plan.FeedforwardTrajectory(hold_s=options.hold_s)
+    feedforward = builder.AddSystem(TrajectorySource(feedforward_trajectory))
     split = builder.AddSystem(Demultiplexer([nj, na]))
     builder.Connect(feedforward.get_output_port(), split.get_input_port())
     jet_ff = split.get_output_port(0)
@@ -432,7 +568,7 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         builder.Connect(tau_port, tau_sum.get_input_port(0))
         builder.Connect(joint_pd.get_output_port(), tau_sum.get_input_port(1))
         tau_port = tau_sum.get_output_port()
-    tau_lim = np.abs(plan.problem.dynamics.upper[0, nj:])
+    tau_lim = _motor_limits(robot, plan, options)
     motor_sat = builder.AddSystem(Saturation(-tau_lim, tau_lim))
     builder.Connect(tau_port, motor_sat.get_input_port())
     actuation = _actuation_matrix(robot)
@@ -447,12 +583,37 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         "jet_fb": LogVectorOutput(jet_fb, builder, period),
         "jet_applied": LogVectorOutput(jet_sat.get_output_port(), builder, period),
         "tau": LogVectorOutput(motor_sat.get_output_port(), builder, period),
+        "tau_demand": LogVectorOutput(tau_port, builder, period),
     }
+    out.feedforward = feedforward_trajectory  # what the source plays
     out.diagram = builder.Build()
     out.robot = robot
     out.plant = plant
+    out.jet_lower, out.jet_upper = cap_lo, cap_hi
     out.jet_capability = np.maximum(np.abs(cap_lo), np.abs(cap_hi))
+    out.motor_capability = tau_lim
     return out
+
+
+def _motor_limits(robot: SpaceRobot, plan: Plan, options: SimulationOptions):
+    """The simulated motors' stall torques (na,) [N m], set as the effort
+    limits of the simulated plant's joint actuators (MultibodyPlant clamps
+    its actuation input to them) so that the plant and the Saturation block
+    agree: the plan's motor limits, or with motor_limits = "model" the robot
+    file's."""
+    nj = robot.num_jets
+    dyn = plan.problem.dynamics
+    if options.motor_limits == "model":
+        tau_lim = np.asarray(robot.motor_max_Nm, dtype=float)
+    else:
+        tau_lim = np.maximum(np.abs(dyn.upper[:, nj:]), np.abs(dyn.lower[:, nj:])).max(
+            axis=0)
+    plant = robot.plant
+    by_joint = {plant.get_joint_actuator(i).joint().index(): plant.get_joint_actuator(i)
+                for i in plant.GetJointActuatorIndices()}
+    for joint, limit in zip(robot.arm_joints, tau_lim):
+        by_joint[joint.index()].set_effort_limit(float(limit))
+    return tau_lim
 
 
 def _actuation_matrix(robot: SpaceRobot) -> np.ndarray:
@@ -493,65 +654,41 @@ class _JointPd(LeafSystem):
         output.SetFromVector(self._kp * (q_ref - q) + self._kd * (v_ref - v))
 
 
-def _polyline_distance(polyline: np.ndarray, s: np.ndarray, p: np.ndarray):
-    """Distance of points p (M, 3) from a polyline through path points (n, 3)
-    at path coordinates s (n,), and the path coordinate of the nearest point."""
-    _, idx = cKDTree(polyline).query(p)
-    best = np.full(len(p), np.inf)
-    foot = np.zeros(len(p))
-    for shift in (-1, 0):
-        i0 = np.clip(idx + shift, 0, len(polyline) - 2)
-        a, b = polyline[i0], polyline[i0 + 1]
-        ab = b - a
-        r = np.clip(np.sum((p - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0, 1)
-        d = np.linalg.norm(p - (a + r[:, None] * ab), axis=1)
-        foot = np.where(d < best, s[i0] + r * (s[i0 + 1] - s[i0]), foot)
-        best = np.minimum(best, d)
-    return best, foot
-
-
 def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
     """Distance of points (M, 3) from the planned end-effector path [m].
 
-    Task-space paths: the nearest point of a polyline through the path (2001
-    points), then Newton's method on the foot of the perpendicular,
-    (P(S) - p) . P'(S) = 0 with |P'| = 1: exact to rounding.  Points where
-    Newton leaves its segment or the distance function is not convex there
-    (far from a curved path), and joint-space paths, take a fine polyline
-    (20001 points, chord error ~1e-9 m).
+    Task-space paths: `Path.Project` (exact to rounding).  Joint-space paths:
+    the projection onto the polyline through the end effector's positions at
+    20001 path points (chord error ~1e-9 m).
     """
     problem = plan.problem
-    path, L = problem.path, problem.path.length
-    fine = np.linspace(0, L, 20001)
+    path = problem.path
+    if path.space == "task":
+        return path.Project(p_BE)[1]
+    fine = np.linspace(0.0, path.length, 20001)
+    image = SolvePathKinematics(
+        problem.robot, path, fine, problem.elbow_sign, problem.singularity_tolerance,
+        q_guess=problem.dynamics.kinematics.q[0],
+    ).p_BE
+    return PolylinePath(image, where="the end effector's path").Project(p_BE)[1]
 
-    def fine_distance(points):
-        if path.space == "task":
-            polyline = path.Evaluate(fine).p
-        else:
-            polyline = SolvePathKinematics(
-                problem.robot, path, fine, problem.elbow_sign,
-                problem.singularity_tolerance, q_guess=problem.dynamics.kinematics.q[0],
-            ).p_BE
-        return _polyline_distance(polyline, fine, points)[0]
 
-    if path.space != "task":
-        return fine_distance(p_BE)
-    s = np.linspace(0, L, 2001)
-    _, u = _polyline_distance(path.Evaluate(s).p, s, p_BE)
-    ok = np.ones(len(u), dtype=bool)
-    for _ in range(3):
-        pts = path.Evaluate(u)
-        e = pts.p - p_BE
-        f = np.sum(e * pts.dp, axis=1)
-        df = 1.0 + np.sum(e * pts.ddp, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(df > 0.5, f / df, np.inf)
-        ok &= np.abs(step) <= s[1]
-        u = np.clip(u - np.where(ok, step, 0.0), 0.0, L)
-    distance = np.linalg.norm(path.Evaluate(u).p - p_BE, axis=1)
-    if not ok.all():
-        distance[~ok] = fine_distance(p_BE[~ok])
-    return distance
+def _sample_feedforward(plan: Plan, feedforward, jet_feedforward: bool):
+    """(t (P,), T* (P, K), qdot (P, na), at_grid (P,)): the feedforward
+    trajectory and the planned joint rates at FEEDFORWARD_SAMPLES_PER_INTERVAL
+    points of every plan interval from its start, and just before its end
+    (inside it: a piecewise polynomial takes the next segment at a break);
+    at_grid marks the interval ends."""
+    n = FEEDFORWARD_SAMPLES_PER_INTERVAL
+    r = np.append(np.arange(n) / n, 1.0 - 1e-9)
+    dt = np.diff(plan.t)
+    t = (plan.t[:-1, None] + dt[:, None] * r[None, :]).ravel()
+    T = feedforward.vector_values(t).T
+    if not jet_feedforward:
+        T[:, : plan.problem.dynamics.num_jets] = 0.0
+    qdot = plan.JointTrajectory().derivative(1).vector_values(t).T
+    at_grid = np.tile((r == 0) | (r == r[-1]), len(dt))
+    return t, T, qdot, at_grid
 
 
 def _stop_times(t: np.ndarray, end: float) -> np.ndarray:
@@ -587,6 +724,9 @@ def Simulate(plan: Plan, variant: str = "nominal",
         )
     built = MakeSimulationDiagram(plan, options, system)
     robot, plant = built.robot, built.plant
+    ff_t, ff_T, ff_qdot, ff_at_grid = _sample_feedforward(
+        plan, built.feedforward, options.jet_feedforward
+    )
     simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
@@ -632,13 +772,24 @@ def Simulate(plan: Plan, variant: str = "nominal",
         base_angles=np.array(angles),
         base_rotation=np.array(rotation),
         q=x[:, robot.arm_q_indices],
+        qdot=x[:, plant.num_positions() + robot.arm_v_indices],
         p_BE=p_BE,
         path_error=_path_distance(plan, p_BE),
         jet_feedforward=logs["jet_ff"].data().T,
         jet_feedback=logs["jet_fb"].data().T,
         jet_applied=logs["jet_applied"].data().T,
         jet_capability_N=built.jet_capability,
+        jet_lower_N=built.jet_lower,
+        jet_upper_N=built.jet_upper,
+        joint_torque_demand=logs["tau_demand"].data().T,
         joint_torque=logs["tau"].data().T,
+        motor_capability_Nm=built.motor_capability,
+        motor_free_speed_rad_s=np.asarray(robot.motor_free_speed_rad_s, dtype=float),
+        feedforward_t=ff_t,
+        feedforward_Tstar=ff_T,
+        feedforward_qdot=ff_qdot,
+        feedforward_at_grid=ff_at_grid,
+        actuator_names=list(robot.limit_names),
         momentum=np.array(momentum),
         plan_duration_s=plan.duration,
         wall_time_s=wall,
