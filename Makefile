@@ -28,10 +28,12 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -x tests
 
-## The property tests with a long budget (random seed, 200 examples a test).
+## The property tests with a long budget (random seed, 200 examples a test),
+## then the seeded random-task campaign with 120 tasks (tests/test_campaign.py).
 test-long: $(STAMP)
 	HYPOTHESIS_PROFILE=long $(PY) -m pytest -q -rxX tests/test_properties.py \
 	  --hypothesis-show-statistics
+	$(PY) -m pytest -q -rxX tests/test_campaign.py --campaign-tasks 120
 
 ## Re-execute the notebooks in place (so the committed ones show results).
 notebooks: $(STAMP)

@@ -41,3 +41,11 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 def robot():
     """The paper's system (models/paper_system.yaml) as a standalone plant."""
     return MakeSpaceRobot()
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--campaign-tasks", type=int, default=None, dest="campaign_tasks",
+        help="number of seeded random tasks of tests/test_campaign.py "
+        "(default: its CI_TASKS)",
+    )

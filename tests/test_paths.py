@@ -12,7 +12,7 @@ from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
 from spacebot.errors import ConfigError
-from spacebot.paths import ArcPath, LinePath, SplinePath
+from spacebot.paths import ArcPath, LinePath, PolylinePath, SplinePath
 
 TASK_WAYPOINTS = np.array(
     [
@@ -260,3 +260,78 @@ def test_arc_bad_values():
         ArcPath([2.2, 0.0, -0.5], [2.2, 0.0, -0.5], [1.0, 0.0, 0.0], 1.0)
     with pytest.raises(ConfigError, match="angle_rad"):
         ArcPath([2.2, 0.0, -0.5], [2.2, 0.6, -0.5], [1.0, 0.0, 0.0], 0.0)
+
+
+# --- Path.Project: the nearest path point -----------------------------------
+
+
+def test_project_recovers_the_foot_of_a_perpendicular(path):
+    """Points p = P(s0) + d n with n normal to P'(s0) and d well below the
+    radius of curvature: the foot is s0, the distance d (by construction)."""
+    rng = np.random.default_rng(4)
+    s0 = rng.uniform(0.02, 0.98, 60) * path.length
+    e = path.Evaluate(s0)
+    n = rng.normal(size=e.p.shape)
+    n -= np.sum(n * e.dp, axis=1)[:, None] * e.dp
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    d = rng.uniform(0.0, 0.05, len(s0))
+    s, distance = path.Project(e.p + d[:, None] * n)
+    np.testing.assert_allclose(s, s0, atol=1e-9)  # Newton to rounding
+    np.testing.assert_allclose(distance, d, atol=1e-12)
+
+
+def test_project_beyond_the_ends_of_a_line():
+    line = PATHS["line"]
+    beyond_end = line.end + 0.3 * line.direction + np.array([0.0, 0.0, 0.1])
+    before_start = line.start - 0.2 * line.direction
+    s, distance = line.Project([beyond_end, before_start])
+    np.testing.assert_allclose(s, [line.length, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        distance, [np.linalg.norm(beyond_end - line.end), 0.2], atol=1e-12
+    )
+
+
+def test_project_onto_an_arc_matches_the_closed_form():
+    """Far and near points, inside and outside the arc's angle: the distance
+    to a circle in its plane is sqrt((rho - R)^2 + h^2) where the point's
+    angle lies on the arc, else the distance to the nearer end."""
+    arc = PATHS["arc"]
+    rng = np.random.default_rng(5)
+    p = arc.center + rng.uniform(-1.5, 1.5, (200, 3))
+    r = p - arc.center
+    h = r @ arc.axis
+    in_plane = r - h[:, None] * arc.axis
+    rho = np.linalg.norm(in_plane, axis=1)
+    theta = np.mod(np.arctan2(in_plane @ arc.e2, in_plane @ arc.e1), 2 * np.pi)
+    ends = arc.Evaluate([0.0, arc.length]).p
+    to_ends = np.linalg.norm(p[:, None, :] - ends[None], axis=2)
+    expected = np.where(theta <= arc.angle, np.hypot(rho - arc.radius, h),
+                        to_ends.min(axis=1))
+    _, distance = arc.Project(p)
+    np.testing.assert_allclose(distance, expected, atol=1e-9)
+
+
+def test_project_far_from_a_spline_matches_a_fine_polyline():
+    """Points up to 1 m away (where the distance is not convex along the
+    path and Newton falls back): a brute-force polyline of 200001 points
+    (chord error < 1e-10 m) and Project agree to its chord error and the
+    fallback's (~1e-9 m)."""
+    spline = PATHS["spline"]
+    rng = np.random.default_rng(6)
+    p = spline.Evaluate(rng.uniform(0, spline.length, 100)).p + rng.uniform(
+        -1.0, 1.0, (100, 3))
+    vertices = spline.Evaluate(np.linspace(0.0, spline.length, 200001)).p
+    brute = PolylinePath(vertices).Project(p)[1]
+    _, distance = spline.Project(p)
+    np.testing.assert_allclose(distance, brute, atol=2e-9)
+
+
+def test_polyline_path_projection_is_exact():
+    square = PolylinePath([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    assert square.length == 3.0
+    s, distance = square.Project([[0.5, -0.2, 0.0], [1.3, 0.4, 0.0], [0.5, 0.2, 1.0],
+                                  [-1.0, 1.0, 0.0]])
+    np.testing.assert_allclose(s, [0.5, 1.4, 0.5, 3.0])
+    np.testing.assert_allclose(distance, [0.2, 0.3, np.hypot(0.2, 1.0), 1.0])
+    with pytest.raises(ConfigError, match="points to project"):
+        square.Project([[1.0, 2.0]])

@@ -9,13 +9,26 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from spacebot.errors import ConfigError
 from spacebot.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.schema import DEFAULT_SYSTEM_URL, REFERENCE_TASK_URL, load_system_config
+from spacebot.schema import (
+    DEFAULT_SYSTEM_URL,
+    REFERENCE_TASK_URL,
+    LimitsConfig,
+    LinePathConfig,
+    PathConfig,
+    TaskConfig,
+    load_system_config,
+)
 from spacebot.simulation import (
     BaseHoldController,
+    MakeSimulationDiagram,
     Simulate,
     SimulationOptions,
     VariantOptions,
 )
+
+# A plan keeps its limits to round-off at the grid points (BDG refuses a plan
+# above 1e-7; here they hold to ~1e-13).
+MAX_DEMAND = 1.0 + 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -146,6 +159,7 @@ def test_plan_from_another_model_is_refused(plan):
         ({"joint_kp": -5.0}, "joint_kp"),
         ({"random_error_fraction": -0.03}, "random_error_fraction"),
         ({"body_errors": {"link9": 0.1}}, "unknown bodies"),
+        ({"motor_limits": "file"}, "motor_limits"),
     ],
 )
 def test_bad_options(plan, kwargs, needle):
@@ -171,7 +185,8 @@ def test_cli_simulate_json_contract():
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     for key in ("variant", "max_base_displacement_m", "max_base_rotation_rad",
-                "max_path_error_m", "max_jet_demand_over_capability"):
+                "max_path_error_m", "max_jet_demand_over_capability",
+                "max_motor_demand_over_capability"):
         assert key in data
     assert data["max_base_displacement_m"] < 1e-5
     bad = subprocess.run(
@@ -179,3 +194,108 @@ def test_cli_simulate_json_contract():
          "sideways"], capture_output=True, text=True,
     )
     assert bad.returncode != 0 and len(bad.stderr.strip().splitlines()) == 1
+
+
+# --- The simulated motors are the planned ones (a task's raised motor limit) --
+
+
+@pytest.fixture(scope="module")
+def raised_motor_plan():
+    """The line task with motors of 21.63 N m, above the robot file's 15 N m,
+    and jets of 40 N, so that the shoulder phi5 binds (with the paper's 10 N
+    jets the jets bind first and phi5 needs < 6 N m)."""
+    task = TaskConfig(
+        path=PathConfig(line=LinePathConfig(start=[2.0, 0.5, -0.6], end=[2.6, -0.5, -0.8])),
+        elbow_sign=1, limits=LimitsConfig(jet_force_N=40.0, motor_torque_Nm=21.63),
+    )
+    plan = PlanBdg(LoadTask(task, 1000))
+    assert "phi5" in plan.BindingLimits()
+    assert MakeSpaceRobot().motor_max_Nm.max() < 21.63  # the file's are weaker
+    return plan
+
+
+def _xfail_if_only_between_grid_points(request, result):
+    """Defect B (the planners keep the limits at the grid points only; being
+    fixed there): an excess inside intervals alone is an expected failure."""
+    between = [result.PeakDemand(kind) for kind in ("jets", "motors")]
+    between = [p for p in between if p.ratio > MAX_DEMAND
+               and p.source != "feedforward at a grid point"]
+    if between:
+        request.node.add_marker(pytest.mark.xfail(strict=False, reason=(
+            "defect B: the feedforward exceeds a limit between grid points: "
+            + ", ".join(f"{p.actuator} {p.ratio:.9f}" for p in between))))
+
+
+def test_raised_motor_limit_simulates_the_planned_motors(raised_motor_plan, request):
+    """The plant's joint actuators take the plan's effort limits (Drake's
+    MultibodyPlant clamps actuation to them): the nominal run holds the base
+    as with any plan (before: 6.4e-3 m, 0.019 rad, path error 0.13 m, phi5
+    clamped at 15 N m while only the jets were reported)."""
+    built = MakeSimulationDiagram(raised_motor_plan, VariantOptions("nominal"))
+    plant = built.plant
+    limits = [plant.get_joint_actuator(i).effort_limit()
+              for i in plant.GetJointActuatorIndices()]
+    np.testing.assert_array_equal(limits, [21.63] * 3)
+    result = Simulate(raised_motor_plan, "nominal")
+    print("raised motors:", result.Summary())
+    assert result.max_base_displacement_m <= 1e-6
+    assert result.max_base_rotation_rad <= 1e-6
+    assert result.max_path_error_m <= 1e-6
+    assert result.PeakDemand("motors", "grid").ratio == pytest.approx(1.0, abs=1e-9)
+    assert result.PeakDemand("motors", "grid").actuator == "phi5"
+    _xfail_if_only_between_grid_points(request, result)
+    assert result.max_motor_demand_over_capability <= MAX_DEMAND
+    assert result.max_jet_demand_over_capability <= MAX_DEMAND
+
+
+def test_robot_file_motors_saturate_under_a_raised_plan(raised_motor_plan):
+    """motor_limits="model" keeps the file's 15 N m: the motor ratio shows the
+    saturation (21.63 / 15 at the grid points), phi5 is clamped and the base
+    drifts."""
+    result = Simulate(raised_motor_plan, "nominal",
+                      VariantOptions("nominal", motor_limits="model"))
+    file_limit = MakeSpaceRobot().motor_max_Nm
+    np.testing.assert_array_equal(result.motor_capability_Nm, file_limit)
+    assert result.PeakDemand("motors", "grid").ratio == pytest.approx(
+        21.63 / file_limit[1], rel=1e-9)
+    assert result.max_motor_demand_over_capability > 1.4
+    assert np.abs(result.joint_torque[:, 1]).max() == pytest.approx(file_limit[1])
+    assert result.max_base_displacement_m >= 1e-3
+    print("file's motors:", result.Summary())
+
+
+# --- Demand over capability between grid points ------------------------------
+
+
+def test_demand_is_measured_between_grid_points(plan, nominal):
+    """The feedforward is sampled inside every interval: its largest jet
+    demand agrees with T* from the inverse dynamics at the path state (an
+    independent evaluation, `Plan.Evaluate`, 255 times inside the interval
+    of the peak), to the feedforward cubic's interpolation error (<10 % of the
+    excess over 1 at N = 1000); an excess there shows as a ratio > 1."""
+    peak = nominal.PeakDemand("jets")
+    k = int(plan.IntervalAt([peak.t_s])[0])
+    t = np.linspace(plan.t[k], plan.t[k + 1], 257)[1:-1]
+    T = plan.Evaluate(t)["Tstar"][:, :6]
+    lo, hi = plan.LimitsAtGrid()
+    exact = np.max(np.where(T > 0, T / hi[k, :6], T / lo[k, :6]))
+    assert abs(peak.ratio - exact) <= 0.1 * max(exact - 1.0, 1e-9)
+    if exact > MAX_DEMAND:
+        assert peak.ratio > MAX_DEMAND and peak.source != "feedforward at a grid point"
+    assert nominal.PeakDemand("jets", "grid").ratio <= MAX_DEMAND
+
+
+def test_an_excess_inside_an_interval_is_reported(nominal):
+    """Bookkeeping: one feedforward sample inside an interval raised to 1.001
+    of jet3's limit is the peak, named and placed; the grid points' ratio is
+    unchanged."""
+    Tstar = nominal.feedforward_Tstar.copy()
+    i = int(np.flatnonzero(~nominal.feedforward_at_grid)[500])
+    Tstar[i, 2] = -1.001 * abs(nominal.jet_lower_N[2])
+    bumped = dataclasses.replace(nominal, feedforward_Tstar=Tstar)
+    peak = bumped.PeakDemand("jets")
+    assert peak.actuator == "jet3" and peak.ratio == pytest.approx(1.001)
+    assert peak.t_s == nominal.feedforward_t[i]
+    assert peak.source == "feedforward inside an interval"
+    assert bumped.PeakDemand("jets", "grid") == nominal.PeakDemand("jets", "grid")
+    assert bumped.Summary()["max_jet_demand_over_capability"] == pytest.approx(1.001)
