@@ -136,6 +136,20 @@ class Rows:
         lo, hi = self.Limits(sdot, k)
         return DemandOverCapability(self.Tstar(sdot, sddot, k), lo, hi)
 
+    def LimitsText(self) -> str:
+        """The rows' limits as a short text ("name lo..hi", the extremes over
+        the path; "+speed" for a speed-dependent row), and the first-order
+        bounds: what a plan records to say which limits it was made for."""
+        parts = []
+        for i, name in enumerate(self.limit_names):
+            speed = "+speed" if (np.any(self.lower_slope[:, i])
+                                 or np.any(self.upper_slope[:, i])) else ""
+            parts.append(f"{name} {self.lower[:, i].max():.12g}.."
+                         f"{self.upper[:, i].min():.12g}{speed}")
+        for j, name in enumerate(self.speed_bound_names):
+            parts.append(f"{name} <= {self.speed_bounds.v_max[:, j].min():.12g}")
+        return ", ".join(parts)
+
     def SpeedUse(self, sdot) -> np.ndarray:
         """S' / v_max of every first-order bound (N, J) at the grid speeds."""
         return np.asarray(sdot, dtype=float)[:, None] / self.speed_bounds.v_max

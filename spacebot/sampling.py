@@ -22,9 +22,7 @@ import dataclasses
 from typing import Optional
 
 import numpy as np
-import scipy.optimize
 from pydrake.trajectories import PiecewisePolynomial
-from scipy.spatial import cKDTree
 
 from spacebot.errors import ConfigError
 from spacebot.kinematics import CalcEndEffectorMotion
@@ -123,40 +121,6 @@ def _forward(problem, q, qdot=None, qddot=None):
     return CalcEndEffectorMotion(problem.robot, q, qdot, qddot)
 
 
-def _project(problem, points: np.ndarray):
-    """S (M,) of the path points nearest to points (M, d), and the distance.
-
-    A start at the nearest grid point (SciPy's cKDTree), then SciPy's Newton
-    iteration (vectorised) on P'(S).(P(S) - p) = 0, which also holds at a
-    point beyond an end of the path once extended along the end's tangent.
-    """
-    path, length = problem.path, problem.path.length
-    kin = problem.dynamics.kinematics
-    grid_points = kin.q if path.space == "joint" else kin.p_BE
-    _, nearest = cKDTree(grid_points).query(points)
-    s0 = problem.s[nearest]
-
-    def residual(s):
-        clipped = np.clip(s, 0.0, length)
-        e = path.Evaluate(clipped)
-        return np.sum(e.dp * (e.p - points), axis=1) + (s - clipped)
-
-    def slope(s):
-        clipped = np.clip(s, 0.0, length)
-        e = path.Evaluate(clipped)
-        inside = (s > 0) & (s < length)
-        return np.where(inside, 1.0 + np.sum(e.ddp * (e.p - points), axis=1), 1.0)
-
-    with np.errstate(all="ignore"):
-        result = scipy.optimize.newton(
-            residual, s0, fprime=slope, tol=1e-13 * max(1.0, length), maxiter=50,
-            full_output=True, disp=False,
-        )
-    s = np.clip(np.where(result.converged, result.root, s0), 0.0, length)
-    distance = np.linalg.norm(path.Evaluate(s).p - points, axis=1)
-    return s, distance
-
-
 def _joint_samples(problem, motion, tolerance) -> MotionSamples:
     na = problem.robot.num_arm_joints
     breaks = np.asarray(motion.trajectory.get_segment_times())
@@ -170,7 +134,7 @@ def _joint_samples(problem, motion, tolerance) -> MotionSamples:
     if q.shape[1] != na:
         raise ConfigError(f"{motion.source}: {q.shape[1]} joints, the arm has {na}")
     p, pdot, pddot = _forward(problem, q, qdot, qddot)
-    s, distance = _project(problem, p)
+    s, distance = problem.path.Project(p)
     unit = "rad" if problem.path.space == "joint" else "m"
     off = np.flatnonzero(distance > tolerance)
     if off.size:

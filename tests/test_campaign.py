@@ -19,12 +19,10 @@ must either
 refined once to the number of points the refusal names (at most
 MAX_GRID_POINTS).
 
-Defect B (the feedforward between grid points may exceed a limit the plans
-keep at the grid points; being fixed in the planners): a task whose only
-excess lies inside intervals -- every demand at the grid points within
-1 + 1e-9, some demand between them above it -- is marked xfail (non-strict,
-the reason names the defect and the numbers), so it passes as XPASS once the
-planners keep the limits inside intervals.  The tolerances are never loosened.
+The demands are measured on the feedforward the simulator plays, at the grid
+points and inside every interval: the planners hold the limits between grid
+points too (`spacebot.planning.intervals`); before they did, 97 of 130 seeds
+exceeded a limit between grid points (by up to 0.9 %, drifting up to 5.8e-5 m).
 """
 
 from __future__ import annotations
@@ -217,16 +215,6 @@ def test_random_task_plans_and_verifies_or_is_refused(robot, workspace, seed, re
     # The planners keep every limit at the grid points (both sides of each).
     assert out.jet_at_grid <= MAX_DEMAND, out.Line()
     assert out.motor_at_grid <= MAX_DEMAND, out.Line()
-    between = [o for o in (out.jet, out.motor)
-               if o.ratio > MAX_DEMAND and o.source != "feedforward at a grid point"]
-    if between:
-        request.node.add_marker(pytest.mark.xfail(strict=False, reason=(
-            "defect B: the feedforward exceeds a limit between grid points ("
-            + ", ".join(f"{o.actuator} {o.ratio:.9f} at t = {o.t_s:.4f} s"
-                        for o in between)
-            + f"; base {s['max_base_displacement_m']:.3g} m); the planners keep "
-            "the limits at the grid points only"
-        )))
     assert out.jet.ratio <= MAX_DEMAND, out.Line()
     assert out.motor.ratio <= MAX_DEMAND, out.Line()
     assert s["max_base_displacement_m"] <= MAX_DISPLACEMENT_M, out.Line()

@@ -214,19 +214,7 @@ def raised_motor_plan():
     return plan
 
 
-def _xfail_if_only_between_grid_points(request, result):
-    """Defect B (the planners keep the limits at the grid points only; being
-    fixed there): an excess inside intervals alone is an expected failure."""
-    between = [result.PeakDemand(kind) for kind in ("jets", "motors")]
-    between = [p for p in between if p.ratio > MAX_DEMAND
-               and p.source != "feedforward at a grid point"]
-    if between:
-        request.node.add_marker(pytest.mark.xfail(strict=False, reason=(
-            "defect B: the feedforward exceeds a limit between grid points: "
-            + ", ".join(f"{p.actuator} {p.ratio:.9f}" for p in between))))
-
-
-def test_raised_motor_limit_simulates_the_planned_motors(raised_motor_plan, request):
+def test_raised_motor_limit_simulates_the_planned_motors(raised_motor_plan):
     """The plant's joint actuators take the plan's effort limits (Drake's
     MultibodyPlant clamps actuation to them): the nominal run holds the base
     as with any plan (before: 6.4e-3 m, 0.019 rad, path error 0.13 m, phi5
@@ -243,7 +231,6 @@ def test_raised_motor_limit_simulates_the_planned_motors(raised_motor_plan, requ
     assert result.max_path_error_m <= 1e-6
     assert result.PeakDemand("motors", "grid").ratio == pytest.approx(1.0, abs=1e-9)
     assert result.PeakDemand("motors", "grid").actuator == "phi5"
-    _xfail_if_only_between_grid_points(request, result)
     assert result.max_motor_demand_over_capability <= MAX_DEMAND
     assert result.max_jet_demand_over_capability <= MAX_DEMAND
 

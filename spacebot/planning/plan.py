@@ -371,6 +371,8 @@ class Plan:
             model_signature=(
                 "" if self.problem is None else self.problem.dynamics.model_signature
             ),
+            # The limits it was made for (`Rows.LimitsText`).
+            limits="" if self.problem is None else self.problem.dynamics.LimitsText(),
             # The path as the arm's joint angles at the grid (N, na) [rad], so
             # that a loaded plan can be compared with another task's path.
             q=self.PathJointAngles(),
@@ -399,6 +401,7 @@ class Plan:
                     "model_signature" in data.files) else ""
                 if "q" in data.files and data["q"].size:
                     plan.path_q = np.array(data["q"])
+                planned_for = str(data["limits"]) if "limits" in data.files else ""
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise ConfigError(f"{filename}: not a spacebot plan ({e})") from None
         _check_consistent(filename, plan)
@@ -414,6 +417,12 @@ class Plan:
                 raise ConfigError(
                     f"{filename}: the plan's grid does not match the problem's"
                 )
+            ours = problem.dynamics.LimitsText()
+            if planned_for and planned_for != ours:
+                # Checking a plan against other limits is what `check` is for:
+                # attached, and said.
+                plan.status += f" (planned for other limits: {planned_for}; now {ours})"
+                _logger.info("%s: planned for other limits than the problem's", filename)
             plan.problem = problem
         return plan
 

@@ -12,8 +12,8 @@ import numpy as np
 
 from spacebot.dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
 from spacebot.errors import ConfigError, SpacebotError
-from spacebot.limits import SpeedBounds
 from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
+from spacebot.limits import SpeedBounds
 from spacebot.model import MakeSpaceRobot, SpaceRobot
 from spacebot.paths import MakePath, Path
 from spacebot.schema import TaskConfig, check_task_config, load_task_config
