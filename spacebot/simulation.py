@@ -57,6 +57,7 @@ from pydrake.systems.primitives import (
 from spacebot.dynamics import model_signature
 from spacebot.errors import ConfigError
 from spacebot.kinematics import SolvePathKinematics
+from spacebot.limits import DemandOverCapability
 from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
 from spacebot.paths import PolylinePath
 from spacebot.planning.plan import Plan
@@ -388,12 +389,12 @@ class SimulationResult:
         best = DemandPeak("", 0.0, 0.0, "")
         for source, (T, qdot, t) in zip(("feedforward", "logged command"), cases):
             if kind == "jets":
-                use = _demand_over_capability(T, self.jet_lower_N, self.jet_upper_N)
+                use = DemandOverCapability(T, self.jet_lower_N, self.jet_upper_N)
             else:
                 cap = self.motor_capability_Nm * np.maximum(
                     0.0, 1.0 - np.abs(qdot) / self.motor_free_speed_rad_s
                 )
-                use = _demand_over_capability(T, -cap, cap)
+                use = DemandOverCapability(T, -cap, cap)
             if use.size == 0:
                 continue
             i, j = np.unravel_index(int(np.argmax(use)), use.shape)
@@ -426,18 +427,6 @@ class SimulationResult:
             "plan_duration_s": self.plan_duration_s,
             "real_time_factor": self.real_time_factor,
         }
-
-
-def _demand_over_capability(T: np.ndarray, lower: np.ndarray,
-                            upper: np.ndarray) -> np.ndarray:
-    """T/upper where T > 0, T/lower where T < 0, 0 where T = 0, inf where the
-    actuator cannot push that way at all.  T (M, k); lower, upper (k,) or
-    (M, k), lower <= 0 <= upper."""
-    T = np.asarray(T, dtype=float)
-    lower, upper = np.broadcast_to(lower, T.shape), np.broadcast_to(upper, T.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        use = np.where(T > 0, T / upper, np.where(T < 0, T / lower, 0.0))
-    return np.where(np.isnan(use), np.inf, use)
 
 
 def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):

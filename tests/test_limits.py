@@ -142,3 +142,19 @@ def test_limits_hold_inside_every_interval(bent, method):
     assert "hold inside them" in held.status
     # The price: a hair of time, of the order of the bulge.
     assert grid.duration <= held.duration * (1 + 1e-6) < grid.duration * 1.01
+
+
+def test_sizing_honours_a_speed_bound(line):
+    from spacebot import sizing
+
+    free = PlanPath(line, "bdg", hold_inside_intervals=False)
+    problem = _bounded(line, 0.6 * free.sdot.max())
+    required = 1.2 * PlanPath(problem, "bdg", hold_inside_intervals=False).duration
+    tasks = sizing.MakeSizingTasks([problem], required)
+    cone = sizing.SizeLimit(tasks, sizing.JET, method="convex").value
+    bisection = sizing.SizeLimit(tasks, sizing.JET, method="bisection").value
+    assert cone == pytest.approx(bisection, rel=1e-4)
+    assert sizing.MinimumTime(problem, jet_force_N=cone) <= required * (1 + 1e-6)
+    # Without the bound the same time needs smaller jets.
+    unbounded = sizing.MakeSizingTasks([line], required)
+    assert sizing.SizeLimit(unbounded, sizing.JET, method="convex").value < cone

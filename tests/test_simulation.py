@@ -255,20 +255,24 @@ def test_robot_file_motors_saturate_under_a_raised_plan(raised_motor_plan):
 
 
 def test_demand_is_measured_between_grid_points(plan, nominal):
-    """The feedforward is sampled inside every interval: its largest jet
-    demand agrees with T* from the inverse dynamics at the path state (an
-    independent evaluation, `Plan.Evaluate`, 255 times inside the interval
-    of the peak), to the feedforward cubic's interpolation error (<10 % of the
-    excess over 1 at N = 1000); an excess there shows as a ratio > 1."""
-    peak = nominal.PeakDemand("jets")
-    k = int(plan.IntervalAt([peak.t_s])[0])
-    t = np.linspace(plan.t[k], plan.t[k + 1], 257)[1:-1]
+    """The feedforward is sampled inside every interval: in the interval where
+    the plan's exact peak use lies (`Plan.IntervalPeakUse`, the cubic's
+    extremes), T* from the inverse dynamics at the path state (an independent
+    evaluation, `Plan.Evaluate`, 255 times inside it) agrees with it to the
+    cubic's interpolation error, and the simulation's sampled demand never
+    exceeds the peak nor the limit (the planners hold it between grid
+    points)."""
+    inside = plan.IntervalPeakUse()[:, :6]
+    k = int(np.argmax(inside.max(axis=1)))
+    t = np.linspace(plan.t[k], plan.t[k + 1], 257)
+    t[-1] = np.nextafter(plan.t[k + 1], 0.0)  # the end, still on interval k
     T = plan.Evaluate(t)["Tstar"][:, :6]
     lo, hi = plan.LimitsAtGrid()
     exact = np.max(np.where(T > 0, T / hi[k, :6], T / lo[k, :6]))
-    assert abs(peak.ratio - exact) <= 0.1 * max(exact - 1.0, 1e-9)
-    if exact > MAX_DEMAND:
-        assert peak.ratio > MAX_DEMAND and peak.source != "feedforward at a grid point"
+    assert exact == pytest.approx(inside[k].max(), abs=1e-9)
+    peak = nominal.PeakDemand("jets")
+    assert peak.ratio <= inside.max() + 1e-12
+    assert peak.ratio <= MAX_DEMAND
     assert nominal.PeakDemand("jets", "grid").ratio <= MAX_DEMAND
 
 

@@ -50,7 +50,9 @@ def line(robot):
 @pytest.fixture(scope="module")
 def two_tasks(reference, line):
     # Per-task times: the reference task 20% slower than its optimum, the line 30%.
-    times = [1.2 * PlanPath(reference).duration, 1.3 * PlanPath(line).duration]
+    # Sizing works on the grid: the times of the grid plans.
+    times = [1.2 * PlanPath(reference, hold_inside_intervals=False).duration,
+             1.3 * PlanPath(line, hold_inside_intervals=False).duration]
     return sizing.MakeSizingTasks([reference, line], times)
 
 

@@ -118,6 +118,7 @@ def AddTraversal(prog: MathematicalProgram, dyn, start_speed: float, end_speed: 
 
     Variables x_k = S'^2 (N), a_k = S'' (N-1), c_k <= sqrt(x_k) (N) and interval
     times t_k (N-1) with x_{k+1} - x_k = 2 ds_k a_k, the end speeds, x <= x_upper
+    and x <= v_max^2 (the first-order bounds)
     and t_k (sqrt x_k + sqrt x_{k+1}) >= 2 ds_k as rotated Lorentz cones.
     Returns (z = [x; a] (2N-1,), t (N-1,)) so that sum(t) bounds the time.
     """
@@ -143,7 +144,9 @@ def AddTraversal(prog: MathematicalProgram, dyn, start_speed: float, end_speed: 
         shape=(N - 1, 2 * N - 1),
     )
     prog.AddLinearEqualityConstraint(A_kin, np.zeros(N - 1), z)
+    # First-order bounds S' <= v_max bound x directly (sizing passes none).
     x_upper = np.full(N, np.inf) if x_upper is None else x_upper.copy()
+    x_upper = np.minimum(x_upper, dyn.v_max**2)
     x_lower = np.zeros(N)
     x_lower[0] = x_upper[0] = start_speed**2
     x_lower[-1] = x_upper[-1] = end_speed**2
