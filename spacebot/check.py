@@ -7,18 +7,20 @@ it saturate a jet or a motor, where, by how much, and how much slower must it
 run to stay within every limit?  The motion is sampled along the path as
 `spacebot.sampling` describes.
 
-**Demand.**  Along the path T* = m*(S) S'' + b*(S) S'^2 (eqs. 5-7).  m* and b*
-are computed exactly at every sample's S (`PathProblem.DynamicsAt`, not
-interpolated from the problem's grid; samples that fall on the grid reuse it).
-The use of limit i is demand over capability, T*_i / upper_i where T*_i >= 0
-and T*_i / lower_i where T*_i < 0, with the capability at the sample's speed
-|S'| for a motor with a torque-speed line.  Use <= 1 is within the limit.
+**Demand.**  Along the path every row reads T*_i = m*_i(S) S'' + b*_i(S) S'^2
+(eqs. 5-7; `spacebot.dynamics.Rows`), computed at every sample's S
+(`PathProblem.RowsAt`: the grid's where a sample falls on it, else
+`PathProblem.DynamicsAt`).  A row's use is demand over capability
+(`spacebot.limits.DemandOverCapability`: |T*_i| over the capability on its
+side, at the sample's speed |S'| for a torque-speed line); a first-order bound
+S' <= v_max is used by S' / v_max.  Use <= 1 is within the limit.
 
 **Time scale.**  Running the motion slower by c (t -> t0 + c (t - t0)) gives
 S' -> S'/c and S'' -> S''/c^2, so T* -> T*/c^2.  A limit without a
 torque-speed line is met when c >= sqrt(use); with a line, capability
 cap0 + slope |S'|/c, the smallest c solves cap0 c^2 + slope |S'| c = |T*| (a
-quadratic, solved in closed form per sample).  min_time_scale is the largest
+quadratic, solved in closed form per sample); a first-order bound is met when
+c >= S' / v_max.  min_time_scale is the largest
 of these over samples and limits (< 1: the motion could run faster), rounded
 up by SCALE_MARGIN so that the scaled motion checks <= 1 in floating point.
 """

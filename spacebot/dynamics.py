@@ -151,8 +151,11 @@ class Rows:
         return ", ".join(parts)
 
     def SpeedUse(self, sdot) -> np.ndarray:
-        """S' / v_max of every first-order bound (N, J) at the grid speeds."""
-        return np.asarray(sdot, dtype=float)[:, None] / self.speed_bounds.v_max
+        """S' / v_max of every first-order bound (N, J) at the grid speeds (0
+        where S' = 0, inf where a bound is 0 and S' is not)."""
+        sdot = np.asarray(sdot, dtype=float)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(sdot == 0, 0.0, sdot / self.speed_bounds.v_max)
 
 
 @dataclasses.dataclass
@@ -173,12 +176,38 @@ class PathDynamics(Rows):
     forces_b: np.ndarray = None
     force_rows: ForceRows = None
     num_jets: int = 0
+    # True while the rows are the model's actuators' (with the task's symmetric
+    # limits); False once they were tightened, dropped or replaced.
+    model_rows: bool = True
     system_file: str = ""
     model_signature: str = ""
 
     @property
     def row_groups(self) -> list[str]:
         return list(self.force_rows.groups)
+
+    def WithRowsOf(self, other: "PathDynamics") -> "PathDynamics":
+        """These forces (at this grid) limited by other's rows: other's G and
+        speed bounds, its limits interpolated linearly in S onto this grid."""
+        fr = other.force_rows
+
+        def along(a):
+            out = np.empty((len(self.s), a.shape[1]))
+            for i in range(a.shape[1]):
+                out[:, i] = np.interp(self.s, other.s, a[:, i])
+            return out
+
+        rows = ForceRows(G=fr.G, lower=along(fr.lower), upper=along(fr.upper),
+                         lower_slope=along(fr.lower_slope),
+                         upper_slope=along(fr.upper_slope), names=list(fr.names),
+                         groups=list(fr.groups))
+        bounds = other.speed_bounds
+        return dataclasses.replace(
+            _with_force_rows(self, rows), m=self.forces_m @ fr.G.T,
+            b=self.forces_b @ fr.G.T, limit_names=list(fr.names),
+            num_jets=other.num_jets, model_rows=False,
+            speed_bounds=SpeedBounds(along(bounds.v_max), list(bounds.names)),
+        )
 
     def WithLimits(
         self,
@@ -211,6 +240,7 @@ class PathDynamics(Rows):
         return dataclasses.replace(
             _with_force_rows(self, rows), m=self.m[:, keep], b=self.b[:, keep],
             limit_names=list(rows.names), num_jets=rows.groups.count(JET),
+            model_rows=False,
         )
 
     def WithRowScale(self, factor: np.ndarray) -> "PathDynamics":
@@ -222,7 +252,7 @@ class PathDynamics(Rows):
             lower_slope=self.lower_slope * factor,
             upper_slope=self.upper_slope * factor,
         )
-        return _with_force_rows(self, rows)
+        return dataclasses.replace(_with_force_rows(self, rows), model_rows=False)
 
     def WithSpeedBounds(self, bounds: SpeedBounds) -> "PathDynamics":
         """A copy with these first-order bounds (N, J) added to its own."""

@@ -22,7 +22,9 @@ The simulated plant may differ from the planning model (modelling errors: body
 masses and inertias, jet misalignment and force scale) and its jets may be
 weaker than the plan assumes (jets-short) or silent (jets-off).
 `Simulate` runs it and returns a `SimulationResult` with the logged arrays and
-the metrics of DESIGN.md.  The demand over capability of jets and motors is
+the metrics (largest base displacement [m] and rotation [rad], largest
+distance of the end effector from the path [m], the jets' and motors' largest
+demand over capability).  The demand over capability of jets and motors is
 taken on the logged commands and on the feedforward T*(t) the simulator
 applies, sampled densely inside every interval (so that an excess between
 grid points shows).
@@ -139,7 +141,7 @@ class SimulationOptions:
 
 
 def VariantOptions(variant: str, **overrides) -> SimulationOptions:
-    """The options of a named variant (DESIGN.md's command-line contract).
+    """The options of a named variant (`simulate --variant`).
 
     nominal: feedforward alone.  model-error: seeded random +-3 % errors on
     every body's mass and inertia, with PD attitude control.  jets-off: no jet

@@ -136,7 +136,8 @@ def test_interval_peak_use_matches_dense_exact_samples(bent):
 def test_limits_hold_inside_every_interval(bent, method):
     grid = PlanPath(bent, method, hold_inside_intervals=False)
     held = PlanPath(bent, method)
-    assert grid.IntervalPeakUse().max() > 1 + 1e-6  # the defect this fixes
+    # On the grid alone a row bulges past its limit between grid points.
+    assert grid.IntervalPeakUse().max() > 1 + 1e-6
     assert held.IntervalPeakUse().max() <= 1 + 1e-9
     assert held.diagnostics.tightened_intervals > 0
     assert "hold inside them" in held.status
@@ -158,3 +159,35 @@ def test_sizing_honours_a_speed_bound(line):
     # Without the bound the same time needs smaller jets.
     unbounded = sizing.MakeSizingTasks([line], required)
     assert sizing.SizeLimit(unbounded, sizing.JET, method="convex").value < cone
+
+
+def test_dynamics_between_grid_points_keep_the_problems_rows(line):
+    """A problem whose rows were changed (a group dropped, limits tightened)
+    keeps them between grid points: its G, its limits interpolated."""
+    s = 0.5 * (line.s[10] + line.s[11])
+    dropped = dataclasses.replace(line, dynamics=line.dynamics.WithoutGroup("motor"))
+    inner = dropped.DynamicsAt([s])
+    assert inner.limit_names == dropped.dynamics.limit_names
+    assert inner.num_rows == dropped.dynamics.num_rows == line.dynamics.num_jets
+    exact = line.DynamicsAt([s])
+    np.testing.assert_allclose(inner.m, exact.m[:, :line.dynamics.num_jets], rtol=1e-12)
+    tight = dataclasses.replace(line, dynamics=line.dynamics.WithRowScale(
+        np.full_like(line.dynamics.lower, 0.5)))
+    np.testing.assert_allclose(tight.DynamicsAt([s]).upper, 0.5 * exact.upper)
+    # And the planners take them all the way (the holding between grid points
+    # evaluates them there).
+    plan = PlanPath(dropped, "bdg")
+    assert plan.IntervalPeakUse().max() <= 1 + 1e-9
+    assert plan.duration < PlanPath(line, "bdg").duration * (1 + 1e-6)
+
+
+def test_a_plan_file_records_its_limits(line, tmp_path):
+    from spacebot.planning import Plan
+
+    plan = PlanPath(line, "bdg")
+    plan.Save(tmp_path / "p.npz")
+    same = Plan.Load(tmp_path / "p.npz", line)
+    assert "planned for other limits" not in same.status
+    other = Plan.Load(tmp_path / "p.npz", line.WithLimits(jet_force_N=8.0))
+    assert "planned for other limits: jet1 -10..10" in other.status
+    assert "now jet1 -8..8" in other.status

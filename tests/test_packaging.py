@@ -71,6 +71,17 @@ def test_wheel_ships_the_models(wheel):
     assert "spacebot/models/tasks/line.yaml" in names
 
 
+def test_wheel_ships_every_module(wheel):
+    """Every module of the source tree is in the wheel (a subpackage left out
+    of pyproject's list would import from the checkout in the test below,
+    through the editable install, and be missing from a real install)."""
+    names = set(zipfile.ZipFile(wheel).namelist())
+    package = ROOT / "spacebot"
+    modules = sorted(p.relative_to(ROOT).as_posix() for p in package.rglob("*.py"))
+    missing = [m for m in modules if m not in names]
+    assert not missing, f"{wheel.name} lacks {missing}"
+
+
 def test_installed_wheel_plans_a_shipped_task(wheel, tmp_path):
     target = tmp_path / "site"
     subprocess.run(

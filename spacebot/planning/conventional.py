@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.errors import ConfigError, InfeasibleError, PlannerError
 from spacebot.planning.intervals import INTERVAL_TOLERANCE
 from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem
@@ -74,6 +74,11 @@ def PlanConventional(
         if inside <= 1.0 + INTERVAL_TOLERANCE:
             break
         duration *= np.sqrt(inside) * (1.0 + 0.1 * INTERVAL_TOLERANCE)
+    else:
+        raise PlannerError(
+            f"the conventional plan still uses {inside:.12g} of a limit inside an "
+            "interval after 8 slow-downs; use more grid points"
+        )
     plan = Plan.FromSpeeds(
         problem,
         trapezoid_speeds(problem.s, duration, acceleration_fraction),

@@ -97,15 +97,24 @@ class PathProblem:
         return self.dynamics.s
 
     def DynamicsAt(self, s: np.ndarray) -> PathDynamics:
-        """Kinematics, m*, b* and limits at any path coordinates s (M,)."""
+        """Kinematics, m*, b* and limits at any path coordinates s (M,).
+
+        The model's rows are computed exactly there; rows the problem's
+        dynamics changed (tightened, dropped, replaced) keep their G and take
+        their limits (and first-order bounds) interpolated linearly in S
+        between the grid points.
+        """
         s = np.asarray(s, dtype=float)
         kinematics = SolvePathKinematics(
             self.robot, self.path, s, self.elbow_sign, self.singularity_tolerance,
             q_guess=self.dynamics.kinematics.q[0],
         )
-        return CalcPathDynamics(
+        fresh = CalcPathDynamics(
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm
         )
+        if self.dynamics.model_rows and not self.dynamics.has_speed_bounds:
+            return fresh
+        return fresh.WithRowsOf(self.dynamics)
 
     def RowsAt(self, s: np.ndarray) -> tuple[Rows, np.ndarray]:
         """The rows (`spacebot.dynamics.Rows`) at any path coordinates s (M,)
