@@ -185,6 +185,8 @@ PLANNING_COLUMNS = [
     Value("N", "N"),
     WallCpu("switching points", "bdg"),
     Value("optimal time [s]", "bdg_time_s", ".6f"),
+    Ms("held inside intervals [ms]", "bdg_held_s"),
+    Value("its time [s]", "bdg_held_time_s", ".6f"),
     WallCpu("convex (Clarabel)", "convex"),
     Value("optimal time [s]", "convex_time_s", ".6f"),
     Value("convex vs BDG", "convex_vs_bdg", "+.1e"),

@@ -134,14 +134,21 @@ def BenchPathDynamics(task: TaskCase, suite: Suite) -> list[dict]:
 
 
 def BenchPlanning(task: TaskCase, suite: Suite) -> list[dict]:
-    """BDG and the convex planner on one problem each N (dynamics not timed)."""
+    """BDG and the convex planner on one problem each N (dynamics not timed),
+    with the limits held at the grid points (as toppra holds them); bdg_held_s:
+    BDG holding them inside every interval too (`HoldInsideIntervals`)."""
     rows = []
     for N in suite.sizes:
         problem = task.MakeProblem(N)
-        t_bdg, _, bdg = timed(lambda: PlanBdg(problem), suite.repeats)
-        row = {"N": N, "bdg_s": t_bdg, "bdg_cpu_s": t_bdg.cpu, "bdg_time_s": bdg.duration}
+        t_bdg, _, bdg = timed(lambda: PlanBdg(problem, hold_inside_intervals=False),
+                              suite.repeats)
+        t_held, _, held = timed(lambda: PlanBdg(problem), suite.repeats)
+        row = {"N": N, "bdg_s": t_bdg, "bdg_cpu_s": t_bdg.cpu, "bdg_time_s": bdg.duration,
+               "bdg_held_s": t_held, "bdg_held_time_s": held.duration}
         if N <= suite.convex_max_n:
-            t_cvx, _, cvx = timed(lambda: PlanConvex(problem), max(1, suite.repeats // 2))
+            t_cvx, _, cvx = timed(
+                lambda: PlanConvex(problem, hold_inside_intervals=False),
+                max(1, suite.repeats // 2))
             row.update({
                 "convex_s": t_cvx, "convex_cpu_s": t_cvx.cpu,
                 "convex_time_s": cvx.duration,
@@ -157,7 +164,10 @@ def BenchEndToEnd(task: TaskCase, suite: Suite) -> list[dict]:
     on spacebot's IK and inverse dynamics + TOPPRA) on one problem."""
     rows = []
     for N in suite.sizes:
-        t_ours, _, plan = timed(lambda: PlanBdg(task.MakeProblem(N)), suite.repeats)
+        # The grid planner: toppra, too, holds the limits at the grid points.
+        t_ours, _, plan = timed(
+            lambda: PlanBdg(task.MakeProblem(N), hold_inside_intervals=False),
+            suite.repeats)
         lower, upper = plan.problem.dynamics.lower[0], plan.problem.dynamics.upper[0]
         row = {"N": N, **timing_row("spacebot", t_ours), "spacebot_time_s": plan.duration}
         if N <= suite.toppra_max_n and peers.toppra_available():
@@ -193,8 +203,9 @@ def BenchDrakeToppra(task: TaskCase, case: JointCase, suite: Suite) -> list[dict
     robot, path = task.robot, case.MakePath()
     rows = []
     for N in suite.drake_sizes:
-        t_ours, _, plan = timed(lambda: PlanBdg(case.MakeProblem(robot, path, N)),
-                                suite.repeats)
+        t_ours, _, plan = timed(
+            lambda: PlanBdg(case.MakeProblem(robot, path, N), hold_inside_intervals=False),
+            suite.repeats)
         row = {"N": N, **timing_row("spacebot", t_ours), "spacebot_time_s": plan.duration}
         for scheme in DRAKE_SCHEMES:
             t_drake, _, (T, _) = timed(
