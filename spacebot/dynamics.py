@@ -42,6 +42,7 @@ from spacebot.limits import (
     MOTOR,
     DemandOverCapability,
     ForceRows,
+    InterpolateColumns,
     JetRows,
     MotorRows,
     SpeedBounds,
@@ -187,26 +188,21 @@ class PathDynamics(Rows):
         return list(self.force_rows.groups)
 
     def WithRowsOf(self, other: "PathDynamics") -> "PathDynamics":
-        """These forces (at this grid) limited by other's rows: other's G and
-        speed bounds, its limits interpolated linearly in S onto this grid."""
+        """These forces (at this grid) limited by other's rows: other's G, its
+        limits interpolated linearly in S onto this grid."""
         fr = other.force_rows
 
         def along(a):
-            out = np.empty((len(self.s), a.shape[1]))
-            for i in range(a.shape[1]):
-                out[:, i] = np.interp(self.s, other.s, a[:, i])
-            return out
+            return InterpolateColumns(self.s, other.s, a)
 
         rows = ForceRows(G=fr.G, lower=along(fr.lower), upper=along(fr.upper),
                          lower_slope=along(fr.lower_slope),
                          upper_slope=along(fr.upper_slope), names=list(fr.names),
                          groups=list(fr.groups))
-        bounds = other.speed_bounds
         return dataclasses.replace(
             _with_force_rows(self, rows), m=self.forces_m @ fr.G.T,
             b=self.forces_b @ fr.G.T, limit_names=list(fr.names),
             num_jets=other.num_jets, model_rows=False,
-            speed_bounds=SpeedBounds(along(bounds.v_max), list(bounds.names)),
         )
 
     def WithLimits(

@@ -93,11 +93,25 @@ class SpeedBounds:
     def num_bounds(self) -> int:
         return self.v_max.shape[1]
 
+    def Interpolated(self, s_new: np.ndarray, s: np.ndarray) -> "SpeedBounds":
+        """The bounds at path coordinates s_new (M,), linear in S between the
+        grid s (N,) they are given on."""
+        return SpeedBounds(InterpolateColumns(s_new, s, self.v_max), list(self.names))
+
     def Lowest(self) -> np.ndarray:
         """The binding bound at each grid point (N,) (inf where none)."""
         if self.num_bounds == 0:
             return np.full(self.v_max.shape[0], np.inf)
         return self.v_max.min(axis=1)
+
+
+def InterpolateColumns(x_new: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Every column of a (N, J), given at x (N,), interpolated linearly at
+    x_new (M,): (M, J)."""
+    out = np.empty((len(x_new), a.shape[1]))
+    for j in range(a.shape[1]):
+        out[:, j] = np.interp(x_new, x, a[:, j])
+    return out
 
 
 def JetRows(robot, num_points: int, jet_force_N: Optional[float] = None) -> ForceRows:

@@ -13,7 +13,6 @@ import numpy as np
 from spacebot.dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
 from spacebot.errors import ConfigError, SpacebotError
 from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
-from spacebot.limits import SpeedBounds
 from spacebot.model import MakeSpaceRobot, SpaceRobot
 from spacebot.paths import MakePath, Path
 from spacebot.schema import TaskConfig, check_task_config, load_task_config
@@ -101,8 +100,8 @@ class PathProblem:
 
         The model's rows are computed exactly there; rows the problem's
         dynamics changed (tightened, dropped, replaced) keep their G and take
-        their limits (and first-order bounds) interpolated linearly in S
-        between the grid points.
+        their limits interpolated linearly in S between the grid points, as
+        the first-order bounds always do.
         """
         s = np.asarray(s, dtype=float)
         kinematics = SolvePathKinematics(
@@ -112,9 +111,9 @@ class PathProblem:
         fresh = CalcPathDynamics(
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm
         )
-        if self.dynamics.model_rows and not self.dynamics.has_speed_bounds:
-            return fresh
-        return fresh.WithRowsOf(self.dynamics)
+        fresh = dataclasses.replace(
+            fresh, speed_bounds=self.dynamics.speed_bounds.Interpolated(s, self.s))
+        return fresh if self.dynamics.model_rows else fresh.WithRowsOf(self.dynamics)
 
     def RowsAt(self, s: np.ndarray) -> tuple[Rows, np.ndarray]:
         """The rows (`spacebot.dynamics.Rows`) at any path coordinates s (M,)
@@ -136,12 +135,8 @@ class PathProblem:
             for n in names:
                 arrays[n][~on_grid] = getattr(extra, n)[inverse]
             q[~on_grid] = extra.kinematics.q[inverse]
-        bounds = dyn.speed_bounds
-        v_max = np.column_stack(
-            [np.interp(s, grid, bounds.v_max[:, j]) for j in range(bounds.num_bounds)]
-        ) if bounds.num_bounds else np.zeros((len(s), 0))
         rows = Rows(s=s, limit_names=list(dyn.limit_names),
-                    speed_bounds=SpeedBounds(v_max, bounds.names), **arrays)
+                    speed_bounds=dyn.speed_bounds.Interpolated(s, grid), **arrays)
         return rows, q
 
     def WithLimits(self, jet_force_N=None, motor_torque_Nm=None) -> "PathProblem":
