@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from spacebot.plotting import figure_style
-from spacebot.simulation import SimulationResult
+from spacebot.simulation_result import SimulationResult
 
 
 def _axes(ax, figsize=(6.4, 3.6)):
