@@ -45,6 +45,7 @@ from spacebot.limits import (
     ForceRows,
     InterpolateColumns,
     JetRows,
+    JointSpeedBounds,
     MotorRows,
     SpeedBounds,
     StackRows,
@@ -189,6 +190,8 @@ class PathDynamics(Rows):
     model_rows: bool = True
     system_file: str = ""
     model_signature: str = ""
+    # The actuation mode these forces are for (`spacebot.modes`).
+    mode: str = "held"
 
     @property
     def row_groups(self) -> list[str]:
@@ -291,6 +294,20 @@ class PathDynamics(Rows):
             np.hstack([own.v_max, bounds.v_max]), own.names + list(bounds.names)))
 
 
+@dataclasses.dataclass
+class ModePathDynamics(PathDynamics):
+    """The dynamics of a free or wheels mode (`spacebot.modes`), with the
+    base's velocity per unit S' (N, 6) [w; v_Bo] in B and the wheels'
+    stored momentum per unit S' (N, nw) [N m s per m/s]."""
+
+    base_velocity: np.ndarray = None
+    wheel_momentum_per_speed: np.ndarray = None
+
+    def WithJets(self, jets: JetSet, facets=None) -> "PathDynamics":
+        raise ConfigError(f"mode {self.mode} plans with the jets off: no jet limits "
+                          "to set or fail (use mode held)")
+
+
 def _with_force_rows(dyn: PathDynamics, rows: ForceRows) -> PathDynamics:
     """dyn with its limits taken from rows (same G: m and b stay)."""
     return dataclasses.replace(
@@ -346,8 +363,11 @@ def CalcPathDynamics(
     motor_torque_Nm: Optional[float] = None,
     failed_jets: Sequence[str] = (),
     jet_facets: "Optional[np.ndarray] | str" = "choose",
+    mode: str = "held",
 ) -> PathDynamics:
     """m*, b* and the limits of T* at the kinematics' grid points.
+
+    mode: "held" (here), "free" or "wheels" (`spacebot.modes`).
 
     jet_force_N, motor_torque_Nm: limits that replace every jet's and every
     motor's.  failed_jets: names of jets planned as giving no force (raises
@@ -355,6 +375,13 @@ def CalcPathDynamics(
     jet_facets: the jets' facet rows to keep (indices into `JetSet.Facets`),
     None for all, "choose" for `ChooseJetFacets` on this path.
     """
+    if mode != "held":
+        from spacebot.modes import CalcModePathDynamics
+
+        if jet_force_N is not None or failed_jets:
+            raise ConfigError(f"mode {mode} plans with the jets off: no jet limits "
+                              "to set or fail (use mode held)")
+        return CalcModePathDynamics(robot, kinematics, mode, motor_torque_Nm)
     plant = robot.plant
     context = plant.CreateDefaultContext()
     forces = MultibodyForces(plant)
@@ -410,7 +437,7 @@ def CalcPathDynamics(
         lower_slope=rows.lower_slope,
         upper_slope=rows.upper_slope,
         limit_names=list(rows.names),
-        speed_bounds=SpeedBounds.Empty(N),
+        speed_bounds=JointSpeedBounds(robot, kinematics.dq),
         kinematics=kinematics,
         forces_m=forces[0],
         forces_b=forces[1],

@@ -236,3 +236,17 @@ def DemandOverCapability(values: np.ndarray, lower: np.ndarray, upper: np.ndarra
             demand == 0, 0.0, np.where(capability > 0, demand / capability, np.inf)
         )
     return np.where(np.isnan(use), np.inf, use)
+
+
+def JointSpeedBounds(robot, dq: np.ndarray) -> SpeedBounds:
+    """S' <= v_j / |q'_j(S)| for every arm joint j with a finite speed limit
+    v_j (the SDFormat joint's <velocity>, `SpaceRobot.joint_speed_max_rad_s`)
+    [rad/s]; dq: q'(S) (N, na).  None of them: no bounds (J = 0)."""
+    limits = getattr(robot, "joint_speed_max_rad_s", None)
+    N = len(dq)
+    if limits is None or not np.any(np.isfinite(limits)):
+        return SpeedBounds.Empty(N)
+    cols = np.flatnonzero(np.isfinite(limits))
+    with np.errstate(divide="ignore"):
+        v = limits[cols][None, :] / np.abs(np.asarray(dq)[:, cols])
+    return SpeedBounds(v, [f"{robot.motor_names[j]} speed" for j in cols])

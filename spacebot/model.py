@@ -34,6 +34,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from spacebot.errors import ConfigError
 from spacebot.jets import JetSet, MakeJetSet
+from spacebot.wheels import AddWheelBodies, MakeWheelSet, WheelSet
 from spacebot.schema import (
     DEFAULT_SYSTEM_URL,
     PACKAGE_XML,
@@ -92,6 +93,13 @@ class SpaceRobot:
     base_v_start: int
     # First index of the base's positions (quaternion, then position) in q.
     base_q_start: int
+    # The reaction wheels of the system file (None: none; `spacebot.wheels`).
+    wheels: Optional[WheelSet] = None
+    # The wheels' joints when the plant has wheel bodies (simulation only).
+    wheel_joints: list = dataclasses.field(default_factory=list)
+    # Joint speed limits from the SDFormat joints' <velocity> [rad/s] (inf:
+    # none).  Shape (na,).
+    joint_speed_max_rad_s: Optional[np.ndarray] = None
 
     @property
     def jet_names(self) -> list[str]:
@@ -194,10 +202,13 @@ def _find(plant, finder, kind, name, filename):
 def AddSpaceRobot(
     plant: MultibodyPlant,
     system: SystemConfig | str | os.PathLike = DEFAULT_SYSTEM_URL,
+    wheel_bodies: bool = False,
 ) -> SpaceRobot:
     """Parses the robot of a system into ``plant``, finalizes it, returns it.
 
     ``plant`` must be empty and not finalized.  Gravity is set to zero.
+    wheel_bodies: also add the system's reaction wheels as bodies on
+    actuated joints (`spacebot.wheels.AddWheelBodies`; for simulation).
     """
     if isinstance(system, SystemConfig):
         config, system_file = system, "<SystemConfig>"
@@ -218,6 +229,8 @@ def AddSpaceRobot(
         raise ConfigError(f"{model_path}: cannot parse: {message}") from None
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     base = _find(plant, plant.GetBodyByName, "base_body", config.base_body, system_file)
+    wheels = MakeWheelSet(config)
+    wheel_joints = AddWheelBodies(plant, base, wheels) if wheel_bodies and wheels else []
     plant.Finalize()
     if not base.is_floating_base_body():
         raise ConfigError(
@@ -249,7 +262,7 @@ def AddSpaceRobot(
                 f"positive number, got {effort!r}"
             )
         motor_max.append(effort)
-    if plant.num_velocities() != 6 + len(joints):
+    if plant.num_velocities() != 6 + len(joints) + len(wheel_joints):
         raise ConfigError(
             f"{system_file}: the model has {plant.num_velocities() - 6} joint "
             f"velocities but arm_joints names {len(joints)}; only the base and the "
@@ -291,6 +304,10 @@ def AddSpaceRobot(
         arm_v_indices=np.array([j.velocity_start() for j in joints]),
         base_v_start=base_v_start,
         base_q_start=base_q_start,
+        wheels=wheels,
+        wheel_joints=wheel_joints,
+        joint_speed_max_rad_s=np.array(
+            [float(j.velocity_upper_limits()[0]) for j in joints]),
     )
     _logger.debug("loaded %s with %d jets", system_file, robot.num_jets)
     return robot

@@ -66,6 +66,24 @@ class MotorConfig:
 
 
 @dataclasses.dataclass
+class ReactionWheelConfig:
+    """One reaction wheel, its spin axis fixed in the base frame B."""
+
+    # A name for logs and plots.
+    name: str = ""
+    # The spin axis in B (any non-zero length; normalised).  Positive wheel
+    # torque spins the wheel up about it (and pushes the base about -axis_B).
+    axis_B: list[float] = dataclasses.field(default_factory=list)
+    # The largest torque the wheel's motor makes, either way [N m].
+    max_torque_Nm: float = _NAN
+    # The largest angular momentum the wheel stores, either way [N m s].
+    max_momentum_Nms: float = _NAN
+    # Optional top speed [rad/s]: the simulated wheel's spin inertia is
+    # max_momentum_Nms / max_speed_rad_s (`spacebot.wheels`).
+    max_speed_rad_s: Optional[float] = None
+
+
+@dataclasses.dataclass
 class SystemConfig:
     """A space manipulator: robot model, arm, end effector and jets."""
 
@@ -83,6 +101,9 @@ class SystemConfig:
     jets: list[JetConfig] = dataclasses.field(default_factory=list)
     # Optional torque-speed lines of the joint motors.
     motors: list[MotorConfig] = dataclasses.field(default_factory=list)
+    # Optional reaction wheels (at least three, spanning 3-D): `mode: wheels`.
+    reaction_wheels: list[ReactionWheelConfig] = dataclasses.field(
+        default_factory=list)
 
 
 @dataclasses.dataclass
@@ -154,6 +175,13 @@ class TaskConfig:
     # Path speed dS/dt at the start and at the end [m/s] (>= 0).
     start_speed: float = 0.0
     end_speed: float = 0.0
+    # Actuation mode (`spacebot.modes`): "held" (the jets hold the base
+    # still), "free" (jets off, zero momentum, motors only) or "wheels"
+    # (jets off, attitude held by the reaction wheels).
+    mode: str = "held"
+    # The path's frame: "base" (B) or, in free and wheels modes, "inertial"
+    # (fixed in space, given in the frame of the spacecraft's start pose).
+    frame: str = "base"
 
 
 def resolve_url(url: str, relative_to: Optional[Path] = None) -> Path:
@@ -365,7 +393,49 @@ def load_system_config(filename: "os.PathLike | str") -> SystemConfig:
                 f"{filename}: motors[{i}].free_speed_rad_s must be positive, got "
                 f"{motor.free_speed_rad_s!r}"
             )
+    check_reaction_wheels(config.reaction_wheels, filename)
     return config
+
+
+def check_reaction_wheels(wheels: list, filename) -> None:
+    """Refuses (ConfigError naming the file and key) wheels without a name,
+    with an axis that is not 3 finite numbers or has zero length, with
+    limits that are not positive and finite, with repeated names, fewer
+    than three, or axes that do not span 3-D (no torque about some axis)."""
+    if not wheels:
+        return
+    axes = []
+    for i, wheel in enumerate(wheels):
+        where = f"reaction_wheels[{i}]"
+        _require(filename, f"{where}.name", wheel.name)
+        axis = _vector(filename, f"{where}.axis_B", wheel.axis_B)
+        if np.linalg.norm(axis) < 1e-9:
+            raise ConfigError(
+                f"{filename}: {where}.axis_B has zero length: {wheel.axis_B!r}")
+        axes.append(axis / np.linalg.norm(axis))
+        for key in ("max_torque_Nm", "max_momentum_Nms", "max_speed_rad_s"):
+            value = getattr(wheel, key)
+            if key == "max_speed_rad_s" and value is None:
+                continue
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(
+                    f"{filename}: {where}.{key} must be a positive number, got "
+                    f"{value!r}")
+    names = [wheel.name for wheel in wheels]
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise ConfigError(
+            f"{filename}: reaction_wheels: names must differ, {twice} repeat")
+    if len(wheels) < 3:
+        raise ConfigError(
+            f"{filename}: reaction_wheels: {len(wheels)} wheels cannot hold the "
+            "attitude; a torque has 3 components, so at least 3 wheels are needed")
+    _, sv, vt = np.linalg.svd(np.array(axes))
+    if sv[-1] < 1e-6 * sv[0]:
+        lost = np.round(vt[-1], 6) + 0.0
+        raise ConfigError(
+            f"{filename}: reaction_wheels: the axes do not span 3-D; no wheel "
+            f"makes torque about {lost.tolist()} in B")
 
 
 def check_positive_limit(where: str, key: str, value: Optional[float]) -> None:
@@ -408,6 +478,26 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         value = getattr(config, key)
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
+    check_mode_and_frame(config.mode, config.frame, where)
+
+
+MODES = ("held", "free", "wheels")
+FRAMES = ("base", "inertial")
+
+
+def check_mode_and_frame(mode: str, frame: str, where: str = "task") -> None:
+    """Refuses (ConfigError) an unknown mode or frame, and an inertial path
+    in held mode (the base does not move there: give the path in B)."""
+    if mode not in MODES:
+        raise ConfigError(
+            f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if frame not in FRAMES:
+        raise ConfigError(
+            f"{where}: frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    if frame == "inertial" and mode == "held":
+        raise ConfigError(
+            f"{where}: frame: inertial needs mode free or wheels (in held mode the "
+            "base stays still, so the path is given in the base frame B)")
 
 
 @dataclasses.dataclass

@@ -28,6 +28,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from spacebot.errors import ConfigError, InfeasibleError
 from spacebot.io import atomic_write_bytes, atomic_write_csv
 from spacebot.limits import MOTOR, DemandOverCapability
+from spacebot.modes import ModeSummary
 from spacebot.planning.limit_curve import LimitCurve
 from spacebot.planning.problem import PathProblem
 
@@ -335,7 +336,10 @@ class Plan:
             return self._cache[key]
         values, dt = self.IntervalForces()
         n = values.shape[0]
-        jets = self._dyn().jets.Allocate(values[..., :6].reshape(4 * n, 6))
+        if self._dyn().mode != "held":  # jets off (`spacebot.modes`)
+            jets = np.zeros((4 * n, self._dyn().jets.num_jets))
+        else:
+            jets = self._dyn().jets.Allocate(values[..., :6].reshape(4 * n, 6))
         out = (np.concatenate([jets.reshape(n, 4, -1), values[..., 6:]], axis=-1), dt)
         self._cache[key] = out
         return out
@@ -652,6 +656,7 @@ class Plan:
             "plan_time_s": self.diagnostics.plan_time_s,
             "failed_jets": list(self._dyn().jets.failed),
             **propellant,
+            **ModeSummary(self),
         }
 
 

@@ -15,7 +15,12 @@ from spacebot.errors import ConfigError, SpacebotError
 from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
 from spacebot.model import MakeSpaceRobot, SpaceRobot
 from spacebot.paths import MakePath, Path
-from spacebot.schema import TaskConfig, check_task_config, load_task_config
+from spacebot.schema import (
+    TaskConfig,
+    check_mode_and_frame,
+    check_task_config,
+    load_task_config,
+)
 
 _logger = logging.getLogger(__name__)
 
@@ -91,6 +96,9 @@ class PathProblem:
     name: str = "task"
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE
     failed_jets: tuple = ()
+    # The actuation mode and the path's frame (`spacebot.modes`).
+    mode: str = "held"
+    frame: str = "base"
 
     @property
     def s(self) -> np.ndarray:
@@ -108,10 +116,10 @@ class PathProblem:
         kinematics = SolvePathKinematics(
             self.robot, self.path, s, self.elbow_sign, self.singularity_tolerance,
             q_guess=self.dynamics.kinematics.q[0],
-        )
+        ) if self.frame == "base" else self.dynamics.kinematics.At(s)
         fresh = CalcPathDynamics(
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm,
-            self.failed_jets, jet_facets=self.dynamics.jet_facets,
+            self.failed_jets, jet_facets=self.dynamics.jet_facets, mode=self.mode,
         )
         fresh = dataclasses.replace(
             fresh, speed_bounds=self.dynamics.speed_bounds.Interpolated(s, self.s))
@@ -189,6 +197,8 @@ def MakePathProblem(
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
     max_joint_step_rad: float = MAX_JOINT_STEP_RAD,
     failed_jets=(),
+    mode: str = "held",
+    frame: str = "base",
 ) -> PathProblem:
     """The problem of a path on a uniform grid of num_points.
 
@@ -209,17 +219,25 @@ def MakePathProblem(
     max_joint_step_rad = _check_number(
         "max_joint_step_rad", max_joint_step_rad, 0.0, inclusive=False
     )
+    check_mode_and_frame(mode, frame, "the problem")
     s = uniform_grid(path.length, num_points)
-    kinematics = SolvePathKinematics(robot, path, s, elbow_sign, singularity_tolerance)
+    if frame == "base":
+        kinematics = SolvePathKinematics(robot, path, s, elbow_sign,
+                                         singularity_tolerance)
+    else:
+        from spacebot.modes import SolveInertialPathKinematics
+
+        kinematics = SolveInertialPathKinematics(robot, path, s, elbow_sign, mode,
+                                                 singularity_tolerance)
     CheckGridResolution(kinematics, max_joint_step_rad)
     dynamics = CalcPathDynamics(
-        robot, kinematics, jet_force_N, motor_torque_Nm, failed_jets)
+        robot, kinematics, jet_force_N, motor_torque_Nm, failed_jets, mode=mode)
     return PathProblem(
         robot=robot, path=path, elbow_sign=elbow_sign, dynamics=dynamics,
         start_speed=float(start_speed), end_speed=float(end_speed),
         jet_force_N=jet_force_N, motor_torque_Nm=motor_torque_Nm, name=name,
         singularity_tolerance=singularity_tolerance,
-        failed_jets=dynamics.jets.failed,
+        failed_jets=dynamics.jets.failed, mode=mode, frame=frame,
     )
 
 
@@ -228,9 +246,11 @@ def LoadTask(
     num_points: int = 1000,
     robot: Optional[SpaceRobot] = None,
     failed_jets=(),
+    mode: Optional[str] = None,
 ) -> PathProblem:
     """The problem of a task file (or TaskConfig) on num_points grid points,
-    planned with failed_jets (names) giving no force."""
+    planned with failed_jets (names) giving no force, in mode (None: the
+    task's; `spacebot.modes`)."""
     if isinstance(task, TaskConfig):
         config, name = task, "task"
         check_task_config(config)
@@ -254,6 +274,8 @@ def LoadTask(
             end_speed=config.end_speed,
             name=name,
             failed_jets=failed_jets,
+            mode=config.mode if mode is None else mode,
+            frame=config.frame,
         )
     except SpacebotError as e:
         # The same kind of error, now naming the task file.
