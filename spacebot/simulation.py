@@ -69,6 +69,12 @@ from spacebot.simulation_jets import (
     AddPulseWidthModulation,
     FeedbackAllocation,
 )
+from spacebot.simulation_modes import (
+    AddWheelDrive,
+    InitialVelocities,
+    ModeResult,
+    PlanMode,
+)
 from spacebot.simulation_result import SimulationResult
 
 _logger = logging.getLogger(__name__)
@@ -352,7 +358,8 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(time_step=0.0))
     robot = AddSpaceRobot(
-        plant, planning_robot.config if system is None else system
+        plant, planning_robot.config if system is None else system,
+        wheel_bodies=PlanMode(plan) == "wheels",
     )
     # Compare masses and jet geometry (not the file name) with the plan's model.
     ours = model_signature(robot).split("|", 1)[1]
@@ -439,6 +446,7 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         "tau": LogVectorOutput(motor_sat.get_output_port(), builder, period),
         "tau_demand": LogVectorOutput(tau_port, builder, period),
     }
+    AddWheelDrive(builder, plan, robot, options, out.logs)  # wheels mode only
     out.feedforward = feedforward_trajectory  # what the source plays
     out.impulse = impulse
     out.diagram = builder.Build()
@@ -588,6 +596,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
     _apply_errors(robot, plant_context, options)
     q0 = robot.FullPositions(plan.problem.dynamics.kinematics.q[0])
     v0 = robot.FullVelocities(plan.problem.dynamics.kinematics.dq[0] * plan.sdot[0])
+    v0 = InitialVelocities(plan, robot, v0)  # free, wheels: the base moves
     plant.SetPositions(plant_context, q0)
     plant.SetVelocities(plant_context, v0)
     integrator = simulator.get_mutable_integrator()
@@ -610,7 +619,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
     x = logs["state"].data().T
     ctx = plant.CreateDefaultContext()
     _apply_errors(robot, ctx, options)
-    base_p, angles, rotation, p_BE, momentum = [], [], [], [], []
+    base_p, angles, rotation, p_BE, momentum, p_W = [], [], [], [], [], []
     for xi in x:
         plant.SetPositionsAndVelocities(ctx, xi)
         X_WB = plant.EvalBodyPoseInWorld(ctx, robot.base_body)
@@ -621,6 +630,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
         p_WE = plant.CalcPointsPositions(ctx, robot.end_effector_frame, np.zeros(3),
                                          plant.world_frame())[:, 0]
         p_BE.append(X_WB.inverse().multiply(p_WE))
+        p_W.append(p_WE)
         p_WScm = plant.CalcCenterOfMassPositionInWorld(ctx)
         h = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, p_WScm)
         momentum.append(np.concatenate([h.rotational(), h.translational()]))
@@ -658,6 +668,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
         plan_duration_s=plan.duration,
         wall_time_s=wall,
     )
+    result = ModeResult(result, plan, robot, logs, x, np.array(p_W))
     _logger.info(
         "%s: base %.3g m, %.3g rad, path error %.3g m, real-time factor %.1f",
         variant, result.max_base_displacement_m, result.max_base_rotation_rad,

@@ -101,6 +101,22 @@ class SimulationResult:
     wall_time_s: float
     jet_impulse_Ns: np.ndarray = None
     jet_isp_s: np.ndarray = None
+    # The actuation mode (`spacebot.modes`); in wheels mode the wheels'
+    # applied torques and stored momentum (M, nw) [N m, N m s] and their
+    # limits (nw,).
+    mode: str = "held"
+    wheel_torque_Nm: np.ndarray = None
+    wheel_momentum_Nms: np.ndarray = None
+    wheel_max_torque_Nm: np.ndarray = None
+    wheel_max_momentum_Nms: np.ndarray = None
+
+    @property
+    def max_wheel_momentum_Nms(self):
+        """The largest stored momentum of every wheel (nw,) [N m s] (None
+        outside wheels mode)."""
+        if self.wheel_momentum_Nms is None:
+            return None
+        return np.abs(self.wheel_momentum_Nms).max(axis=0)
 
     def Propellant(self) -> dict:
         """The impulse the simulated jets delivered and the propellant they
@@ -208,4 +224,7 @@ class SimulationResult:
             "plan_duration_s": self.plan_duration_s,
             "real_time_factor": self.real_time_factor,
             **self.Propellant(),
+            "mode": self.mode,
+            **({} if self.wheel_momentum_Nms is None else {
+                "max_wheel_momentum_Nms": self.max_wheel_momentum_Nms.tolist()}),
         }
