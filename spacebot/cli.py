@@ -47,7 +47,8 @@ def _load(args, task):
     from spacebot.planning import LoadTask
 
     return LoadTask(task, num_points=args.grid_points,
-                    failed_jets=ParseFailedJets(args.failed_jets))
+                    failed_jets=ParseFailedJets(args.failed_jets),
+                    mode=getattr(args, "mode", None))
 
 
 def _plan(args):
@@ -236,6 +237,7 @@ def _check(args):
 
 def build_parser() -> argparse.ArgumentParser:
     from spacebot.planning import METHODS
+    from spacebot.schema import MODES
 
     parser = _Parser(prog="spacebot", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
@@ -251,6 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
     plan.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                       help="plan as if these jets gave no force")
+    plan.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
     plan.add_argument("--json", action="store_true", help="print one JSON object")
     plan.set_defaults(run=_plan)
 
@@ -269,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="grid points along the path")
     simulate.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                           help="plan as if these jets gave no force")
+    simulate.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
     simulate.add_argument("--json", action="store_true", help="print one JSON object")
     simulate.set_defaults(run=_simulate)
 
@@ -303,6 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
                       "per-task sizing runs here, the sweeps on all cores)")
     size.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                       help="plan as if these jets gave no force")
+    size.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
     size.add_argument("--json", action="store_true", help="print one JSON object")
     size.set_defaults(run=_size)
 
@@ -327,10 +335,32 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
     check.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                        help="plan as if these jets gave no force")
+    check.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
     check.add_argument("--json", action="store_true", help="print one JSON object")
     check.set_defaults(run=_check)
 
+    compare = sub.add_parser(
+        "compare", help="one task in several actuation modes, side by side")
+    compare.add_argument("task", help="task YAML file")
+    compare.add_argument("--modes", default=None, metavar="MODE[,MODE...]",
+                         help="modes to compare (default: held, free, and wheels "
+                         "when the system has reaction wheels)")
+    compare.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    compare.add_argument("--grid-points", type=_positive_int, default=1000,
+                         help="grid points along the path")
+    compare.add_argument("--json", action="store_true", help="print one JSON object")
+    compare.set_defaults(run=_compare)
+
     return parser
+
+
+def _compare(args):
+    from spacebot.compare import CompareModes, ParseModes
+
+    comparison = CompareModes(args.task, ParseModes(args.modes), args.grid_points,
+                              args.method)
+    return comparison.Summary() if args.json else comparison.Table()
 
 
 def _jsonable(value):
