@@ -656,7 +656,69 @@ SIZE_CHECK_CASES = [
          lambda c: ["check", os.fspath(LINE_TASK)], USAGE, ("--motion", "required")),
 ]
 
-CASES = TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
+WHEELS_SYSTEM = MODELS_DIR / "paper_system_wheels.yaml"
+
+
+def _wheels_system(c, old: str, new: str, count: int = 1):
+    """The HR16-class wheels system with old replaced by new."""
+    text = WHEELS_SYSTEM.read_text()
+    assert old in text, old
+    return c.system(text.replace("package://spacebot/space_manipulator.sdf",
+                                 os.fspath(MODELS_DIR / "space_manipulator.sdf"))
+                    .replace(old, new, count))
+
+
+def _wheel_case(id, bad, old, new, *fragments, count=1):
+    return Case(id, "system file", bad, lambda c: _wheels_system(c, old, new, count),
+                ConfigError, ("system.yaml",) + fragments)
+
+
+MODE_CASES = [
+    _task_case("task-mode-unknown", "an unknown mode", LINE + "mode: floating\n",
+               ConfigError, "mode must be one of held, free, wheels", "'floating'"),
+    _task_case("task-frame-unknown", "an unknown path frame",
+               LINE + "mode: free\nframe: world\n",
+               ConfigError, "frame must be one of base, inertial", "'world'"),
+    _task_case("task-inertial-in-held", "frame: inertial in held mode",
+               LINE + "frame: inertial\n", ConfigError,
+               "frame: inertial needs mode free or wheels"),
+    _task_case("task-wheels-without-wheels", "mode wheels on a system without wheels",
+               LINE + "mode: wheels\n", ConfigError,
+               "mode wheels", "has no reaction_wheels"),
+    _task_case("task-inertial-dynamic-singularity",
+               "an inertial path through a dynamic singularity",
+               "path:\n  line: {start: [2.5, 0.0, -0.3], end: [3.6, 0.0, -0.3]}\n"
+               "mode: free\nframe: inertial\n", SingularityError,
+               "dynamic singularity", "S = 0.906", "Generalized Jacobian"),
+    _wheel_case("system-wheels-two", "two reaction wheels",
+                "  - {name: rw_z, axis_B: [0, 0, 1], max_torque_Nm: 0.2, "
+                "max_momentum_Nms: 50.0, max_speed_rad_s: 628.3}\n", "",
+                "2 wheels", "at least 3"),
+    _wheel_case("system-wheels-in-a-plane", "three wheels whose axes lie in a plane",
+                "axis_B: [0, 0, 1]", "axis_B: [1, 1, 0]", "do not span 3-D",
+                "no wheel makes torque about"),
+    _wheel_case("system-wheel-torque-zero", "a wheel of zero torque",
+                "max_torque_Nm: 0.2", "max_torque_Nm: 0.0",
+                "reaction_wheels[0].max_torque_Nm", "positive", "0.0"),
+    _wheel_case("system-wheel-momentum-negative", "a wheel of negative capacity",
+                "max_momentum_Nms: 50.0", "max_momentum_Nms: -5.0",
+                "reaction_wheels[0].max_momentum_Nms", "positive", "-5.0"),
+    _wheel_case("system-wheel-axis-zero", "a wheel axis of zero length",
+                "axis_B: [1, 0, 0]", "axis_B: [0, 0, 0]",
+                "reaction_wheels[0].axis_B", "zero length"),
+    Case("api-free-mode-jet-limit", "API", "a jet limit in free mode (jets off)",
+         lambda c: c.line_problem(mode="free", jet_force_N=5.0), ConfigError,
+         ("mode free", "jets off")),
+    Case("cli-compare-unknown-mode", "CLI", "compare --modes with an unknown mode",
+         lambda c: ["compare", os.fspath(REFERENCE_TASK), "--modes", "held,floating"],
+         ConfigError, ("--modes", "unknown mode 'floating'")),
+    Case("cli-plan-unknown-mode", "CLI", "plan --mode with an unknown mode",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--mode", "floating"], USAGE,
+         ("--mode", "invalid choice", "floating")),
+]
+
+CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
+         + MODE_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [
