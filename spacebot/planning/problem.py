@@ -260,6 +260,9 @@ def LoadTask(
     if not isinstance(num_points, (int, np.integer)) or num_points < 2:
         raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
     where = name if isinstance(task, TaskConfig) else os.fspath(task)
+    mode = config.mode if mode is None else mode
+    # The task's jet limit is for held mode; the other modes fly jets off.
+    jet_force_N = config.limits.jet_force_N if mode == "held" else None
     try:
         if robot is None:
             robot = MakeSpaceRobot(config.system)
@@ -268,13 +271,13 @@ def LoadTask(
             MakePath(config.path),
             num_points=num_points,
             elbow_sign=config.elbow_sign,
-            jet_force_N=config.limits.jet_force_N,
+            jet_force_N=jet_force_N,
             motor_torque_Nm=config.limits.motor_torque_Nm,
             start_speed=config.start_speed,
             end_speed=config.end_speed,
             name=name,
             failed_jets=failed_jets,
-            mode=config.mode if mode is None else mode,
+            mode=mode,
             frame=config.frame,
         )
     except SpacebotError as e:

@@ -1,0 +1,264 @@
+"""The free and wheels modes: their required forces against Drake's forward
+dynamics of the whole floating system, their planning (first-order limits
+binding, planners agreeing) and their simulation (momentum, attitude, path)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RigidTransform, RotationMatrix
+
+from spacebot.model import MakeSpaceRobot
+from spacebot.modes import CalcModeForces
+from spacebot.paths import LinePath
+from spacebot.planning import LoadTask, MakePathProblem, PlanPath
+from spacebot.schema import MODELS_DIR, REFERENCE_TASK_URL
+from spacebot.simulation import Simulate
+
+TASKS = MODELS_DIR / "tasks"
+WHEELS_SYSTEM = MODELS_DIR / "paper_system_wheels.yaml"
+# Planner agreement the issue asks for (the two discretisations differ by
+# O(ds^2) on a grid of 1000; measured < 1e-5 on these tasks).
+AGREE = 2e-3
+
+
+def _random_pose(rng):
+    R = RotationMatrix(Quaternion(_unit(rng.normal(size=4))))
+    return RigidTransform(R, rng.normal(size=3))
+
+
+def _unit(x):
+    return x / np.linalg.norm(x)
+
+
+def _forward_dynamics_check(robot, mode, seed, wheels=None):
+    """At random grid points of random lines, random S' and S'', and a random
+    base pose: the base moves with the mode's velocity (rotated into W), the
+    arm gets the mode's motor torques and the base the mode's wrench (wheels:
+    the moment -A tau_w), and Drake's forward dynamics of the whole floating
+    plant must give the planned arm accelerations q'' S'^2 + q' S'' and, in
+    wheels mode, zero base angular acceleration.  Returns the largest
+    relative error, and the largest momentum relative to the arm's."""
+    rng = np.random.default_rng(seed)
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    nv = plant.num_velocities()
+    base = robot.base_v_start + np.arange(6)
+    arm = robot.arm_v_indices
+    worst, worst_momentum = 0.0, 0.0
+    for _ in range(3):
+        start = np.array([2.0, 0.0, -0.6]) + rng.uniform(-0.3, 0.3, 3)
+        end = start + rng.uniform(-0.4, 0.4, 3)
+        problem = MakePathProblem(robot, LinePath(start, end), 60, mode="held")
+        kin = problem.dynamics.kinematics
+        modal = CalcModeForces(robot, kin, mode)
+        for k in rng.choice(len(kin.s), 4, replace=False):
+            sdot, sddot = rng.uniform(0.1, 1.0), rng.uniform(-2.0, 2.0)
+            X_WB = _random_pose(rng)
+            R = X_WB.rotation().matrix()
+            q = robot.FullPositions(kin.q[k], X_WB)
+            v = np.zeros(nv)
+            v[arm] = kin.dq[k] * sdot
+            u = modal.base_velocity[k] * sdot
+            v[base[:3]], v[base[3:]] = R @ u[:3], R @ u[3:]
+            plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+            # Drake's spatial momentum of the whole system: zero linear
+            # momentum in both modes; zero angular momentum in free mode.
+            h = plant.CalcSpatialMomentumInWorldAboutPoint(context, np.zeros(3))
+            scale = np.abs(plant.CalcMassMatrix(context)[np.ix_(base, arm)] @ v[arm]).max()
+            check = np.concatenate([h.rotational(), h.translational()]) if mode == "free" \
+                else h.translational()
+            worst_momentum = max(worst_momentum, np.abs(check).max() / scale)
+            F = modal.forces_m[k] * sddot + modal.forces_b[k] * sdot**2
+            tau = np.zeros(nv)
+            tau[arm] = F[6:]
+            # The base wrench [M; F] about Bcm in B -> Drake's base entries
+            # (moment about Bo, force, in W).
+            M_B, F_B = F[:3], F[3:6]
+            M_Bo = M_B + np.cross(robot.p_BBcm_B, F_B)
+            tau[base[:3]], tau[base[3:]] = R @ M_Bo, R @ F_B
+            M = plant.CalcMassMatrix(context)
+            Cv = plant.CalcBiasTerm(context)
+            vdot = np.linalg.solve(M, tau - Cv)
+            want = kin.ddq[k] * sdot**2 + kin.dq[k] * sddot
+            err = np.abs(vdot[arm] - want).max() / max(np.abs(want).max(), 1.0)
+            if mode == "wheels":
+                err = max(err, np.abs(vdot[base[:3]]).max())
+            worst = max(worst, err)
+    return worst, worst_momentum
+
+
+@pytest.fixture(scope="module")
+def wheel_robot():
+    return MakeSpaceRobot(WHEELS_SYSTEM)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_free_forces_reproduce_drakes_floating_dynamics(seed):
+    """1e-9: the forces come from Drake's mass matrix and inverse dynamics at
+    the identity pose; the check runs Drake's forward dynamics (mass matrix
+    and bias term) at a random pose, so only rounding separates them
+    (measured ~1e-13)."""
+    err, momentum = _forward_dynamics_check(MakeSpaceRobot(), "free", seed)
+    assert err <= 1e-9
+    assert momentum <= 1e-9
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_wheels_forces_reproduce_drakes_floating_dynamics(wheel_robot, seed):
+    """Same check in wheels mode: the required base moment applied, the base
+    does not start to turn (angular acceleration ~1e-13 rad/s^2) and the arm
+    moves as planned; the linear momentum stays zero."""
+    err, momentum = _forward_dynamics_check(wheel_robot, "wheels", seed)
+    assert err <= 1e-9
+    assert momentum <= 1e-9
+
+
+def test_wheel_momentum_is_minus_the_rest_angular_momentum(wheel_robot):
+    """h = -A^+ L: the wheels' stored momentum per unit S' against Drake's
+    spatial momentum of the base and arm (about the origin; the linear
+    momentum is zero, so any point gives the same), at seeded random
+    points of a line (rounding, 1e-12)."""
+    problem = MakePathProblem(wheel_robot, LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8]),
+                              40, mode="wheels")
+    dyn = problem.dynamics
+    plant = wheel_robot.plant
+    context = plant.CreateDefaultContext()
+    A = wheel_robot.wheels.axes_B
+    for k in (0, 7, 23, 39):
+        v = np.zeros(plant.num_velocities())
+        v[wheel_robot.arm_v_indices] = dyn.kinematics.dq[k]
+        v[wheel_robot.base_v_start:wheel_robot.base_v_start + 6] = dyn.base_velocity[k]
+        plant.SetPositionsAndVelocities(context, np.concatenate(
+            [wheel_robot.FullPositions(dyn.kinematics.q[k]), v]))
+        L = plant.CalcSpatialMomentumInWorldAboutPoint(context, np.zeros(3)).rotational()
+        np.testing.assert_allclose(A @ dyn.wheel_momentum_per_speed[k], -L, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def free_reference():
+    return PlanPath(LoadTask(REFERENCE_TASK_URL, 1000, mode="free"), "bdg")
+
+
+def test_free_simulation_keeps_zero_momentum_and_follows_the_path(free_reference):
+    """Jets off, motor feedforward only: Drake's simulation of the floating
+    plant keeps the total momentum at zero (relative to the arm's momentum in
+    the base, 1e-8: the integrator's accuracy is 1e-9) and the end effector
+    on the base-frame path (1e-6 m; measured ~2e-8 m), while the base moves
+    centimetres and turns ~0.12 rad."""
+    result = Simulate(free_reference, "nominal")
+    dyn = free_reference.problem.dynamics
+    robot = free_reference.problem.robot
+    context = robot.plant.CreateDefaultContext()
+    arm_momentum = 0.0
+    for k in range(0, len(dyn.s), 50):
+        robot.plant.SetPositions(context, robot.FullPositions(dyn.kinematics.q[k]))
+        M = robot.plant.CalcMassMatrix(context)
+        base = robot.base_v_start + np.arange(6)
+        arm_momentum = max(arm_momentum, np.abs(
+            M[np.ix_(base, robot.arm_v_indices)] @ dyn.kinematics.dq[k]).max()
+            * free_reference.sdot[k])
+    print("free:", result.Summary())
+    assert np.abs(result.momentum).max() <= 1e-8 * arm_momentum
+    assert result.max_path_error_m <= 1e-6
+    assert result.max_base_rotation_rad > 0.05  # the base really moved
+    assert result.max_motor_demand_over_capability <= 1 + 1e-6
+    assert result.mode == "free"
+
+
+@pytest.mark.parametrize("task", ["reference.yaml", "line.yaml"])
+def test_free_is_faster_than_held(task):
+    """With the jets off and the base free only the motors bind, and the
+    plans are faster than the held ones (reference 0.918 s vs 2.486 s)."""
+    held = PlanPath(LoadTask(TASKS / task, 1000), "bdg")
+    free = PlanPath(LoadTask(TASKS / task, 1000, mode="free"), "bdg")
+    assert free.duration < held.duration
+    assert set(free.BindingLimits()) <= {"phi4", "phi5", "phi6"}
+    assert np.all(np.array(free.PeakJetForces()) == 0)
+
+
+def test_inertial_path_in_free_mode():
+    """A line fixed in space: the end effector follows it in Drake's
+    simulation (1e-4 m; measured ~1e-7 m) while the base turns; both planners
+    agree."""
+    problem = LoadTask(TASKS / "line_inertial.yaml", 1000)
+    plan = PlanPath(problem, "bdg")
+    convex = PlanPath(problem, "convex")
+    assert convex.duration == pytest.approx(plan.duration, rel=AGREE)
+    result = Simulate(plan, "nominal")
+    print("inertial:", result.Summary())
+    assert result.max_path_error_m <= 1e-4
+    assert result.max_base_rotation_rad > 0.01
+    # The base-frame image of the path is not the path: the frame matters.
+    assert problem.path.Project(result.p_BE)[1].max() > 1e-3
+
+
+def test_wheels_hold_attitude_and_stay_within_their_limits():
+    """HR16-class wheels: Drake's simulation with the wheels as bodies holds
+    the attitude (1e-5 rad; measured ~1e-9) and the base-frame path (1e-6 m)
+    with the wheels' torques and momenta within their limits; the simulated
+    momentum is the planned one; the total momentum stays zero."""
+    plan = PlanPath(LoadTask(TASKS / "reference_wheels.yaml", 1000), "bdg")
+    result = Simulate(plan, "nominal")
+    summary = plan.Summary()
+    print("wheels:", result.Summary(), summary["peak_wheel_torque_Nm"])
+    assert result.max_base_rotation_rad <= 1e-5
+    assert result.max_path_error_m <= 1e-6
+    assert np.all(np.abs(result.wheel_torque_Nm) <= result.wheel_max_torque_Nm + 1e-12)
+    assert np.all(result.max_wheel_momentum_Nms <= result.wheel_max_momentum_Nms)
+    np.testing.assert_allclose(result.max_wheel_momentum_Nms,
+                               summary["peak_wheel_momentum_Nms"], rtol=1e-3)
+    assert max(summary["peak_wheel_torque_Nm"]) == pytest.approx(0.2, rel=1e-9)
+    assert np.abs(result.momentum).max() <= 1e-9
+
+
+def test_wheel_momentum_capacity_binds_and_planners_agree():
+    """Small wheels (0.5 N m s): the momentum bound S' <= h_max / |h'| is
+    active on the plan, both planners honour it and agree within 0.2 %, and
+    the simulated wheels stay within their capacity."""
+    problem = LoadTask(TASKS / "reference_wheels_small.yaml", 1000)
+    bdg, convex = PlanPath(problem, "bdg"), PlanPath(problem, "convex")
+    assert convex.duration == pytest.approx(bdg.duration, rel=AGREE)
+    for plan in (bdg, convex):
+        assert "rw_z momentum" in plan.BindingLimits()
+        assert plan.SpeedUse().max() <= 1 + 1e-9
+    result = Simulate(bdg, "nominal")
+    assert np.all(result.max_wheel_momentum_Nms <= result.wheel_max_momentum_Nms * (1 + 1e-6))
+    assert result.max_base_rotation_rad <= 1e-5
+
+
+def test_joint_speed_limit_binds_and_planners_agree():
+    """The speed-limited arm (<velocity> 1 rad/s): phi4's speed bound binds
+    on the free reference task and both planners agree within 0.2 %; the
+    planned joint rates stay within 1 rad/s."""
+    problem = LoadTask(TASKS / "reference_speed_limited.yaml", 1000)
+    bdg, convex = PlanPath(problem, "bdg"), PlanPath(problem, "convex")
+    assert convex.duration == pytest.approx(bdg.duration, rel=AGREE)
+    assert "phi4 speed" in bdg.BindingLimits()
+    rates = np.abs(problem.dynamics.kinematics.dq * bdg.sdot[:, None])
+    assert rates.max() == pytest.approx(1.0, rel=1e-6)
+
+
+def _cli(*args):
+    out = subprocess.run([sys.executable, "-m", "spacebot", *args], capture_output=True,
+                         text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def test_cli_plan_simulate_compare_json():
+    plan = _cli("plan", str(TASKS / "reference_wheels.yaml"), "--json",
+                "--grid-points", "300")
+    assert plan["mode"] == "wheels" and len(plan["peak_wheel_momentum_Nms"]) == 3
+    free = _cli("plan", str(TASKS / "line.yaml"), "--mode", "free", "--json")
+    assert free["mode"] == "free" and free["total_impulse_Ns"] == 0.0
+    compare = _cli("compare", str(TASKS / "line.yaml"), "--modes", "held,free",
+                   "--json", "--grid-points", "300")
+    held, free = compare["results"]["held"], compare["results"]["free"]
+    assert free["time_s"] < held["time_s"]
+    assert free["total_impulse_Ns"] == 0 < held["total_impulse_Ns"]
+    assert free["max_base_rotation_rad"] > held["max_base_rotation_rad"]
