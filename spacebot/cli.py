@@ -139,6 +139,11 @@ def _size(args):
     )
 
     problems = [_load(args, task) for task in args.tasks]
+    for task, problem in zip(args.tasks, problems):
+        if problem.mode != "held":  # sizing trades jets against motors
+            raise ConfigError(
+                f"{os.fspath(task)}: size trades jet force against motor torque; in "
+                f"mode {problem.mode} the jets are off: size in mode held (--mode held)")
     tasks = MakeSizingTasks(problems, args.time)
     mass_model = load_mass_model(args.mass_model or DEFAULT_MASS_MODEL_URL)
     overrides = {key: value for key, value in (("jet_kg_per_N", args.jet_kg_per_N),
