@@ -34,7 +34,6 @@ from pydrake.systems.framework import DiagramBuilder
 
 from spacebot.errors import ConfigError
 from spacebot.jets import JetSet, MakeJetSet
-from spacebot.wheels import AddWheelBodies, MakeWheelSet, WheelSet
 from spacebot.schema import (
     DEFAULT_SYSTEM_URL,
     PACKAGE_XML,
@@ -42,6 +41,7 @@ from spacebot.schema import (
     load_system_config,
     resolve_url,
 )
+from spacebot.wheels import AddWheelBodies, MakeWheelSet, WheelSet
 
 _logger = logging.getLogger(__name__)
 

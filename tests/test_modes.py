@@ -163,7 +163,8 @@ def test_free_simulation_keeps_zero_momentum_and_follows_the_path(free_reference
         arm_momentum = max(arm_momentum, np.abs(
             M[np.ix_(base, robot.arm_v_indices)] @ dyn.kinematics.dq[k]).max()
             * free_reference.sdot[k])
-    print("free:", result.Summary())
+    print("free:", result.Summary(), "momentum / arm momentum",
+          np.abs(result.momentum).max() / arm_momentum)
     assert np.abs(result.momentum).max() <= 1e-8 * arm_momentum
     assert result.max_path_error_m <= 1e-6
     assert result.max_base_rotation_rad > 0.05  # the base really moved
@@ -228,7 +229,9 @@ def test_wheel_momentum_capacity_binds_and_planners_agree():
         assert "rw_z momentum" in plan.BindingLimits()
         assert plan.SpeedUse().max() <= 1 + 1e-9
     result = Simulate(bdg, "nominal")
-    assert np.all(result.max_wheel_momentum_Nms <= result.wheel_max_momentum_Nms * (1 + 1e-6))
+    print("small wheels:", bdg.duration, convex.duration, result.Summary())
+    capacity = result.wheel_max_momentum_Nms
+    assert np.all(result.max_wheel_momentum_Nms <= capacity * (1 + 1e-6))
     assert result.max_base_rotation_rad <= 1e-5
 
 
