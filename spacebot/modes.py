@@ -173,28 +173,27 @@ def BaseMotionAlongPath(s: np.ndarray, base_velocity: np.ndarray):
     """The base's pose along S from its velocity per unit S' (N, 6) [w; v_Bo]
     in B: R_WB (N, 3, 3) and p_WBo (N, 3) [m], starting at the identity.
 
-    On each interval the body rates are taken as the mean of its ends'
-    (second order in the grid spacing; the simulation measures the exact
-    motion).
+    The pose depends on the path only, not on its timing (zero momentum).
+    On each interval the body rates are the mean of its ends' (second order
+    in the grid spacing), the rotation exact for them.
     """
     from pydrake.common.eigen_geometry import AngleAxis
     from pydrake.math import RotationMatrix
+
+    def rotation(theta):
+        angle = np.linalg.norm(theta)
+        if angle == 0:
+            return np.eye(3)
+        return RotationMatrix(AngleAxis(angle, theta / angle)).matrix()
 
     N = len(s)
     R = np.empty((N, 3, 3))
     p = np.zeros((N, 3))
     R[0] = np.eye(3)
     for k in range(N - 1):
-        ds = s[k + 1] - s[k]
-        w = 0.5 * (base_velocity[k, :3] + base_velocity[k + 1, :3]) * ds
-        v = 0.5 * (base_velocity[k, 3:] + base_velocity[k + 1, 3:]) * ds
-        angle = np.linalg.norm(w)
-        step = (RotationMatrix(AngleAxis(angle, w / angle)).matrix() if angle > 0
-                else np.eye(3))
-        R_half = R[k] @ (RotationMatrix(AngleAxis(angle / 2, w / angle)).matrix()
-                         if angle > 0 else np.eye(3))
-        p[k + 1] = p[k] + R_half @ v
-        R[k + 1] = R[k] @ step
+        mean = 0.5 * (base_velocity[k] + base_velocity[k + 1]) * (s[k + 1] - s[k])
+        p[k + 1] = p[k] + R[k] @ rotation(0.5 * mean[:3]) @ mean[3:]
+        R[k + 1] = R[k] @ rotation(mean[:3])
     return R, p
 
 
@@ -202,7 +201,7 @@ def ModeSummary(plan) -> dict:
     """The mode's entries of a plan's summary: mode, and in wheels mode the
     peak torque [N m] and stored momentum [N m s] of every wheel."""
     dyn = plan.problem.dynamics
-    mode = getattr(dyn, "mode", HELD)
+    mode = dyn.mode
     out = {"mode": mode}
     if mode == WHEELS:
         out["peak_wheel_torque_Nm"] = PeakWheelTorques(plan).tolist()

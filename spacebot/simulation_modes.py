@@ -25,7 +25,7 @@ from spacebot.wheels import WHEEL
 
 def PlanMode(plan) -> str:
     """The mode a plan was made in."""
-    return getattr(plan.problem.dynamics, "mode", HELD)
+    return plan.problem.dynamics.mode
 
 
 def WheelFeedforwardTrajectory(plan, hold_s: float = 0.0) -> PiecewisePolynomial:

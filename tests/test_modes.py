@@ -13,8 +13,8 @@ import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
-from spacebot.model import MakeSpaceRobot
-from spacebot.modes import CalcModeForces
+from spacebot.model import MakeSpaceRobot, rotation_from_paper_angles
+from spacebot.modes import BaseMotionAlongPath, CalcModeForces
 from spacebot.paths import LinePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
 from spacebot.schema import MODELS_DIR, REFERENCE_TASK_URL
@@ -170,6 +170,27 @@ def test_free_simulation_keeps_zero_momentum_and_follows_the_path(free_reference
     assert result.max_base_rotation_rad > 0.05  # the base really moved
     assert result.max_motor_demand_over_capability <= 1 + 1e-6
     assert result.mode == "free"
+
+
+def test_free_base_motion_depends_on_the_path_only(free_reference):
+    """Zero momentum: the base's final pose after the free plan is the same
+    when the plan runs twice as slowly (Drake's simulation, both: measured
+    1.3e-12; 1e-10 allows the integrator's 1e-9 accuracy), and it is the pose
+    integrated along S from the base velocity per unit S' (the Generalized
+    Jacobian; second order on 1000 points: measured 5.5e-8 rad, 2e-8 m)."""
+    R, p = BaseMotionAlongPath(free_reference.s,
+                               free_reference.problem.dynamics.base_velocity)
+    ends = []
+    for plan in (free_reference, free_reference.WithTimeScale(2.0)):
+        result = Simulate(plan, "nominal")
+        end = np.searchsorted(result.t, plan.duration)
+        ends.append((rotation_from_paper_angles(result.base_angles[end]),
+                     result.base_position[end]))
+    for R_end, p_end in ends:
+        assert np.abs(R_end - R[-1]).max() <= 1e-6
+        # base_position is the centre of mass's: Bo = Bcm in this model.
+        assert np.abs(p_end - p[-1]).max() <= 1e-7
+    assert np.abs(ends[0][0] - ends[1][0]).max() <= 1e-10
 
 
 @pytest.mark.parametrize("task", ["reference.yaml", "line.yaml"])
