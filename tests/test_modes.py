@@ -119,23 +119,44 @@ def test_wheels_forces_reproduce_drakes_floating_dynamics(wheel_robot, seed):
     assert momentum <= 1e-9
 
 
-def test_wheel_momentum_is_minus_the_rest_angular_momentum(wheel_robot):
-    """h = -A^+ L: the wheels' stored momentum per unit S' against Drake's
+def _random_wheels(seed, count=4):
+    """The HR16 system with count wheels on seeded random axes."""
+    from spacebot.schema import ReactionWheelConfig, load_system_config
+
+    rng = np.random.default_rng(seed)
+    config = load_system_config(WHEELS_SYSTEM)
+    config.model = str(MODELS_DIR / "space_manipulator.sdf")
+    config.reaction_wheels = [
+        ReactionWheelConfig(name=f"rw{i}", axis_B=list(_unit(rng.normal(size=3))),
+                            max_torque_Nm=0.2, max_momentum_Nms=1.0)
+        for i in range(count)]
+    return MakeSpaceRobot(config)
+
+
+@pytest.mark.parametrize("which", ["HR16 x3", "random x4"])
+def test_wheel_momentum_is_minus_the_rest_angular_momentum(wheel_robot, which):
+    """A h = -L: the wheels' stored momentum per unit S' against Drake's
     spatial momentum of the base and arm (about the origin; the linear
-    momentum is zero, so any point gives the same), at seeded random
-    points of a line (rounding, 1e-12)."""
-    problem = MakePathProblem(wheel_robot, LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8]),
+    momentum is zero, so any point gives the same), at points of a line,
+    for the shipped wheels and four on seeded random axes (the minimum-norm
+    h = -A^+ L; rounding, 1e-12).  The wheel torques' rows give the moment
+    the base needs: -A tau = M."""
+    robot = wheel_robot if which == "HR16 x3" else _random_wheels(7)
+    problem = MakePathProblem(robot, LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8]),
                               40, mode="wheels")
     dyn = problem.dynamics
-    plant = wheel_robot.plant
+    tau = dyn.forces_b @ dyn.force_rows.G[:robot.wheels.num_wheels].T
+    np.testing.assert_allclose(-robot.wheels.axes_B @ tau.T, dyn.forces_b[:, :3].T,
+                               atol=1e-12)
+    plant = robot.plant
     context = plant.CreateDefaultContext()
-    A = wheel_robot.wheels.axes_B
+    A = robot.wheels.axes_B
     for k in (0, 7, 23, 39):
         v = np.zeros(plant.num_velocities())
-        v[wheel_robot.arm_v_indices] = dyn.kinematics.dq[k]
-        v[wheel_robot.base_v_start:wheel_robot.base_v_start + 6] = dyn.base_velocity[k]
+        v[robot.arm_v_indices] = dyn.kinematics.dq[k]
+        v[robot.base_v_start:robot.base_v_start + 6] = dyn.base_velocity[k]
         plant.SetPositionsAndVelocities(context, np.concatenate(
-            [wheel_robot.FullPositions(dyn.kinematics.q[k]), v]))
+            [robot.FullPositions(dyn.kinematics.q[k]), v]))
         L = plant.CalcSpatialMomentumInWorldAboutPoint(context, np.zeros(3)).rotational()
         np.testing.assert_allclose(A @ dyn.wheel_momentum_per_speed[k], -L, atol=1e-12)
 
@@ -268,6 +289,23 @@ def test_joint_speed_limit_binds_and_planners_agree():
     assert rates.max() == pytest.approx(1.0, rel=1e-6)
 
 
+@pytest.mark.parametrize("seed", [11, 12])
+def test_free_mode_on_seeded_random_lines(seed):
+    """Random lines in reach: both planners agree (0.5 %, as the held
+    campaign asks) and Drake's simulation keeps the end effector on the path
+    (1e-6 m) with zero total momentum, the jets off."""
+    rng = np.random.default_rng(seed)
+    start = np.array([2.2, 0.0, -0.5]) + rng.uniform(-0.3, 0.3, 3)
+    end = start + rng.uniform(-0.5, 0.5, 3)
+    problem = MakePathProblem(MakeSpaceRobot(), LinePath(start, end), 400, mode="free")
+    bdg, convex = PlanPath(problem, "bdg"), PlanPath(problem, "convex")
+    assert convex.duration == pytest.approx(bdg.duration, rel=5e-3)
+    result = Simulate(bdg, "nominal")
+    assert result.max_path_error_m <= 1e-6
+    assert np.abs(result.momentum).max() <= 1e-7
+    assert result.max_jet_demand_over_capability == 0
+
+
 def _cli(*args):
     out = subprocess.run([sys.executable, "-m", "spacebot", *args], capture_output=True,
                          text=True, check=True)
@@ -286,3 +324,7 @@ def test_cli_plan_simulate_compare_json():
     assert free["time_s"] < held["time_s"]
     assert free["total_impulse_Ns"] == 0 < held["total_impulse_Ns"]
     assert free["max_base_rotation_rad"] > held["max_base_rotation_rad"]
+    sim = _cli("simulate", str(TASKS / "reference_wheels_small.yaml"), "--json",
+               "--grid-points", "300")
+    assert sim["mode"] == "wheels"
+    assert max(sim["max_wheel_momentum_Nms"]) <= 0.5 * (1 + 1e-6)
