@@ -86,6 +86,13 @@ def _plan(args):
     ]
     if summary["failed_jets"]:
         lines.append(f"  failed jets: {', '.join(summary['failed_jets'])}")
+    if summary["mode"] != "held":
+        lines.append(f"  mode: {summary['mode']} (jets off)")
+    if "peak_wheel_torque_Nm" in summary:
+        lines.append("  peak wheel torques [N m]: " + ", ".join(
+            f"{v:.4g}" for v in summary["peak_wheel_torque_Nm"]))
+        lines.append("  peak wheel momenta [N m s]: " + ", ".join(
+            f"{v:.4g}" for v in summary["peak_wheel_momentum_Nms"]))
     return "\n".join(lines)
 
 

@@ -52,11 +52,20 @@ def WheelFeedforwardTrajectory(plan, hold_s: float = 0.0) -> PiecewisePolynomial
     return traj
 
 
+# How far above its rated capacity a wheel's speed stop sits (relative).  A
+# plan keeps the momentum within the capacity at the grid points; between
+# them the cubic feedforward can pass it by O(dt^4) (~1e-6 relative on the
+# shipped tasks), which a stop exactly at the capacity would turn into
+# chattering (the simulator then crawls); 1e-4 lets that rounding through
+# and still stops a wheel that is really driven past its capacity.
+WHEEL_STOP_MARGIN = 1e-4
+
+
 class WheelDrive(LeafSystem):
     """The wheels' motors: commanded torques (nw) [N m] clipped to
-    +-max_torque_Nm, and zero where a wheel at its momentum capacity would
-    spin up further.  Inputs ``command`` (nw) and ``state`` (plant state);
-    output ``torque`` (nw)."""
+    +-max_torque_Nm, and zero where a wheel at its momentum capacity (plus
+    `WHEEL_STOP_MARGIN`) would spin up further.  Inputs ``command`` (nw)
+    and ``state`` (plant state); output ``torque`` (nw)."""
 
     def __init__(self, robot):
         super().__init__()
@@ -74,7 +83,8 @@ class WheelDrive(LeafSystem):
     def _calc(self, context, output):
         tau = np.clip(self._command.Eval(context), -self._tau, self._tau)
         h = self._J * self._state.Eval(context)[self._v_at]
-        full = (np.abs(h) >= self._h_max) & (np.sign(tau) == np.sign(h))
+        full = ((np.abs(h) >= self._h_max * (1.0 + WHEEL_STOP_MARGIN))
+                & (np.sign(tau) == np.sign(h)))
         output.SetFromVector(np.where(full, 0.0, tau))
 
 

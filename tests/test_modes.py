@@ -262,8 +262,9 @@ def test_wheels_hold_attitude_and_stay_within_their_limits():
 
 def test_wheel_momentum_capacity_binds_and_planners_agree():
     """Small wheels (0.5 N m s): the momentum bound S' <= h_max / |h'| is
-    active on the plan, both planners honour it and agree within 0.2 %, and
-    the simulated wheels stay within their capacity."""
+    active on the plan, both planners honour it and agree within 0.2 %
+    (measured 2.2e-6), and the simulated wheels stay within their capacity
+    and hold the attitude."""
     problem = LoadTask(TASKS / "reference_wheels_small.yaml", 1000)
     bdg, convex = PlanPath(problem, "bdg"), PlanPath(problem, "convex")
     assert convex.duration == pytest.approx(bdg.duration, rel=AGREE)
@@ -272,9 +273,11 @@ def test_wheel_momentum_capacity_binds_and_planners_agree():
         assert plan.SpeedUse().max() <= 1 + 1e-9
     result = Simulate(bdg, "nominal")
     print("small wheels:", bdg.duration, convex.duration, result.Summary())
+    # The bound holds at the grid points; between them S' and h'(S) vary
+    # and the momentum can pass the capacity by O(ds^2): measured 3.6e-6.
     capacity = result.wheel_max_momentum_Nms
-    assert np.all(result.max_wheel_momentum_Nms <= capacity * (1 + 1e-6))
-    assert result.max_base_rotation_rad <= 1e-5
+    assert np.all(result.max_wheel_momentum_Nms <= capacity * (1 + 1e-5))
+    assert result.max_base_rotation_rad <= 1e-5  # measured 1.6e-9
 
 
 def test_joint_speed_limit_binds_and_planners_agree():
@@ -327,4 +330,5 @@ def test_cli_plan_simulate_compare_json():
     sim = _cli("simulate", str(TASKS / "reference_wheels_small.yaml"), "--json",
                "--grid-points", "300")
     assert sim["mode"] == "wheels"
-    assert max(sim["max_wheel_momentum_Nms"]) <= 0.5 * (1 + 1e-6)
+    # 300 points: passes the capacity by 4e-5 between grid points (O(ds^2)).
+    assert max(sim["max_wheel_momentum_Nms"]) <= 0.5 * (1 + 1e-4)
