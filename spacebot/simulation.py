@@ -71,6 +71,7 @@ from spacebot.simulation_jets import (
 )
 from spacebot.simulation_modes import (
     AddWheelDrive,
+    CheckModeOptions,
     InitialVelocities,
     ModeResult,
     PlanMode,
@@ -354,6 +355,7 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     options.check()
     if plan.problem is None:
         raise ConfigError("the plan has no problem attached; load it with its task")
+    CheckModeOptions(plan, options)  # jets-off modes: no jet feedback
     planning_robot = plan.problem.robot
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(time_step=0.0))

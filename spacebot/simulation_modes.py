@@ -19,6 +19,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from spacebot.errors import ConfigError
 from spacebot.modes import HELD, WHEELS
 from spacebot.wheels import WHEEL
 
@@ -26,6 +27,16 @@ from spacebot.wheels import WHEEL
 def PlanMode(plan) -> str:
     """The mode a plan was made in."""
     return plan.problem.dynamics.mode
+
+
+def CheckModeOptions(plan, options) -> None:
+    """Refuses (ConfigError) jet feedback (attitude_control, as in variant
+    model-error) for a plan made with the jets off."""
+    mode = PlanMode(plan)
+    if mode != HELD and options.attitude_control:
+        raise ConfigError(
+            f"the plan is for mode {mode}, with the jets off; attitude control "
+            "through the jets (variant model-error) needs mode held")
 
 
 def WheelFeedforwardTrajectory(plan, hold_s: float = 0.0) -> PiecewisePolynomial:
