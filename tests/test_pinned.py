@@ -8,6 +8,11 @@ product (G F instead of pinv(A) wrench).  Holding the limits inside every
 interval as well (the default since) may only lengthen a time by what the
 bulge between grid points costs: measured at most 4e-8 relative on these
 tasks at N = 1000 (the convex solver's own tolerance is 1e-6).
+
+The convex planner's default program became the linear program: its pinned
+times ("convex") were re-recorded then, 7.3e-8 (reference) and 2.7e-7 (line)
+shorter than the cone program's, which stay pinned as "convex-socp"; the
+linear program's are within 1e-9 of the switching points' (checked below).
 """
 
 import json
@@ -18,7 +23,7 @@ import pytest
 
 from spacebot import sizing
 from spacebot.check import CheckMotion
-from spacebot.planning import LoadTask, PlanPath
+from spacebot.planning import LoadTask, PlanConvex, PlanPath
 from spacebot.schema import REFERENCE_TASK_URL
 
 PINNED = json.loads(
@@ -39,13 +44,24 @@ def problems(robot):
 
 
 @pytest.mark.parametrize("name", TASKS)
-@pytest.mark.parametrize("method", ["bdg", "convex", "conventional"])
+@pytest.mark.parametrize("method", ["bdg", "convex", "convex-socp", "conventional"])
 def test_grid_times_and_peaks_are_unchanged(problems, name, method):
-    options = {} if method == "conventional" else {"hold_inside_intervals": False}
-    plan = PlanPath(problems[name], method, **options)
+    if method == "convex-socp":  # the cone program, no longer the default
+        plan = PlanConvex(problems[name], hold_inside_intervals=False, program="socp")
+    else:
+        options = {} if method == "conventional" else {"hold_inside_intervals": False}
+        plan = PlanPath(problems[name], method, **options)
     assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=SAME)
     np.testing.assert_allclose(plan.PeakTstar(), PINNED[f"{name}/{method}/peak"],
                                rtol=SAME)
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_the_convex_default_agrees_with_the_switching_points(name):
+    # Two algorithms on one discrete model: the linear program's time is the
+    # switching points' to its solver tolerance (1e-10 set in LP_OPTIONS).
+    assert PINNED[f"{name}/convex/time_s"] == pytest.approx(
+        PINNED[f"{name}/bdg/time_s"], rel=1e-9)
 
 
 @pytest.mark.parametrize("name", TASKS)

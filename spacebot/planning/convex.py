@@ -235,12 +235,13 @@ its certificate of optimality (an answer it cannot certify is returned
 flagged `possibly_suboptimal`); "auto" the linear program, replaced by the
 cone program on the same rows where it cannot be certified."""
 
-DEFAULT_PROGRAM = "socp"
-"""The program `PlanConvex` solves unless told: the cone program, whose times
-are pinned to 1e-12 (tests/test_pinned.py).  "auto" is about 13 times faster
-at N = 1000 and nearer the optimum (the cone program's tolerance leaves its
-time 7e-8 long on the reference task, 2.7e-7 on the line, up to 1.4e-5 on
-seeded random tasks); making it the default moves those two pinned times."""
+DEFAULT_PROGRAM = "auto"
+"""The program `PlanConvex` solves unless told: the linear program, certified
+or replaced by the cone program.  It is about 13 times faster than the cone
+program at N = 1000 and nearer the optimum: the cone program's interior-point
+tolerance leaves its time 7e-8 long on the reference task, 2.7e-7 on the
+line, up to 1.4e-5 on seeded random tasks, where the linear program's is
+within 1e-10 of the switching points' (both pinned in tests/test_pinned.py)."""
 
 LP_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
               "static_regularization_constant": 1e-12}
