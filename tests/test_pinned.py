@@ -36,6 +36,15 @@ SAME = 1e-12
 # The convex planner's interior-point tolerance (its times differ from the
 # switching points' by ~1e-7 already).
 HELD = 1e-6
+# What an interior-point solution holds to: the cone programs (the "socp"
+# planner, the lightest design's motor limit) move by up to 5e-8 (plan time)
+# and 1.4e-6 (sizing) when their inputs change by rounding alone (measured
+# when m* began to come from the mass matrix instead of a second inverse
+# dynamics: 1e-16 changes).
+CONE = 2e-6
+# The convex planner's linear program solves to 1e-10 (LP_OPTIONS): rounding
+# changes of its inputs move its peaks by ~1e-12 (measured 1.4e-12).
+LINEAR = 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -51,9 +60,10 @@ def test_grid_times_and_peaks_are_unchanged(problems, name, method):
     else:
         options = {} if method == "conventional" else {"hold_inside_intervals": False}
         plan = PlanPath(problems[name], method, **options)
-    assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=SAME)
+    rel = {"convex-socp": CONE, "convex": LINEAR}.get(method, SAME)
+    assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=rel)
     np.testing.assert_allclose(plan.PeakTstar(), PINNED[f"{name}/{method}/peak"],
-                               rtol=SAME)
+                               rtol=rel)
 
 
 @pytest.mark.parametrize("name", TASKS)
@@ -90,17 +100,33 @@ def test_check_results_are_unchanged(problems, name):
 
 
 def test_sizing_numbers_are_unchanged(problems):
+    # Recorded when sizing became a root search on the switching points
+    # (exact to 1e-12; the cone program's answers had been up to 2.4e-5 above
+    # the smallest limit, test_sizing_is_the_exact_smallest_limit below).  The
+    # lightest design's motor limit is the cone program's (CONE), and the jet
+    # limit and times at it follow it.
     tasks = sizing.MakeSizingTasks([problems["reference"], problems["line"]], [3.0, 3.0])
     report = sizing.SizeTasks(tasks).Summary()
     pinned = PINNED["size"]
-    rel = SAME
-    assert report["min_jet_force_N"] == pytest.approx(pinned["min_jet_force_N"], rel=rel)
+    assert report["min_jet_force_N"] == pytest.approx(pinned["min_jet_force_N"], rel=SAME)
     assert report["min_motor_torque_Nm"] == pytest.approx(
-        pinned["min_motor_torque_Nm"], rel=rel)
+        pinned["min_motor_torque_Nm"], rel=SAME)
     assert report["lightest"]["jet_force_N"] == pytest.approx(
-        pinned["lightest_jet_force_N"], rel=rel)
+        pinned["lightest_jet_force_N"], rel=CONE)
     assert report["lightest"]["motor_torque_Nm"] == pytest.approx(
-        pinned["lightest_motor_torque_Nm"], rel=rel)
+        pinned["lightest_motor_torque_Nm"], rel=CONE)
     for task in report["tasks"]:
         for key, value in pinned["tasks"][task["task"]].items():
+            rel = CONE if key == "time_at_lightest_s" else SAME
             assert task[key] == pytest.approx(value, rel=rel), (task["task"], key)
+
+
+@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("kind", [sizing.JET, sizing.MOTOR])
+def test_sizing_is_the_exact_smallest_limit(problems, name, kind):
+    # Independent of how it was found: with the pinned smallest limit the
+    # switching points meet the required time; 1e-9 below it they miss it.
+    required = PINNED["size"]["tasks"][name]["required_time_s"]
+    value = PINNED["size"]["tasks"][name][f"min_{kind}"]
+    assert sizing.MinimumTime(problems[name], **{kind: value}) <= required
+    assert sizing.MinimumTime(problems[name], **{kind: value * (1 - 1e-9)}) > required

@@ -20,7 +20,7 @@ them elsewhere.
 """
 
 from spacebot.sizing.limits import (
-    BISECTION_RTOL,
+    ROOT_RTOL,
     JET,
     KINDS,
     MOTOR,
@@ -47,7 +47,7 @@ from spacebot.sizing.sweeps import (
 
 __all__ = [
     "ActuatorMass",
-    "BISECTION_RTOL",
+    "ROOT_RTOL",
     "CalcDesignChart",
     "CalcFrontier",
     "ChartGrid",

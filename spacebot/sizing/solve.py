@@ -1,13 +1,15 @@
-"""The smallest limit of one kind: a cone program, or a bisection.
+"""The smallest limit of one kind: a cone program, or a root search.
 
 Where the limits depend on position only the feasible set of (F, tau) for a
 required time is convex: the limits enter the time-optimal program
 (`spacebot.planning.convex`) linearly, so F, tau become decision variables of
 the same second-order cone program and the smallest F is one SOCP per task
-(method "convex"), polished up onto the switching-point planner.  With
-torque-speed lines (limits that depend on S') the program is not convex, and
-sizing is a monotone bisection on the switching-point planner ("bisection"):
-the minimum time never increases when a limit grows.
+(method "convex"), then polished onto the switching-point planner: the root
+of its minimum time against the limit, bracketed next to the cone program's
+value.  With torque-speed lines (limits that depend on S') the program is not
+convex, and sizing is a root search on the switching-point planner alone
+("bisection"): the minimum time never increases when a limit grows.  Both
+give the smallest limit to `ROOT_RTOL` (1e-12) relative.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.optimize import brentq
 from pydrake.solvers import MathematicalProgram
 
 from spacebot.errors import ConfigError, InfeasibleError
@@ -32,7 +35,7 @@ from spacebot.planning.convex import (
     row_scale,
 )
 from spacebot.sizing.limits import (
-    BISECTION_RTOL,
+    ROOT_RTOL,
     JET,
     KINDS,
     MOTOR,
@@ -120,41 +123,90 @@ def SolveSizing(tasks: Sequence[SizingTask], weights: dict, fixed: dict,
     return {k: float(result.GetSolution(v)) for k, v in variables.items()}
 
 
-def _meets(task: SizingTask, limits: dict) -> bool:
-    return MinimumTime(task.problem, **limits) <= task.required_time_s
+class _TimeOf:
+    """The task's minimum time [s] as a function of one kind's limit (the
+    others as fixed), remembered: a root search asks for few values twice."""
+
+    def __init__(self, task: SizingTask, kind: str, fixed: dict):
+        self.task, self.kind, self.fixed = task, kind, fixed
+        self.values: dict[float, float] = {}
+
+    def __call__(self, limit: float) -> float:
+        if limit not in self.values:
+            self.values[limit] = MinimumTime(self.task.problem,
+                                             **{**self.fixed, self.kind: limit})
+        return self.values[limit]
+
+    def Meets(self, limit: float) -> bool:
+        return self(limit) <= self.task.required_time_s
 
 
-def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict) -> float:
-    """The solver's value of the task's `kind` limit (others as fixed) raised,
-    if needed, by the least relative step (1e-9, doubling to 1e-3) with which
-    the switching-point planner meets the required time: the cone program's
-    tolerance (~1e-8) can leave it a hair short.  Near the floor time the
-    minimum time is so flat in the limit that 1e-7 of time is a large step in
-    the limit; there the bisection on the switching-point planner decides."""
-    step = 1e-9
-    candidate = value
-    while not _meets(task, {**fixed, kind: candidate}):
-        if step > 1e-3:
-            _logger.info("sizing %r: the cone program's %s = %.6g misses the time on "
-                         "the switching-point planner; bisecting", task.name, kind, value)
-            return BisectTask(task, kind, fixed)
-        candidate = value * (1 + step)
-        step *= 2
-    return candidate
+def _smallest_in(time: _TimeOf, lo: float, hi: float, rtol: float) -> float:
+    """The smallest limit in (lo, hi] with which the task meets its time, to
+    rtol relative, given that lo misses it and hi meets it.
+
+    The minimum time falls monotonically and continuously as the limit grows
+    (it is infinite where the limit cannot hold the arm up on the path), so
+    the crossing is bracketed: bisection (geometric) until the time at lo is
+    finite, then Brent's method (scipy's brentq) on time - required, and the
+    answer is moved to the side that meets the time.  Written here because
+    the answer must meet the time, not only lie near the root.
+    """
+    required = time.task.required_time_s
+    while hi - lo > rtol * hi and not math.isfinite(time(lo)):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (lo, mid) if time.Meets(mid) else (mid, hi)
+    if hi - lo <= rtol * hi or time(hi) == required:
+        return hi
+    root = brentq(lambda limit: time(limit) - required, lo, hi,
+                  xtol=1e-300, rtol=rtol / 4)
+    for candidate in (root, root * (1 + rtol / 4), root * (1 + rtol / 2)):
+        if candidate < hi and time.Meets(candidate):
+            return candidate
+    return hi
+
+
+def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict,
+             rtol: float = ROOT_RTOL) -> float:
+    """The smallest `kind` limit (others as fixed) with which the
+    switching-point planner meets the task's time, found near the cone
+    program's value: bracketed by relative steps of 1e-6 (quadrupling) on
+    either side, then `_smallest_in` to rtol.  The cone program's own
+    tolerance leaves its value up to ~1e-6 off the switching points' answer
+    (either way); near the floor time, where the time is flat in the limit,
+    the bracket grows until it holds the crossing."""
+    if not (math.isfinite(value) and value > 0):
+        return BisectTask(task, kind, fixed, rtol)
+    time = _TimeOf(task, kind, fixed)
+    hi, step = value, 1e-6
+    while not time.Meets(hi):
+        if step > 1:  # far from the cone program's value: search afresh
+            return BisectTask(task, kind, fixed, rtol)
+        hi, step = value * (1 + step), step * 4
+    floor = ReferenceLimit(task.problem, kind) / _MAX_GROWTH
+    lo, step = hi * (1 - 1e-6), 1e-6
+    while time.Meets(lo):
+        if lo < floor:
+            return lo
+        step = min(step * 4, 0.5)
+        hi, lo = lo, lo * (1 - step)
+    return _smallest_in(time, lo, hi, rtol)
 
 
 # --------------------------------------------------------------------------
-# Bisection on the switching-point planner
+# Root search on the switching-point planner alone
 
 
 def BisectTask(task: SizingTask, kind: str, fixed: dict,
-               rtol: float = BISECTION_RTOL) -> float:
+               rtol: float = ROOT_RTOL) -> float:
     """The smallest `kind` limit with which the task meets its time, the
-    others as fixed, by bisection on the (monotone) minimum time to a
-    relative bracket rtol."""
+    others as fixed, on the (monotone) minimum time alone: a bracket by
+    doubling and halving from the task's own limit, then `_smallest_in` to
+    rtol relative."""
+    time = _TimeOf(task, kind, fixed)
     ref = ReferenceLimit(task.problem, kind)
     hi = ref
-    while not _meets(task, {**fixed, kind: hi}):
+    while not time.Meets(hi):
         hi *= 2.0
         if hi > _MAX_GROWTH * ref:
             raise InfeasibleError(
@@ -162,18 +214,11 @@ def BisectTask(task: SizingTask, kind: str, fixed: dict,
                 f"{task.required_time_s:.6g} s"
             )
     lo = hi / 2.0
-    while _meets(task, {**fixed, kind: lo}):
+    while time.Meets(lo):
         hi, lo = lo, lo / 2.0
         if lo < ref / _MAX_GROWTH:
             return hi
-    while hi - lo > rtol * hi:
-        mid = math.sqrt(lo * hi)
-        if _meets(task, {**fixed, kind: mid}):
-            hi = mid
-        else:
-            lo = mid
-    return hi
-
+    return _smallest_in(time, lo, hi, rtol)
 
 
 @dataclasses.dataclass

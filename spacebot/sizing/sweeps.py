@@ -132,7 +132,7 @@ def LightestDesign(
     tasks = TaskList(tasks)
     mass_model = load_mass_model() if mass_model is None else mass_model
     check_mass_model(mass_model)
-    chosen = ChooseMethod(tasks, method)
+    chosen = ChooseMethod(tasks, method, auto="convex")
     nj, na = CountActuators(tasks)
     frontier = None
     if chosen == "convex":
