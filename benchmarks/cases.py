@@ -33,6 +33,15 @@ class Targets:
     # "auto") by N [s], and its largest relative difference from BDG's time.
     convex_lp_budget_s: tuple[tuple[int, float], ...] = ((1000, 0.060), (10000, 1.0))
     convex_lp_agreement: float = 1e-6
+    # Smallest speed-up over toppra end to end (same problem), at these N.
+    toppra_speedup: float = 3.0
+    toppra_speedup_sizes: tuple[int, ...] = (1000, 10000)
+    # Smallest real-time factors of the simulation by variant, at the default
+    # accuracy, of the integration and of the whole Simulate call.
+    variant_real_time_factor: tuple[tuple[str, float], ...] = (
+        ("nominal", 20.0), ("model-error", 15.0))
+    # Budget of `size` on the two shipped tasks (problems + SizeTasks) [s].
+    sizing_budget_s: float = 2.0
 
 
 @dataclasses.dataclass(frozen=True)

@@ -70,6 +70,17 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 f"{row['toppra_interpolation_time_s']:.6f} s ({rel:+.1e})",
                 abs(rel) <= targets.optimal_time_agreement,
             ))
+    for n in targets.toppra_speedup_sizes:
+        row = e2e.get(n)
+        if row is None or "speedup_vs_toppra" not in row:
+            continue
+        out.append(Target(
+            f"end to end >= {targets.toppra_speedup:g}x faster than toppra (N = {n})",
+            f"{row['speedup_vs_toppra']:.2f}x ({1e3 * row['spacebot_s']:.1f} vs "
+            f"{1e3 * row['toppra_interpolation_s']:.1f} ms wall; "
+            f"{row['speedup_vs_toppra_cpu']:.2f}x in CPU time)",
+            row["speedup_vs_toppra"] >= targets.toppra_speedup,
+        ))
     sizes = sorted(n for n in e2e if n >= 1000)
     if len(sizes) >= 2:
         slope = log_log_slope(np.array(sizes, dtype=float),
@@ -109,6 +120,25 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 row["real_time_factor"] >= targets.real_time_factor
                 and row["meets_bounds"],
             ))
+    wanted = dict(targets.variant_real_time_factor)
+    for row in results["simulation"]:
+        if row["variant"] in wanted and row["accuracy"] == default:
+            factor = wanted[row["variant"]]
+            out.append(Target(
+                f"{row['variant']} simulation >= {factor:g}x real time (integration; "
+                "whole Simulate call beside it)",
+                f"{row['real_time_factor']:.1f}x (integration), "
+                f"{row['real_time_factor_whole_call']:.1f}x (whole call)",
+                row["real_time_factor"] >= factor,
+            ))
+    for row in results.get("sizing", []):
+        out.append(Target(
+            f"size on the two shipped tasks <= {targets.sizing_budget_s:g} s "
+            "(N = 1000: problems + SizeTasks)",
+            f"{row['total_s']:.2f} s wall (problems {row['problems_s']:.2f}, "
+            f"SizeTasks {row['size_s']:.2f})",
+            row["total_s"] <= targets.sizing_budget_s,
+        ))
     thrusters = results.get("thrusters", [])
     if len(thrusters) >= 2:
         row = thrusters[-1]
@@ -393,6 +423,24 @@ class Section:
     after: Callable[[dict], list[str]] = lambda results: []
 
 
+SIZING_COLUMNS = [
+    Value("tasks", "tasks"),
+    Value("N", "N"),
+    Ms("problems [ms]", "problems_s"),
+    WallCpu("SizeTasks", "size"),
+    Ms("total [ms]", "total_s"),
+    Value("smallest jet [N]", "min_jet_force_N", ".9g"),
+    Value("smallest motor [N m]", "min_motor_torque_Nm", ".9g"),
+    Value("lightest jet [N]", "lightest_jet_force_N", ".9g"),
+    Value("lightest motor [N m]", "lightest_motor_torque_Nm", ".9g"),
+]
+
+SIZING_INTRO = (
+    "`spacebot size reference.yaml line.yaml --time 3` without the interpreter's "
+    "start-up: both path problems at N = 1000, then `SizeTasks` (the smallest jet "
+    "limit, the smallest motor limit, each a root search on the switching points "
+    "to 1e-12, and the lightest design, one cone program polished the same way).")
+
 SECTIONS = [
     Section("Targets", "targets", TARGET_COLUMNS, after=_where_the_time_goes),
     Section("End to end: path dynamics + planning, against toppra", "end_to_end",
@@ -403,6 +451,8 @@ SECTIONS = [
             DRAKE_TOPPRA_COLUMNS, DRAKE_TOPPRA_INTRO),
     Section("Simulation (reference task, N = 1000 plan)", "simulation",
             SIMULATION_COLUMNS, SIMULATION_INTRO),
+    Section("Sizing (the two shipped tasks, 3 s each)", "sizing", SIZING_COLUMNS,
+            SIZING_INTRO),
     Section("Reaction control systems: six jets and sixteen", "thrusters",
             THRUSTER_COLUMNS, THRUSTER_INTRO),
 ]

@@ -17,7 +17,8 @@ repeats, after one untimed warm-up call):
   torque limits, joint-space path);
 * the nominal simulation's real-time factor, with the verification bounds;
 * the reference task on the paper's six jets and on the 16-jet one-way
-  layout: end to end by both planners, facet rows, allocation, propellant.
+  layout: end to end by both planners, facet rows, allocation, propellant;
+* `size` on the two shipped tasks (problems + `SizeTasks`).
 
 Writes ``results.md`` (tables, `benchmarks.report`) and ``results.json`` (every
 number) into the output folder, atomically, with the machine they were
@@ -44,10 +45,12 @@ from pathlib import Path
 from benchmarks import peers
 from benchmarks.cases import JointCase, SimulationBounds, Suite, TaskCase
 from benchmarks.report import CheckTargets, Markdown
+from spacebot import sizing
 from spacebot.dynamics import CalcPathDynamics, uniform_grid
 from spacebot.io import atomic_write_text
 from spacebot.kinematics import SolvePathKinematics
-from spacebot.planning import PlanBdg, PlanConvex
+from spacebot.model import MakeSpaceRobot
+from spacebot.planning import LoadTask, PlanBdg, PlanConvex
 from spacebot.simulation import Simulate, VariantOptions
 
 _logger = logging.getLogger("benchmarks")
@@ -318,6 +321,33 @@ def BenchSimulation(task: TaskCase, suite: Suite,
     return rows
 
 
+SIZING_TASKS = ("package://spacebot/tasks/reference.yaml",
+                "package://spacebot/tasks/line.yaml")
+
+
+def BenchSizing(suite: Suite, num_points: int = 1000,
+                required_time_s: float = 3.0) -> list[dict]:
+    """`size` on the two shipped tasks (SIZING_TASKS, required_time_s each):
+    both path problems, then `SizeTasks`, timed apart."""
+    robot = MakeSpaceRobot()
+    problems = lambda: [LoadTask(url, num_points, robot) for url in SIZING_TASKS]  # noqa: E731
+    t_problems, _, built = timed(problems, max(1, suite.repeats // 2))
+    tasks = sizing.MakeSizingTasks(built, [required_time_s] * len(built))
+    t_size, _, report = timed(lambda: sizing.SizeTasks(tasks),
+                              max(1, min(3, suite.repeats)))
+    summary = report.Summary()
+    row = {"tasks": " + ".join(url.rsplit("/", 1)[-1] for url in SIZING_TASKS),
+           "N": num_points, **timing_row("problems", t_problems),
+           **timing_row("size", t_size),
+           "total_s": float(t_problems) + float(t_size),
+           "min_jet_force_N": summary["min_jet_force_N"],
+           "min_motor_torque_Nm": summary["min_motor_torque_Nm"],
+           "lightest_jet_force_N": summary["lightest"]["jet_force_N"],
+           "lightest_motor_torque_Nm": summary["lightest"]["motor_torque_Nm"]}
+    _logger.info("sizing: %.3f s", row["total_s"])
+    return [row]
+
+
 THRUSTER_LAYOUTS = (("paper, 6 two-way", "package://spacebot/tasks/reference.yaml"),
                     ("RCS-16, one-way", "package://spacebot/tasks/reference_rcs16.yaml"))
 
@@ -373,6 +403,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
     results["drake_toppra"] = BenchDrakeToppra(task, case, suite)
     results["simulation"] = BenchSimulation(task, suite)
     results["thrusters"] = BenchThrusters(suite, 300 if suite.quick else 1000)
+    results["sizing"] = BenchSizing(suite, 300 if suite.quick else 1000)
     results["machine"]["load_average_at_end"] = list(os.getloadavg())
     results["benchmark_wall_s"] = time.perf_counter() - started
     results["targets"] = [dataclasses.asdict(t) for t in CheckTargets(results)]

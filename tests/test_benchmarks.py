@@ -20,7 +20,7 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
     table = (tmp_path / "results.md").read_text()
     for heading in ("## Targets", "## End to end", "## Path dynamics against N",
                     "## Planning against N", "## Drake's Toppra", "## Simulation",
-                    "## Reaction control systems"):
+                    "## Reaction control systems", "## Sizing"):
         assert heading in table
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["machine"]["cpu"] and data["machine"]["versions"]["drake"]
@@ -30,6 +30,11 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
         assert abs(row["convex_vs_bdg"]) <= 1e-5
     layouts = {row["jets"]: row for row in data["thrusters"]}
     assert set(layouts) == {6, 16} and abs(layouts[16]["convex_vs_bdg"]) <= 2e-3
+    # Sizing at N = 300: the smallest limits lie below the lightest design's
+    # (the lightest pair trades one against the other).
+    size = data["sizing"][0]
+    assert 0 < size["min_jet_force_N"] <= size["lightest_jet_force_N"]
+    assert 0 < size["min_motor_torque_Nm"] <= size["lightest_motor_torque_Nm"]
     nominal = [r for r in data["simulation"] if r["variant"] == "nominal"]
     assert nominal and all(r["meets_bounds"] for r in nominal)
     if data["machine"]["versions"]["toppra"]:

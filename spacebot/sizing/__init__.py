@@ -20,10 +20,10 @@ them elsewhere.
 """
 
 from spacebot.sizing.limits import (
-    ROOT_RTOL,
     JET,
     KINDS,
     MOTOR,
+    ROOT_RTOL,
     SIZING_METHODS,
     ActuatorMass,
     FloorTime,

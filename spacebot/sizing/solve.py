@@ -21,8 +21,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import brentq
 from pydrake.solvers import MathematicalProgram
+from scipy.optimize import brentq
 
 from spacebot.errors import ConfigError, InfeasibleError
 from spacebot.jobs import Progress, RunJobs
@@ -35,10 +35,10 @@ from spacebot.planning.convex import (
     row_scale,
 )
 from spacebot.sizing.limits import (
-    ROOT_RTOL,
     JET,
     KINDS,
     MOTOR,
+    ROOT_RTOL,
     CheckAboveFloor,
     CheckFixedLimit,
     ChooseMethod,
