@@ -50,7 +50,7 @@ from spacebot.limits import (
     StackRows,
     WithGroupLimit,
 )
-from spacebot.model import SpaceRobot, contiguous_index
+from spacebot.model import SpaceRobot
 from spacebot.paths import Path
 from spacebot.schema import check_positive_limit
 
@@ -367,23 +367,22 @@ def CalcPathDynamics(
     # matrix at the same state (no second state change: measured 30 % faster
     # than two inverse dynamics at two states).
     x = np.concatenate([robot.FullPositions(np.zeros(na)), np.zeros(nv)])
-    vdot = np.zeros(nv)
-    q_at = contiguous_index(robot.arm_q_indices)
-    v_at = contiguous_index(nq + arm)
-    arm_at = contiguous_index(arm)
+    states = np.tile(x, (N, 1))
+    states[:, nq + arm] = kinematics.dq
+    states[:, robot.arm_q_indices] = kinematics.q
+    vdots = np.zeros((N, nv))
+    vdots[:, arm] = kinematics.ddq
     tau_b = np.empty((N, nv))
-    M_arm = np.empty((N, nv, na))
-    q, dq, ddq = kinematics.q, kinematics.dq, kinematics.ddq
+    M = np.empty((N, nv, nv))
     SetState = plant.SetPositionsAndVelocities
     InverseDynamics = plant.CalcInverseDynamics
     MassMatrix = plant.CalcMassMatrix
     for k in range(N):
-        x[q_at] = q[k]
-        x[v_at] = dq[k]
-        vdot[arm_at] = ddq[k]
-        SetState(context, x)
-        tau_b[k] = InverseDynamics(context, vdot, forces)
-        M_arm[k] = MassMatrix(context)[:, arm]
+        SetState(context, states[k])
+        tau_b[k] = InverseDynamics(context, vdots[k], forces)
+        M[k] = MassMatrix(context)
+    dq = kinematics.dq
+    M_arm = M[:, :, arm]
     tau_m = np.einsum("kij,kj->ki", M_arm, dq)
     base = slice(robot.base_v_start, robot.base_v_start + 6)
     forces = []
