@@ -91,9 +91,14 @@ def test_check_results_are_unchanged(problems, name):
                                              rel=SAME)
     assert fast.Summary()["min_time_scale"] == pytest.approx(
         PINNED[f"{name}/check095/min_time_scale"], rel=SAME)
-    assert fast.worst_time_s == pytest.approx(PINNED[f"{name}/check095/worst_time_s"],
-                                              rel=SAME)
-    assert fast.worst_limit == PINNED[f"{name}/check095/worst_limit"]
+    # The plan rides its limit over whole stretches, so the largest use is
+    # reached (to rounding) at many samples and which one is "the" worst is a
+    # tie: the pinned worst time must be one of them, on the pinned limit.
+    at = np.flatnonzero(np.isclose(fast.t, PINNED[f"{name}/check095/worst_time_s"],
+                                   rtol=SAME, atol=0))
+    limit = fast.limit_names.index(PINNED[f"{name}/check095/worst_limit"])
+    assert at.size >= 1  # (a grid time is sampled at both its intervals' ends)
+    assert fast.use[at, limit].max() == pytest.approx(fast.worst_ratio, rel=SAME)
     same = CheckMotion(problems[name], optimal, optimal_plan=optimal)
     assert same.worst_ratio == pytest.approx(PINNED[f"{name}/check1/worst_ratio"],
                                              rel=SAME)

@@ -297,3 +297,39 @@ def test_cli_unreachable_and_zero_limit(tmp_path):
     )
     out = _cli("plan", str(task))
     assert out.returncode != 0 and "jet_force_N" in out.stderr
+
+
+def test_linear_recurrence_is_the_step_by_step_one():
+    from spacebot.planning.bdg import _Inexact, _LinearRecurrence
+
+    rng = np.random.default_rng(3)
+    a = 1.0 + 0.01 * rng.normal(size=500)
+    c = 0.01 * rng.normal(size=500)
+    x, ref = 0.7, []
+    for ai, ci in zip(a, c):
+        x = ai * x + ci
+        ref.append(x)
+    run = _LinearRecurrence(a, c, 0.7)
+    # 500 steps of a map within 1 % of the identity: rounding only.
+    np.testing.assert_allclose(run, ref, rtol=1e-12)
+    assert not _Inexact(a, c, np.concatenate([[0.7], run[:-1]]), run).any()
+    # A run far from 1 (products 1e6) cancels: _Inexact cuts it.
+    a_far = np.full(200, 1.1)
+    c_far = np.full(200, -0.1)  # fixed point 1: x_0 = 1 + 1e-9 drifts off
+    far = _LinearRecurrence(a_far, c_far, 1.0 + 1e-9)
+    assert _Inexact(a_far, c_far, np.concatenate([[1.0 + 1e-9], far[:-1]]), far).any()
+
+
+@pytest.mark.parametrize("name", ["reference", "arc", "moving_ends", "motors_bind"])
+def test_runs_of_steps_are_the_steps_one_by_one(robot, name, monkeypatch):
+    # The switching-point planner integrates long runs of steps at once (one
+    # linear recurrence a run); with runs switched off it takes every step
+    # alone: the same profile to rounding.
+    from spacebot.planning import bdg
+
+    problem = _tasks(robot)[name]
+    runs = PlanBdg(problem, hold_inside_intervals=False)
+    monkeypatch.setattr(bdg._Runs, "ready", lambda self: False)
+    alone = PlanBdg(problem, hold_inside_intervals=False)
+    np.testing.assert_allclose(runs.sdot, alone.sdot, rtol=1e-12, atol=1e-14)
+    assert runs.duration == pytest.approx(alone.duration, rel=1e-13)

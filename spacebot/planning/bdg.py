@@ -345,8 +345,16 @@ class _Integrator:
         isfinite, sqrt = math.isfinite, math.sqrt
         top = ym * (1 + _CURVE_SLACK)
         y_k = float(y0)
+        k, runs = k0, _Runs()
         with np.errstate(invalid="ignore"):
-            for k in range(k0, self.N - 1):
+            while k < self.N - 1:
+                if runs.ready():
+                    n = self._forward_run(k, y_k, stop_below_curve, y, runs.size)
+                    runs.record(n)
+                    if n:
+                        k += n
+                        y_k = float(y[k])
+                        continue
                 x = y_k * y_k
                 a = float((up0[k] + up2[k] * x).min())
                 x_next = x + 2.0 * ds[k] * a
@@ -357,7 +365,49 @@ class _Integrator:
                     break  # hits the Limit Curve
                 y_k = min(y_next, ym[k + 1])
                 y[k + 1] = y_k
+                k += 1
         return y
+
+    def _forward_run(self, k, y_k, stop_below_curve, y, size) -> int:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._forward_run_unguarded(k, y_k, stop_below_curve, y, size)
+
+    def _forward_run_unguarded(self, k, y_k, stop_below_curve, y, size) -> int:
+        """Up to `size` max-S'' steps from (k, y_k) at once, written into
+        y[k + 1:]; returns how many (0: the next step is the scalar loop's).
+
+        On a run of intervals where one row bounds S'' at every step (the
+        binding row changes a handful of times along a whole curve, measured
+        on the shipped tasks), each step is the affine map
+        x_{i+1} = (1 + 2 ds c2) x_i + 2 ds c0 of that row, so the run is a
+        linear recurrence, solved at once (`_LinearRecurrence`).  The rows are
+        guessed at x_k, the run is cut where another row turns out least at
+        the recurrence's x, and where a step would stop, meet or be capped by
+        the Limit Curve: those steps the scalar loop takes.  The x differ from
+        step-by-step ones by rounding only (a few ulps over a run).
+        """
+        stop = min(k + size, self.N - 1)
+        ks = np.arange(k, stop)
+        x0 = y_k * y_k
+        vals = self.up0[ks] + self.up2[ks] * x0
+        rows = np.argmin(vals, axis=1)
+        two_ds = self.two_ds[ks]
+        a = 1.0 + two_ds * self.up2[ks, rows]
+        c = two_ds * self.up0[ks, rows]
+        x_next = _LinearRecurrence(a, c, x0)
+        x_at = np.concatenate([[x0], x_next[:-1]])
+        vals = self.up0[ks] + self.up2[ks] * x_at[:, None]
+        least = vals.min(axis=1)
+        guessed = vals[np.arange(ks.size), rows]
+        y_next = np.sqrt(np.maximum(x_next, 0.0))
+        bad = (_Inexact(a, c, x_at, x_next)
+               | (guessed > least + 4 * np.finfo(float).eps * np.abs(least))
+               | ~np.isfinite(x_next) | (x_next < 0) | (y_next > self.ym[ks + 1]))
+        if stop_below_curve:
+            bad |= y_next > self.ym[ks + 1] * (1 + _CURVE_SLACK)
+        n = int(np.argmax(bad)) if bad.any() else ks.size
+        y[k + 1:k + 1 + n] = y_next[:n]
+        return n
 
     def backward(self, k0, y0):
         """Min-S'' curve ending at (k0, y0), integrated towards the start.
@@ -368,7 +418,14 @@ class _Integrator:
         y = np.full(self.N, np.nan)
         y[k0] = y0
         affine = not self.velocity_dependent
-        for k in range(k0 - 1, -1, -1):
+        k, runs = k0 - 1, _Runs()
+        while k >= 0:
+            if affine and runs.ready():
+                n = self._backward_run(k, float(y[k + 1]), y, runs.size)
+                runs.record(n)
+                if n:
+                    k -= n
+                    continue
             if affine and self.bw_affine[k]:
                 step = self._backward_step_affine(k, y[k + 1])
             else:
@@ -378,7 +435,42 @@ class _Integrator:
             if step < 0:
                 return y, True
             y[k] = step
+            k -= 1
         return y, False
+
+    def _backward_run(self, k, y_next, y, size) -> int:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._backward_run_unguarded(k, y_next, y, size)
+
+    def _backward_run_unguarded(self, k, y_next, y, size) -> int:
+        """Up to `size` min-S'' steps back from S'_{k+1} = y_next at once,
+        written into y[k], y[k - 1], ...; returns how many (0: the next step
+        is the scalar one's).  As `_forward_run`: one guessed row a step,
+        x_k = (x_{k+1} - offset) / slope, a linear recurrence; cut where
+        another row is least, where a step is not affine, leaves the domain,
+        needs S' < 0 or meets the Limit Curve (`_backward_step_affine`)."""
+        lo = max(k - size + 1, 0)
+        ks = np.arange(k, lo - 1, -1)
+        x_top = y_next * y_next
+        off, slope = self.bw_offset[ks], self.bw_slope[ks]
+        rows = np.argmin((x_top - off) / slope, axis=1)
+        pick = np.arange(ks.size)
+        a = 1.0 / slope[pick, rows]
+        c = -off[pick, rows] * a
+        x = _LinearRecurrence(a, c, x_top)
+        x_above = np.concatenate([[x_top], x[:-1]])
+        vals = (x_above[:, None] - off) / slope
+        least = vals.min(axis=1)
+        ym = self.ym[ks]
+        finite_ym = np.isfinite(ym)
+        root = np.sqrt(np.maximum(x, 0.0))
+        bad = (~self.bw_affine[ks] | _Inexact(a, c, x_above, x)
+               | (vals[pick, rows] > least + 4 * np.finfo(float).eps * np.abs(least))
+               | ((self.g_top[ks] <= x_above * (1 + _CURVE_SLACK)) & finite_ym)
+               | ~np.isfinite(x) | (x < 0) | (finite_ym & (root >= ym)))
+        n = int(np.argmax(bad)) if bad.any() else ks.size
+        y[ks[:n]] = root[:n]
+        return n
 
     def _backward_step_affine(self, k, y_next):
         """The affine form of `_backward_step` (see `_prepare_affine`)."""
@@ -444,6 +536,50 @@ class _Integrator:
         if valid.size == 0:
             return -1.0
         return min(float(valid.min()), ym)
+
+
+class _Runs:
+    """When to try a run of steps at once (`_Integrator._forward_run`): runs
+    grow from 16 steps to 1024 while they succeed; after a run of none, the
+    next 8 steps are taken one by one."""
+
+    def __init__(self):
+        self.size, self.wait = 16, 0
+
+    def ready(self) -> bool:
+        if self.wait:
+            self.wait -= 1
+            return False
+        return True
+
+    def record(self, n: int):
+        if n == self.size:
+            self.size = min(2 * self.size, 1024)
+        elif n == 0:
+            self.size, self.wait = 16, 8
+
+
+def _LinearRecurrence(a: np.ndarray, c: np.ndarray, x0: float) -> np.ndarray:
+    """x_1 .. x_n (n,) of x_{i+1} = a_i x_i + c_i from x_0 = x0, at once:
+    x_i = P_i (x_0 + sum_{l < i} c_l / P_{l+1}), P_i = a_0 ... a_{i-1}.
+    Written here because NumPy has no first-order linear recurrence.  Where
+    the products drift far from 1 the sum cancels and loses digits: callers
+    keep only the steps `_Inexact` passes."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        P = np.cumprod(a)
+        return P * (x0 + np.cumsum(c / P))
+
+
+def _Inexact(a, c, x, x_next) -> np.ndarray:
+    """Steps (n,) of a `_LinearRecurrence` run that are not its map
+    x_next = a x + c to 8 ulps of its terms (lost digits, overflow), or whose
+    a is outside [1/4, 4] (a map that shrinks or grows fast).  A run passing
+    it is as exact as the steps taken one by one: each step is the map up to
+    a few roundings, as theirs are."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        scale = np.abs(a * x) + np.abs(c) + np.abs(x_next)
+        off = np.abs(a * x + c - x_next) > 8 * np.finfo(float).eps * scale
+        return off | ~np.isfinite(scale) | (a < 0.25) | (a > 4.0)
 
 
 def PlanBdg(problem: PathProblem, max_switches: int = 10000,
