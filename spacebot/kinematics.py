@@ -117,22 +117,23 @@ def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
     """p_WE (N, 3) and the arm columns of its translational Jacobian (N, 3, na)
     at joint angles q (N, na), one reused context."""
     plant, context, robot = kin.plant, kin.context, kin.robot
-    q_full = robot.FullPositions(np.zeros(robot.num_arm_joints))
-    at = contiguous_index(robot.arm_q_indices)
-    cols = contiguous_index(kin.cols)
     N = len(q)
+    # Every grid point's full position vector at once; the loop only calls Drake.
+    positions = np.tile(robot.FullPositions(np.zeros(robot.num_arm_joints)), (N, 1))
+    positions[:, robot.arm_q_indices] = q
+    cols = contiguous_index(kin.cols)
     p = np.empty((N, 3))
     J = np.empty((N, 3, len(kin.cols)))
     origin = np.zeros(3)
     wrt = JacobianWrtVariable.kV
     frame_E, frame_W = kin.frame_E, kin.frame_W
+    SetPositions = plant.SetPositions
+    PointsPositions = plant.CalcPointsPositions
+    Jacobian = plant.CalcJacobianTranslationalVelocity
     for k in range(N):
-        q_full[at] = q[k]
-        plant.SetPositions(context, q_full)
-        p[k] = plant.CalcPointsPositions(context, frame_E, origin, frame_W)[:, 0]
-        J[k] = plant.CalcJacobianTranslationalVelocity(
-            context, wrt, frame_E, origin, frame_W, frame_W
-        )[:, cols]
+        SetPositions(context, positions[k])
+        p[k] = PointsPositions(context, frame_E, origin, frame_W)[:, 0]
+        J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)[:, cols]
     return p, J
 
 
@@ -144,19 +145,18 @@ def _bias_accelerations(kin: _ArmKinematics, q: np.ndarray, v: np.ndarray):
         [robot.FullPositions(np.zeros(robot.num_arm_joints)),
          np.zeros(plant.num_velocities())]
     )
-    q_at = contiguous_index(robot.arm_q_indices)
-    v_at = contiguous_index(nq + robot.arm_v_indices)
+    states = np.tile(x, (len(q), 1))
+    states[:, robot.arm_q_indices] = q
+    states[:, nq + robot.arm_v_indices] = v
     out = np.empty((len(q), 3))
     origin = np.zeros(3)
     wrt = JacobianWrtVariable.kV
     frame_E, frame_W = kin.frame_E, kin.frame_W
+    SetState = plant.SetPositionsAndVelocities
+    Bias = plant.CalcBiasTranslationalAcceleration
     for k in range(len(q)):
-        x[q_at] = q[k]
-        x[v_at] = v[k]
-        plant.SetPositionsAndVelocities(context, x)
-        out[k] = plant.CalcBiasTranslationalAcceleration(
-            context, wrt, frame_E, origin, frame_W, frame_W
-        )[:, 0]
+        SetState(context, states[k])
+        out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W)[:, 0]
     return out
 
 
