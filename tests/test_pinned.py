@@ -8,6 +8,11 @@ product (G F instead of pinv(A) wrench).  Holding the limits inside every
 interval as well (the default since) may only lengthen a time by what the
 bulge between grid points costs: measured at most 4e-8 relative on these
 tasks at N = 1000 (the convex solver's own tolerance is 1e-6).
+
+The convex planner's default program became the linear program: its pinned
+times ("convex") were re-recorded then, 7.3e-8 (reference) and 2.7e-7 (line)
+shorter than the cone program's, which stay pinned as "convex-socp"; the
+linear program's are within 1e-9 of the switching points' (checked below).
 """
 
 import json
@@ -18,7 +23,7 @@ import pytest
 
 from spacebot import sizing
 from spacebot.check import CheckMotion
-from spacebot.planning import LoadTask, PlanPath
+from spacebot.planning import LoadTask, PlanConvex, PlanPath
 from spacebot.schema import REFERENCE_TASK_URL
 
 PINNED = json.loads(
@@ -31,6 +36,15 @@ SAME = 1e-12
 # The convex planner's interior-point tolerance (its times differ from the
 # switching points' by ~1e-7 already).
 HELD = 1e-6
+# What an interior-point solution holds to: the cone programs (the "socp"
+# planner, the lightest design's motor limit) move by up to 5e-8 (plan time)
+# and 1.4e-6 (sizing) when their inputs change by rounding alone (measured
+# when m* began to come from the mass matrix instead of a second inverse
+# dynamics: 1e-16 changes).
+CONE = 2e-6
+# The convex planner's linear program solves to 1e-10 (LP_OPTIONS): rounding
+# changes of its inputs move its peaks by ~1e-12 (measured 1.4e-12).
+LINEAR = 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -39,13 +53,25 @@ def problems(robot):
 
 
 @pytest.mark.parametrize("name", TASKS)
-@pytest.mark.parametrize("method", ["bdg", "convex", "conventional"])
+@pytest.mark.parametrize("method", ["bdg", "convex", "convex-socp", "conventional"])
 def test_grid_times_and_peaks_are_unchanged(problems, name, method):
-    options = {} if method == "conventional" else {"hold_inside_intervals": False}
-    plan = PlanPath(problems[name], method, **options)
-    assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=SAME)
+    if method == "convex-socp":  # the cone program, no longer the default
+        plan = PlanConvex(problems[name], hold_inside_intervals=False, program="socp")
+    else:
+        options = {} if method == "conventional" else {"hold_inside_intervals": False}
+        plan = PlanPath(problems[name], method, **options)
+    rel = {"convex-socp": CONE, "convex": LINEAR}.get(method, SAME)
+    assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=rel)
     np.testing.assert_allclose(plan.PeakTstar(), PINNED[f"{name}/{method}/peak"],
-                               rtol=SAME)
+                               rtol=rel)
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_the_convex_default_agrees_with_the_switching_points(name):
+    # Two algorithms on one discrete model: the linear program's time is the
+    # switching points' to its solver tolerance (1e-10 set in LP_OPTIONS).
+    assert PINNED[f"{name}/convex/time_s"] == pytest.approx(
+        PINNED[f"{name}/bdg/time_s"], rel=1e-9)
 
 
 @pytest.mark.parametrize("name", TASKS)
@@ -65,26 +91,47 @@ def test_check_results_are_unchanged(problems, name):
                                              rel=SAME)
     assert fast.Summary()["min_time_scale"] == pytest.approx(
         PINNED[f"{name}/check095/min_time_scale"], rel=SAME)
-    assert fast.worst_time_s == pytest.approx(PINNED[f"{name}/check095/worst_time_s"],
-                                              rel=SAME)
-    assert fast.worst_limit == PINNED[f"{name}/check095/worst_limit"]
+    # The plan rides its limit over whole stretches, so the largest use is
+    # reached (to rounding) at many samples and which one is "the" worst is a
+    # tie: the pinned worst time must be one of them, on the pinned limit.
+    at = np.flatnonzero(np.isclose(fast.t, PINNED[f"{name}/check095/worst_time_s"],
+                                   rtol=SAME, atol=0))
+    limit = fast.limit_names.index(PINNED[f"{name}/check095/worst_limit"])
+    assert at.size >= 1  # (a grid time is sampled at both its intervals' ends)
+    assert fast.use[at, limit].max() == pytest.approx(fast.worst_ratio, rel=SAME)
     same = CheckMotion(problems[name], optimal, optimal_plan=optimal)
     assert same.worst_ratio == pytest.approx(PINNED[f"{name}/check1/worst_ratio"],
                                              rel=SAME)
 
 
 def test_sizing_numbers_are_unchanged(problems):
+    # Recorded when sizing became a root search on the switching points
+    # (exact to 1e-12; the cone program's answers had been up to 2.4e-5 above
+    # the smallest limit, test_sizing_is_the_exact_smallest_limit below).  The
+    # lightest design's motor limit is the cone program's (CONE), and the jet
+    # limit and times at it follow it.
     tasks = sizing.MakeSizingTasks([problems["reference"], problems["line"]], [3.0, 3.0])
     report = sizing.SizeTasks(tasks).Summary()
     pinned = PINNED["size"]
-    rel = SAME
-    assert report["min_jet_force_N"] == pytest.approx(pinned["min_jet_force_N"], rel=rel)
+    assert report["min_jet_force_N"] == pytest.approx(pinned["min_jet_force_N"], rel=SAME)
     assert report["min_motor_torque_Nm"] == pytest.approx(
-        pinned["min_motor_torque_Nm"], rel=rel)
+        pinned["min_motor_torque_Nm"], rel=SAME)
     assert report["lightest"]["jet_force_N"] == pytest.approx(
-        pinned["lightest_jet_force_N"], rel=rel)
+        pinned["lightest_jet_force_N"], rel=CONE)
     assert report["lightest"]["motor_torque_Nm"] == pytest.approx(
-        pinned["lightest_motor_torque_Nm"], rel=rel)
+        pinned["lightest_motor_torque_Nm"], rel=CONE)
     for task in report["tasks"]:
         for key, value in pinned["tasks"][task["task"]].items():
+            rel = CONE if key == "time_at_lightest_s" else SAME
             assert task[key] == pytest.approx(value, rel=rel), (task["task"], key)
+
+
+@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("kind", [sizing.JET, sizing.MOTOR])
+def test_sizing_is_the_exact_smallest_limit(problems, name, kind):
+    # Independent of how it was found: with the pinned smallest limit the
+    # switching points meet the required time; 1e-9 below it they miss it.
+    required = PINNED["size"]["tasks"][name]["required_time_s"]
+    value = PINNED["size"]["tasks"][name][f"min_{kind}"]
+    assert sizing.MinimumTime(problems[name], **{kind: value}) <= required
+    assert sizing.MinimumTime(problems[name], **{kind: value * (1 - 1e-9)}) > required

@@ -20,10 +20,10 @@ them elsewhere.
 """
 
 from spacebot.sizing.limits import (
-    BISECTION_RTOL,
     JET,
     KINDS,
     MOTOR,
+    ROOT_RTOL,
     SIZING_METHODS,
     ActuatorMass,
     FloorTime,
@@ -47,7 +47,7 @@ from spacebot.sizing.sweeps import (
 
 __all__ = [
     "ActuatorMass",
-    "BISECTION_RTOL",
+    "ROOT_RTOL",
     "CalcDesignChart",
     "CalcFrontier",
     "ChartGrid",
