@@ -15,9 +15,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from spacebot.model import MakeSpaceRobot, rotation_from_paper_angles
 from spacebot.modes import BaseMotionAlongPath, CalcModeForces
-from spacebot.paths import LinePath
+from spacebot.paths import LinePath, MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
-from spacebot.schema import MODELS_DIR, REFERENCE_TASK_URL
+from spacebot.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
 from spacebot.simulation import Simulate
 
 TASKS = MODELS_DIR / "tasks"
@@ -258,6 +258,23 @@ def test_wheels_hold_attitude_and_stay_within_their_limits():
                                summary["peak_wheel_momentum_Nms"], rtol=1e-3)
     assert max(summary["peak_wheel_torque_Nm"]) == pytest.approx(0.2, rel=1e-9)
     assert np.abs(result.momentum).max() <= 1e-9
+
+
+def test_larger_wheels_scale_the_time_as_one_over_root_torque():
+    """Where only the wheels' torque rows bind (no momentum, motor or speed
+    limit), the rows are homogeneous in (S'', S'^2): wheels of k times the
+    torque run the path k^-1/2 times as long.  The larger wheels (1 N m)
+    against the HR16-class (0.2 N m): 1/sqrt(5) (measured to 4e-16; the
+    planner's own tolerance is 1e-9)."""
+    times = []
+    for system in ("paper_system_wheels.yaml", "paper_system_wheels_large.yaml"):
+        robot = MakeSpaceRobot(MODELS_DIR / system)
+        path = MakePath(load_task_config(REFERENCE_TASK_URL).path)
+        problem = MakePathProblem(robot, path, 1000, mode="wheels")
+        plan = PlanPath(problem, "bdg")
+        assert set(plan.BindingLimits()) <= {"rw_x torque", "rw_y torque", "rw_z torque"}
+        times.append(plan.duration)
+    assert times[1] == pytest.approx(times[0] / np.sqrt(5.0), rel=1e-9)
 
 
 def test_wheel_momentum_capacity_binds_and_planners_agree():

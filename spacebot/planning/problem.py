@@ -261,6 +261,7 @@ def LoadTask(
         raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
     where = name if isinstance(task, TaskConfig) else os.fspath(task)
     mode = config.mode if mode is None else mode
+    check_mode_and_frame(mode, config.frame, where)
     # The task's jet limit is for held mode; the other modes fly jets off.
     jet_force_N = config.limits.jet_force_N if mode == "held" else None
     try:
