@@ -83,6 +83,10 @@ class SystemConfig:
     jets: list[JetConfig] = dataclasses.field(default_factory=list)
     # Optional torque-speed lines of the joint motors.
     motors: list[MotorConfig] = dataclasses.field(default_factory=list)
+    # The arm's nominal posture [rad] (one angle per arm joint; optional): the
+    # start of the inverse kinematics of pose paths and the target of the
+    # "posture" redundancy objective (`spacebot.arm_kinematics`).
+    nominal_posture: list[float] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -129,6 +133,35 @@ class PathConfig:
     arc: Optional[ArcPathConfig] = None
     spline: Optional[SplinePathConfig] = None
     joint_spline: Optional[JointSplinePathConfig] = None
+    # A fixed tip position p_BE [m] for a pure rotation (needs `orientation`,
+    # slerp; S is then the rotation angle [rad]).
+    point: Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class OrientationKeyConfig:
+    """One key orientation R_BE of the end effector: exactly one of these."""
+
+    # Unit quaternion [w, x, y, z] of R_BE.
+    quaternion_wxyz: Optional[list[float]] = None
+    # The rotation matrix R_BE, three rows (orthonormal, det +1).
+    rotation_matrix: Optional[list[list[float]]] = None
+    # Drake's roll-pitch-yaw angles [rad]: R_BE = Rz(yaw) Ry(pitch) Rx(roll).
+    rpy_rad: Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class OrientationConfig:
+    """The end effector's orientation along the path (`spacebot.orientation`)."""
+
+    # "fixed" (one key), "slerp" (great arcs between the keys) or "spline"
+    # (a C2 spline on SO(3) through the keys).
+    interpolation: str = "fixed"
+    # The key orientations, in path order.
+    keys: list[OrientationKeyConfig] = dataclasses.field(default_factory=list)
+    # Where each key is, as fractions of the path's length in [0, 1], rising
+    # from 0 to 1 (default: evenly spaced).  Not for a pure rotation.
+    at: list[float] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -154,6 +187,17 @@ class TaskConfig:
     # Path speed dS/dt at the start and at the end [m/s] (>= 0).
     start_speed: float = 0.0
     end_speed: float = 0.0
+    # The end effector's orientation along the path (a pose path); None: the
+    # position only.
+    orientation: Optional[OrientationConfig] = None
+    # How a redundant (7-joint) arm spends its extra joint along a pose path:
+    # "posture" (stay near the nominal posture) or "reaction" (least base
+    # reaction, the jets' load; Nenchev's reaction null space).  None: posture.
+    redundancy: Optional[str] = None
+    # The nominal posture [rad], one angle per arm joint; empty: the system's.
+    nominal_posture: list[float] = dataclasses.field(default_factory=list)
+    # The end effector's speed limit [m/s] (optional): S' <= v on the path.
+    max_tip_speed_m_s: Optional[float] = None
 
 
 def resolve_url(url: str, relative_to: Optional[Path] = None) -> Path:
@@ -390,13 +434,13 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
     """Checks a task's values; raises ConfigError naming the key and value."""
     kinds = [
         name
-        for name in ("line", "arc", "spline", "joint_spline")
+        for name in ("line", "arc", "spline", "joint_spline", "point")
         if getattr(config.path, name) is not None
     ]
     if len(kinds) != 1:
         raise ConfigError(
             f"{where}: path must have exactly one of line, arc, spline, "
-            f"joint_spline; got {kinds or 'none'}"
+            f"joint_spline, point; got {kinds or 'none'}"
         )
     if config.elbow_sign not in (1, -1):
         raise ConfigError(
@@ -408,6 +452,12 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         value = getattr(config, key)
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
+    check_positive_limit(where, "max_tip_speed_m_s", config.max_tip_speed_m_s)
+    if config.redundancy not in (None, "posture", "reaction"):
+        raise ConfigError(
+            f"{where}: redundancy must be 'posture' or 'reaction', got "
+            f"{config.redundancy!r}"
+        )
 
 
 @dataclasses.dataclass
