@@ -21,6 +21,7 @@ from pydrake.solvers import Solve
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
 from spacebot.model import SpaceRobot, contiguous_index
+from spacebot.orientation import PosePath
 from spacebot.paths import Path
 
 _logger = logging.getLogger(__name__)
@@ -311,6 +312,10 @@ def SolvePathKinematics(
             p_BE[k] = kin.position()
         return PathKinematics(points.s, q, dq, ddq, p_BE)
 
+    if isinstance(path, PosePath):
+        from spacebot.arm_kinematics import SolvePosePathKinematics
+
+        return SolvePosePathKinematics(robot, path, s, singularity_tolerance, q_guess)
     if robot.config.inverse_kinematics == "paper_closed_form":
         q = _paper_closed_form(robot, kin, points, elbow_sign, singularity_tolerance)
     else:
