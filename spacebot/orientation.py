@@ -287,6 +287,20 @@ class PosePath(Path):
         return self.Evaluate(s), self.EvaluateOrientation(s)
 
 
+def TipSpeedBounds(path: Path, s: np.ndarray, max_tip_speed_m_s: float):
+    """The first-order bound of a tip-speed limit v [m/s] at S (N,): the tip
+    moves at |p'(S)| S', so S' <= v / |p'(S)| -- v itself on an arc-length
+    path (|p'| = 1), none (inf) where the tip stands still (a pure rotation).
+    Returns a `spacebot.limits.SpeedBounds` (N, 1) named "tip speed"."""
+    from spacebot.limits import SpeedBounds
+
+    speed = np.linalg.norm(path.Evaluate(s).dp, axis=1)
+    with np.errstate(divide="ignore"):
+        v = np.where(speed > 1e-12, max_tip_speed_m_s / np.maximum(speed, 1e-300),
+                     np.inf)
+    return SpeedBounds(v[:, None], ["tip speed"])
+
+
 def MakeOrientation(config: OrientationConfig, length: float | None,
                     where: str = "orientation") -> OrientationProfile:
     """The profile of a task's ``orientation:`` on a position path of this

@@ -14,7 +14,8 @@ from spacebot.dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
 from spacebot.errors import ConfigError, SpacebotError
 from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
 from spacebot.model import MakeSpaceRobot, SpaceRobot
-from spacebot.paths import MakePath, Path
+from spacebot.orientation import MakeTaskPath, TipSpeedBounds
+from spacebot.paths import Path
 from spacebot.schema import TaskConfig, check_task_config, load_task_config
 
 _logger = logging.getLogger(__name__)
@@ -243,9 +244,9 @@ def LoadTask(
     try:
         if robot is None:
             robot = MakeSpaceRobot(config.system)
-        return MakePathProblem(
+        problem = MakePathProblem(
             robot,
-            MakePath(config.path),
+            MakeTaskPath(config),
             num_points=num_points,
             elbow_sign=config.elbow_sign,
             jet_force_N=config.limits.jet_force_N,
@@ -255,8 +256,21 @@ def LoadTask(
             name=name,
             failed_jets=failed_jets,
         )
+        if config.max_tip_speed_m_s is not None:
+            problem = WithTipSpeedLimit(problem, config.max_tip_speed_m_s)
+        return problem
     except SpacebotError as e:
         # The same kind of error, now naming the task file.
         if e.source == where:
             raise
         raise type(e)(f"{where}: {e}", source=where) from None
+
+
+def WithTipSpeedLimit(problem: PathProblem, max_tip_speed_m_s: float) -> PathProblem:
+    """A copy of problem whose end effector moves at most max_tip_speed_m_s
+    [m/s]: the first-order bound S' <= v / |p'(S)| (`TipSpeedBounds`; v on an
+    arc-length path), which every planner honours."""
+    _check_number("max_tip_speed_m_s", max_tip_speed_m_s, 0.0, inclusive=False)
+    bounds = TipSpeedBounds(problem.path, problem.s, float(max_tip_speed_m_s))
+    return dataclasses.replace(
+        problem, dynamics=problem.dynamics.WithSpeedBounds(bounds))
