@@ -27,7 +27,7 @@ q' = J^+ x' + n alpha(q, S), with
 This velocity field is integrated once along the path (RK4 on
 TRACK_INTERVALS steps, each step projected back onto the pose), which gives
 the self-motion as one joint's angle psi(S) = q_r(S) (the joint whose share
-of the self-motion is largest all along), a C2 cubic spline through the
+of the self-motion is largest all along), a quintic spline through the
 integrated angles.  Then q(S) is, at any S, the exact solution of the square
 system [pose(q) = pose(S); q_r = psi(S)], and q', q'' are exact from the
 augmented Jacobian [J; e_r^T] with psi', psi'':  the same function of S on any
@@ -49,7 +49,7 @@ from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import BSpline, make_interp_spline
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
 from spacebot.model import SpaceRobot, contiguous_index
@@ -85,14 +85,14 @@ class ArmTrack:
     """The arm along a pose path on its track's knots s (M,): q, dq, ddq (M, na)
     [rad, rad per unit S, rad per unit S^2].  redundant_joint: index r of the
     joint whose angle psi parametrises the self-motion (7 joints), else None;
-    psi: the C2 spline psi(S) [rad]; objective: the redundancy objective."""
+    psi: the quintic spline psi(S) [rad]; objective: the redundancy objective."""
 
     s: np.ndarray
     q: np.ndarray
     dq: np.ndarray
     ddq: np.ndarray
     redundant_joint: Optional[int] = None
-    psi: Optional[CubicSpline] = None
+    psi: Optional[BSpline] = None
     objective: Optional[str] = None
 
 
@@ -376,7 +376,9 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
     null[-1] = rate(q[-1], 2 * len(s) - 2)[1]
     # The joint that carries the largest share of the self-motion all along.
     r = int(np.argmax(np.min(np.abs(null), axis=0)))
-    psi = CubicSpline(s, q[:, r], bc_type="not-a-knot")
+    # Quintic (C4): q''' stays continuous, so second differences of q(S)
+    # converge at second order across the knots too.
+    psi = make_interp_spline(s, q[:, r], k=5)
     _, _, J = kin.poses_and_jacobians(q)
     _check_conditioning(s, _augmented(J, r), tol)
     dq, ddq = _rates(kin, targets, s, q, J, r, psi)
