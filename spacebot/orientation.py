@@ -96,8 +96,9 @@ def _near_pi(R):
     return np.pi * n / np.linalg.norm(n)
 
 
-def _quaternion_of_key(key: OrientationKeyConfig, where: str) -> np.ndarray:
-    """The unit quaternion of one key, checked to be a rotation."""
+def _quaternion_of_key(key: OrientationKeyConfig, where: str, at: str = "") -> np.ndarray:
+    """The unit quaternion of one key, checked to be a rotation; at: where
+    on the path the key is (for messages, e.g. " (the key at S = 0.5 m)")."""
     given = [name for name in ("quaternion_wxyz", "rotation_matrix", "rpy_rad")
              if getattr(key, name) is not None]
     if len(given) != 1:
@@ -112,7 +113,7 @@ def _quaternion_of_key(key: OrientationKeyConfig, where: str) -> np.ndarray:
         norm = float(np.linalg.norm(q))
         if abs(norm - 1.0) > UNIT_TOLERANCE:
             raise ConfigError(
-                f"{where}.quaternion_wxyz {q.tolist()} is not a rotation: its norm is "
+                f"{where}.quaternion_wxyz {q.tolist()}{at} is not a rotation: its norm is "
                 f"{norm:.9g}, not 1 (within {UNIT_TOLERANCE:g})")
         return q / norm
     if key.rotation_matrix is not None:
@@ -123,7 +124,7 @@ def _quaternion_of_key(key: OrientationKeyConfig, where: str) -> np.ndarray:
         error = float(np.max(np.abs(R.T @ R - np.eye(3))))
         if error > UNIT_TOLERANCE or np.linalg.det(R) < 0:
             raise ConfigError(
-                f"{where}.rotation_matrix {R.tolist()} is not a rotation: max |R^T R - I|"
+                f"{where}.rotation_matrix {R.tolist()}{at} is not a rotation: max |R^T R - I|"
                 f" = {error:.3g} (at most {UNIT_TOLERANCE:g}), det = "
                 f"{np.linalg.det(R):.6g} (must be +1)")
         # The nearest rotation (polar factor) removes the typed digits' error.
@@ -330,9 +331,9 @@ def MakeOrientation(config: OrientationConfig, length: float | None,
         raise ConfigError(f"{where}.at must rise from 0 to 1, got {at.tolist()}")
     q = []
     for i, key in enumerate(keys):
-        s_text = ("" if length is None
-                  else f" (S = {at[i] * length:.6g} m)" if len(keys) > 1 else " (S = 0..)")
-        q.append(_quaternion_of_key(key, f"{where}.keys[{i}]{s_text}"))
+        s_text = ("" if length is None else f" (the key at S = {at[i] * length:.6g} m)"
+                  if len(keys) > 1 else " (the key all along S)")
+        q.append(_quaternion_of_key(key, f"{where}.keys[{i}]", s_text))
     q = np.array(q)
     if length is None:
         angles = np.linalg.norm(RotationVector(np.einsum(

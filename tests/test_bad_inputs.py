@@ -656,7 +656,78 @@ SIZE_CHECK_CASES = [
          lambda c: ["check", os.fspath(LINE_TASK)], USAGE, ("--motion", "required")),
 ]
 
-CASES = TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
+
+
+# --- pose paths on the 6- and 7-DOF arms (spacebot.orientation, arm_kinematics)
+def _pose_task(system: str, path: str, keys: str, extra: str = "",
+               interpolation: str = "spline") -> str:
+    return (f"system: package://spacebot/{system}\npath:\n{path}orientation:\n"
+            f"  interpolation: {interpolation}\n  keys:\n{keys}{extra}")
+
+
+ARM_LINE = "  line: {start: [3.35, 0.6, -0.54], end: [3.0, 0.9, -0.9]}\n"
+ARM_KEYS = "    - {rpy_rad: [0.6, 1.2, 0.9]}\n    - {rpy_rad: [0.4, 1.0, 0.6]}\n"
+NOMINAL_6 = "    - {rpy_rad: [0.6211, 1.2356, 0.9485]}\n"
+
+
+def _arm_case(id, bad, text, error, *fragments):
+    """A task file on the system it names (not the paper's robot)."""
+    return Case(id, "task file", bad, lambda c: LoadTask(c.write(text), GRID), error,
+                ("task.yaml",) + fragments)
+
+
+POSE_CASES = [
+    _arm_case("pose-unreachable", "a pose out of the arm's reach",
+              _pose_task("arm7_system.yaml",
+                         "  line: {start: [3.35, 0.6, -0.54], end: [5.5, 0.9, -0.9]}\n",
+                         ARM_KEYS),
+              UnreachableError, "S = ", "out of reach"),
+    _arm_case("pose-through-singularity", "a pose path into the wrist singularity",
+              _pose_task("arm6_system.yaml",
+                         "  line: {start: [3.3432, 0.6326, -0.5445], "
+                         "end: [3.197, 0.839, -0.2611]}\n",
+                         NOMINAL_6 + "    - {rpy_rad: [1.3, 0.0, 1.8708]}\n",
+                         interpolation="slerp"),
+              SingularityError, "singularity at S = "),
+    _arm_case("pose-beyond-joint-limit", "a tool roll beyond the wrist's travel",
+              _pose_task("arm6_system.yaml", "  point: [3.3432, 0.6326, -0.5445]\n",
+                         NOMINAL_6 + "    - {rpy_rad: [2.9, 1.2356, 0.9485]}\n"
+                         "    - {rpy_rad: [5.2, 1.2356, 0.9485]}\n"
+                         "    - {rpy_rad: [7.5, 1.2356, 0.9485]}\n",
+                         interpolation="slerp"),
+              UnreachableError, "S = ", "beyond its limits"),
+    _arm_case("pose-quaternion-not-unit", "a key quaternion of norm 1.1",
+              _pose_task("arm7_system.yaml", ARM_LINE,
+                         ARM_KEYS + "    - {quaternion_wxyz: [1.1, 0.0, 0.0, 0.0]}\n"),
+              ConfigError, "keys[2].quaternion_wxyz", "at S = 0.58", "not a rotation",
+              "norm is 1.1"),
+    _arm_case("pose-matrix-not-orthogonal", "a key matrix that is not orthonormal",
+              _pose_task("arm7_system.yaml", ARM_LINE,
+                         "    - {rotation_matrix: [[1, 0, 0], [0, 1, 0.2], [0, 0, 1]]}\n"
+                         + ARM_KEYS),
+              ConfigError, "keys[0].rotation_matrix", "at S = 0 m", "not a rotation",
+              "R^T R - I"),
+    _arm_case("pose-redundancy-on-6-joints", "redundancy on a non-redundant arm",
+              _pose_task("arm6_system.yaml", ARM_LINE, ARM_KEYS,
+                         "redundancy: reaction\n"),
+              ConfigError, "redundancy: 'reaction'", "needs a redundant arm",
+              "has 6"),
+    _arm_case("pose-on-3-joint-arm", "an orientation for the paper's 3-joint arm",
+              _pose_task("paper_system.yaml", ARM_LINE, ARM_KEYS),
+              ConfigError, "6 or 7 joints", "has 3"),
+    _task_case("pose-redundancy-unknown", "an unknown redundancy objective",
+               LINE + "redundancy: fastest\n", ConfigError, "redundancy",
+               "'fastest'"),
+    _task_case("pose-point-without-orientation", "path.point without an orientation",
+               "path: {point: [2.0, 0.5, -0.6]}\n", ConfigError, "path.point",
+               "needs an orientation"),
+    _task_case("pose-tip-speed-negative", "a negative tip-speed limit",
+               LINE + "max_tip_speed_m_s: -0.1\n", ConfigError, "max_tip_speed_m_s",
+               "-0.1"),
+]
+
+CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
+         + POSE_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [
