@@ -33,6 +33,9 @@ class Targets:
     # "auto") by N [s], and its largest relative difference from BDG's time.
     convex_lp_budget_s: tuple[tuple[int, float], ...] = ((1000, 0.060), (10000, 1.0))
     convex_lp_agreement: float = 1e-6
+    # Budget of the 7-DOF pose task end to end (pose-path IK + redundancy +
+    # m*, b* + BDG) at N = 1000 [s].
+    arm7_end_to_end_budget_s: float = 0.100
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,3 +145,28 @@ class Suite:
         """Simulations per variant (each takes about a second)."""
         return min(self.repeats, 3)
 
+
+
+ARM7_TASK_URL = "package://spacebot/tasks/arm7_pose.yaml"
+"""The 7-DOF arm's pose task (reaction redundancy) of the arms benchmark."""
+
+
+@dataclasses.dataclass
+class PoseTaskCase:
+    """A pose-path task file (orientation, redundancy): every call loads the
+    task afresh (a new path: its arm resolution is not cached between runs)
+    on one robot."""
+
+    robot: SpaceRobot
+    url: str
+
+    @classmethod
+    def Load(cls, url: str = ARM7_TASK_URL) -> "PoseTaskCase":
+        config = load_task_config(url)
+        return cls(robot=MakeSpaceRobot(config.system), url=url)
+
+    def MakeProblem(self, num_points: int) -> PathProblem:
+        """The path problem on num_points grid points (IK, redundancy, m*, b*)."""
+        from spacebot.planning import LoadTask
+
+        return LoadTask(self.url, num_points, robot=self.robot)

@@ -120,6 +120,14 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 f"{_ms(thrusters[0][planner + '_s'])} ms wall)",
                 row[planner + "_vs_6_jets"] <= targets.thruster_layout_ratio,
             ))
+    for row in results.get("arms", []):
+        out.append(Target(
+            f"7-DOF pose task end to end at N = {row['N']} <= "
+            f"{1e3 * targets.arm7_end_to_end_budget_s:.0f} ms",
+            f"{1e3 * row['arm7_end_to_end_s']:.1f} ms wall "
+            f"({1e3 * row['arm7_end_to_end_cpu_s']:.1f} ms CPU)",
+            row["arm7_end_to_end_s"] <= targets.arm7_end_to_end_budget_s,
+        ))
     return out
 
 
@@ -406,6 +414,17 @@ SECTIONS = [
     Section("Reaction control systems: six jets and sixteen", "thrusters",
             THRUSTER_COLUMNS, THRUSTER_INTRO),
 ]
+
+
+ARMS_COLUMNS = [
+    Value("task", "task"), Value("N", "N"), Value("joints", "joints"),
+    WallCpu("end to end", "arm7_end_to_end"), WallCpu("problem (IK + m*, b*)", "arm7_problem"),
+    Value("BDG time [s]", "bdg_time_s", ".4f"), RelativeDifference("convex_vs_bdg"),
+]
+ARMS_INTRO = ("The 7-DOF servicing arm's pose task (models/tasks/arm7_pose.yaml, "
+              "reaction-minimising redundancy): loading the task, pose-path inverse "
+              "kinematics with the redundancy resolution, m*, b* and BDG.")
+SECTIONS.append(Section("Arms: the 7-DOF pose task", "arms", ARMS_COLUMNS, ARMS_INTRO))
 
 
 def Markdown(results: dict) -> str:

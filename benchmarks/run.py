@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 
 from benchmarks import peers
-from benchmarks.cases import JointCase, SimulationBounds, Suite, TaskCase
+from benchmarks.cases import JointCase, PoseTaskCase, SimulationBounds, Suite, TaskCase
 from benchmarks.report import CheckTargets, Markdown
 from spacebot.dynamics import CalcPathDynamics, uniform_grid
 from spacebot.io import atomic_write_text
@@ -363,6 +363,24 @@ def BenchThrusters(suite: Suite, num_points: int = 1000) -> list[dict]:
     return rows
 
 
+def BenchArms(suite: Suite, num_points: int = 1000) -> list[dict]:
+    """The 7-DOF arm's pose task (`PoseTaskCase`) end to end at num_points:
+    loading the task file, pose-path IK with its redundancy resolution,
+    m*, b*, then BDG (limits at the grid points), and convex for agreement."""
+    task = PoseTaskCase.Load()
+    t_bdg, _, bdg = timed(
+        lambda: PlanBdg(task.MakeProblem(num_points), hold_inside_intervals=False),
+        suite.repeats)
+    t_kin, _, problem = timed(lambda: task.MakeProblem(num_points), suite.repeats)
+    cvx = PlanConvex(problem, hold_inside_intervals=False)
+    row = {"task": "arm7_pose", "N": num_points,
+           "joints": task.robot.num_arm_joints, **timing_row("arm7_end_to_end", t_bdg),
+           **timing_row("arm7_problem", t_kin), "bdg_time_s": bdg.duration,
+           "convex_vs_bdg": cvx.duration / bdg.duration - 1}
+    _logger.info("arms: 7-DOF end to end %.4f s", t_bdg)
+    return [row]
+
+
 def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dict:
     """Every measurement of suite: the dict results.json holds."""
     results = {"machine": machine(), "repeats": suite.repeats, "quick": suite.quick}
@@ -373,6 +391,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
     results["drake_toppra"] = BenchDrakeToppra(task, case, suite)
     results["simulation"] = BenchSimulation(task, suite)
     results["thrusters"] = BenchThrusters(suite, 300 if suite.quick else 1000)
+    results["arms"] = BenchArms(suite)
     results["machine"]["load_average_at_end"] = list(os.getloadavg())
     results["benchmark_wall_s"] = time.perf_counter() - started
     results["targets"] = [dataclasses.asdict(t) for t in CheckTargets(results)]

@@ -281,35 +281,54 @@ def _augmented(J: np.ndarray, r: Optional[int]) -> np.ndarray:
     return np.concatenate([J, row], axis=1)
 
 
-def _check_conditioning(s, A, tol):
-    sigma = np.linalg.svd(A, compute_uv=False)[:, -1]
+def _check_conditioning(s, A, tol, A_inv=None):
+    """SingularityError naming S where the smallest singular value of A (N,
+    n, n) is below tol.  With A's inverse given, only the points where the
+    cheap bound sigma_min >= 1 / |A^-1|_F (Frobenius) does not clear tol get
+    an SVD."""
+    check = np.arange(len(A))
+    if A_inv is not None:
+        check = np.flatnonzero(1.0 / np.linalg.norm(A_inv, axis=(1, 2)) < tol)
+        if check.size == 0:
+            return
+    sigma = np.linalg.svd(A[check], compute_uv=False)[:, -1]
     bad = np.flatnonzero(sigma < tol)
     if bad.size:
-        k = int(bad[np.argmin(sigma[bad])])
+        i = int(bad[np.argmin(sigma[bad])])
+        k = int(check[i])
         raise SingularityError(
             f"path passes through a singularity at S = {s[k]:.6g}: smallest singular "
-            f"value of the arm's Jacobian {sigma[k]:.3g} < tolerance {tol:g}")
+            f"value of the arm's Jacobian {sigma[i]:.3g} < tolerance {tol:g}")
 
 
-def _rates(kin, targets, s, q, J, r, psi):
-    """q' and q'' (N, na) from [J; e_r^T] with x', x'' (and psi', psi'')."""
+def _rates(kin, targets, s, q, J, r, psi, tol):
+    """q' and q'' (N, na) from [J; e_r^T] with x', x'' (and psi', psi''), after
+    checking [J; e_r^T] for singularities (`_check_conditioning`)."""
     dx, ddx = targets[2], targets[3]
     A = _augmented(J, r)
+    try:
+        A_inv = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        A_inv = None
+    _check_conditioning(s, A, tol, A_inv)
     if r is not None:
         dx = np.hstack([dx, psi.derivative(1)(s)[:, None]])
-    dq = np.linalg.solve(A, dx[:, :, None])[:, :, 0]
+    dq = np.einsum("nij,nj->ni", A_inv, dx)
     ddx = ddx - kin.biases(q, dq)
     if r is not None:
         ddx = np.hstack([ddx, psi.derivative(2)(s)[:, None]])
-    ddq = np.linalg.solve(A, ddx[:, :, None])[:, :, 0]
+    ddq = np.einsum("nij,nj->ni", A_inv, ddx)
     return dq, ddq
 
 
-def _self_motion_rate(kin, dx, q, objective, q_nom):
-    """q' = J^+ x' + n alpha (na,) at one point of task rate dx (6,) (see the
-    module docstring), and the null vector n (na,)."""
+def _task_rate(kin, dx, q, objective, q_nom):
+    """q' (na,) at one point of task rate dx (6,): J^-1 dx on a 6-joint arm;
+    J^+ dx + n alpha on a 7-joint one (objective "posture" or "reaction", see
+    the module docstring), with its null vector n (na,) (zeros on 6 joints)."""
     _, _, J = kin.poses_and_jacobians(q[None, :])
     J = J[0]
+    if objective is None:
+        return np.linalg.solve(J, dx), np.zeros(len(q))
     a = J.T @ np.linalg.solve(J @ J.T, dx)
     n = NullVector(J)
     if objective == "reaction":
@@ -335,7 +354,9 @@ def NullVector(J: np.ndarray) -> np.ndarray:
 
 
 def _track(robot, kin, path, q0, tol) -> ArmTrack:
-    """The arm along the whole path on TRACK_INTERVALS steps."""
+    """The arm along the whole path on TRACK_INTERVALS steps: RK4 on the
+    velocity field (J^-1 x' on 6 joints, J^+ x' + n alpha on 7), every knot
+    then projected back onto the pose by one batched Newton solve."""
     na = robot.num_arm_joints
     half = np.linspace(0.0, path.length, 2 * TRACK_INTERVALS + 1)
     every = _task_targets(path, half)  # at the knots and the RK4 midpoints
@@ -344,44 +365,31 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
     h = s[1] - s[0]
     q = np.empty((len(s), na))
     q[0] = q0
-    if na == 6:
-        dq = np.empty_like(q)
-        ddq = np.empty_like(q)
-        for k in range(len(s)):
-            at = tuple(a[k:k + 1] for a in targets)
-            if k > 0:
-                guess = q[k - 1] + h * dq[k - 1] + 0.5 * h * h * ddq[k - 1]
-                q[k] = _newton(kin, at, s[k:k + 1], guess[None, :], None, tol)[0][0]
-            _, _, J = kin.poses_and_jacobians(q[k:k + 1])
-            _check_conditioning(s[k:k + 1], J, tol)
-            dq[k:k + 1], ddq[k:k + 1] = _rates(kin, at, s[k:k + 1], q[k:k + 1], J,
-                                               None, None)
-        return ArmTrack(s, q, dq, ddq)
-    objective = path.redundancy or "posture"
+    objective = None if na == 6 else (path.redundancy or "posture")
     q_nom = NominalPosture(robot, path)
     null = np.empty((len(s), na))
     dx = every[2]
 
     def rate(qk, i):
-        return _self_motion_rate(kin, dx[i], qk, objective, q_nom)
+        return _task_rate(kin, dx[i], qk, objective, q_nom)
 
     for k in range(len(s) - 1):
         k1, null[k] = rate(q[k], 2 * k)
         k2, _ = rate(q[k] + 0.5 * h * k1, 2 * k + 1)
         k3, _ = rate(q[k] + 0.5 * h * k2, 2 * k + 1)
         k4, _ = rate(q[k] + h * k3, 2 * k + 2)
-        guess = q[k] + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        at = tuple(a[k + 1:k + 2] for a in targets)
-        q[k + 1] = _newton(kin, at, s[k + 1:k + 2], guess[None, :], None, tol)[0][0]
+        q[k + 1] = q[k] + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    q, _, J = _newton(kin, targets, s, q, None, tol)
+    if na == 6:
+        dq, ddq = _rates(kin, targets, s, q, J, None, None, tol)
+        return ArmTrack(s, q, dq, ddq)
     null[-1] = rate(q[-1], 2 * len(s) - 2)[1]
     # The joint that carries the largest share of the self-motion all along.
     r = int(np.argmax(np.min(np.abs(null), axis=0)))
     # Quintic (C4): q''' stays continuous, so second differences of q(S)
     # converge at second order across the knots too.
     psi = make_interp_spline(s, q[:, r], k=5)
-    _, _, J = kin.poses_and_jacobians(q)
-    _check_conditioning(s, _augmented(J, r), tol)
-    dq, ddq = _rates(kin, targets, s, q, J, r, psi)
+    dq, ddq = _rates(kin, targets, s, q, J, r, psi, tol)
     return ArmTrack(s, q, dq, ddq, redundant_joint=r, psi=psi, objective=objective)
 
 
@@ -440,9 +448,6 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
             f"path point S = {s[k]:.6g}: the inverse kinematics left its branch "
             f"(a {moved[k]:.3g} rad jump from the track); a singularity is near")
     r = track.redundant_joint
-    # One check: [J; e_r^T] is singular wherever J is (and where the joint r
-    # stops moving the self-motion).
-    _check_conditioning(s, _augmented(J, r), tol)
     lower, upper = _joint_limits(robot)
     beyond = (q < lower - 1e-12) | (q > upper + 1e-12)
     if np.any(beyond):
@@ -451,7 +456,9 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
         raise UnreachableError(
             f"path point S = {s[k]:.6g}: joint {name!r} would be at {q[k, j]:.6g} rad, "
             f"beyond its limits [{lower[j]:.6g}, {upper[j]:.6g}] rad")
-    dq, ddq = _rates(kin, targets, s, q, J, r, track.psi)
+    # The check in _rates: [J; e_r^T] is singular wherever J is (and where
+    # the joint r stops moving the self-motion).
+    dq, ddq = _rates(kin, targets, s, q, J, r, track.psi, tol)
     return PathKinematics(s, q, dq, ddq, p)
 
 
