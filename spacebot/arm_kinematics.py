@@ -24,8 +24,10 @@ q' = J^+ x' + n alpha(q, S), with
   so the arm picks the least).  That is the part of the jets' load that
   multiplies S'' (the "m" rows): alpha = -(Gn . G J^+ x') / (|Gn|^2 + lambda).
 
-This velocity field is integrated once along the path (RK4 on
-TRACK_INTERVALS steps, each step projected back onto the pose), which gives
+This velocity field is integrated once along the path (the midpoint rule on
+TRACK_INTERVALS steps, the knots then projected back onto the pose; its
+O(h^2) error only bends psi, which stays smooth: q(S) below is exact for the
+psi it gives), which gives
 the self-motion as one joint's angle psi(S) = q_r(S) (the joint whose share
 of the self-motion is largest all along), a quintic spline through the
 integrated angles.  Then q(S) is, at any S, the exact solution of the square
@@ -66,8 +68,8 @@ REACTION_REGULARISATION = 1e-3
 self-motion finite where Gn nearly vanishes."""
 
 TRACK_INTERVALS = 64
-"""Steps of the track along the path (RK4 for a 7-joint arm, continuation for
-a 6-joint one).  The track only seeds Newton's method and, on a 7-joint arm,
+"""Steps of the track along the path (the midpoint rule on the joints'
+velocity field, then Newton's method at the knots).  The track only seeds Newton's method and, on a 7-joint arm,
 defines psi(S); 64 steps keep the joints' change per step near 0.05 rad on
 the shipped paths (tests/test_arm_kinematics.py), where Newton's method from
 the seeds converges in one or two steps."""
@@ -354,12 +356,12 @@ def NullVector(J: np.ndarray) -> np.ndarray:
 
 
 def _track(robot, kin, path, q0, tol) -> ArmTrack:
-    """The arm along the whole path on TRACK_INTERVALS steps: RK4 on the
-    velocity field (J^-1 x' on 6 joints, J^+ x' + n alpha on 7), every knot
+    """The arm along the whole path on TRACK_INTERVALS steps: the midpoint
+    rule on the velocity field (J^-1 x' on 6 joints, J^+ x' + n alpha on 7), every knot
     then projected back onto the pose by one batched Newton solve."""
     na = robot.num_arm_joints
     half = np.linspace(0.0, path.length, 2 * TRACK_INTERVALS + 1)
-    every = _task_targets(path, half)  # at the knots and the RK4 midpoints
+    every = _task_targets(path, half)  # at the knots and the midpoints
     s = half[::2]
     targets = tuple(a[::2] for a in every)
     h = s[1] - s[0]
@@ -373,12 +375,10 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
     def rate(qk, i):
         return _task_rate(kin, dx[i], qk, objective, q_nom)
 
-    for k in range(len(s) - 1):
+    for k in range(len(s) - 1):  # the midpoint rule
         k1, null[k] = rate(q[k], 2 * k)
         k2, _ = rate(q[k] + 0.5 * h * k1, 2 * k + 1)
-        k3, _ = rate(q[k] + 0.5 * h * k2, 2 * k + 1)
-        k4, _ = rate(q[k] + h * k3, 2 * k + 2)
-        q[k + 1] = q[k] + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q[k + 1] = q[k] + h * k2
     q, _, J = _newton(kin, targets, s, q, None, tol)
     if na == 6:
         dq, ddq = _rates(kin, targets, s, q, J, None, None, tol)
