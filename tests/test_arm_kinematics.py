@@ -10,10 +10,15 @@ bound against the plan's tip speed.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
+
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
+from spacebot import cli
 from spacebot.arm_kinematics import PoseErrors, PoseOf, ResolveArm
 from spacebot.errors import SingularityError, UnreachableError
 from spacebot.kinematics import SolvePathKinematics
@@ -254,3 +259,27 @@ def test_nominal_simulation_on_7dof(arm7):
     print("pose error", position.max(), rotation.max())
     assert position.max() <= 1e-6 and rotation.max() <= 1e-6
     assert result.max_jet_demand_over_capability <= 1.0 + 1e-6
+
+
+def _cli_json(argv):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(argv + ["--json"]) == 0
+    return json.loads(out.getvalue())
+
+
+def test_check_and_size_on_7dof(arm7_plans, tmp_path):
+    """The commands on top run unchanged on the 7-DOF pose task: `check`
+    finds the saved optimal plan feasible with a limit reached (worst ratio
+    1, the plan's own bound), and `size` finds jets weaker than the model's
+    10 N enough for 1.5 times the optimal time (the time falls as the jet
+    limit grows, so the smallest limit for a longer time is below 10 N)."""
+    task = str(ARM7_TASK)
+    saved = tmp_path / "plan.npz"
+    reaction = arm7_plans["reaction"][0]
+    reaction.Save(saved)
+    checked = _cli_json(["check", task, "--motion", str(saved)])
+    assert checked["feasible"] and checked["worst_ratio"] == pytest.approx(1.0, abs=1e-6)
+    sized = _cli_json(["size", task, "--time", f"{1.5 * reaction.duration:.6f}",
+                       "--grid-points", "300"])
+    assert 1.0 < sized["min_jet_force_N"] < 10.0
