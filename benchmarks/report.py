@@ -418,7 +418,8 @@ SECTIONS = [
 
 ARMS_COLUMNS = [
     Value("task", "task"), Value("N", "N"), Value("joints", "joints"),
-    WallCpu("end to end", "arm7_end_to_end"), WallCpu("problem (IK + m*, b*)", "arm7_problem"),
+    WallCpu("end to end", "arm7_end_to_end"),
+    WallCpu("problem (IK + m*, b*)", "arm7_problem"),
     Value("BDG time [s]", "bdg_time_s", ".4f"), RelativeDifference("convex_vs_bdg"),
 ]
 ARMS_INTRO = ("The 7-DOF servicing arm's pose task (models/tasks/arm7_pose.yaml, "

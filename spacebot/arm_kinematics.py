@@ -69,10 +69,10 @@ self-motion finite where Gn nearly vanishes."""
 
 TRACK_INTERVALS = 64
 """Steps of the track along the path (the midpoint rule on the joints'
-velocity field, then Newton's method at the knots).  The track only seeds Newton's method and, on a 7-joint arm,
-defines psi(S); 64 steps keep the joints' change per step near 0.05 rad on
-the shipped paths (tests/test_arm_kinematics.py), where Newton's method from
-the seeds converges in one or two steps."""
+velocity field, then Newton's method at the knots).  The track only seeds
+Newton's method and, on a 7-joint arm, defines psi(S); on the shipped 2.09 m
+pose task the joints move at most 0.11 rad a step, and Newton's method from
+the track's Hermite seeds converges in two steps."""
 
 POSE_TOLERANCE = 1e-12
 """Newton's method stops when the pose error is below this [m, rad]."""

@@ -124,8 +124,8 @@ def _quaternion_of_key(key: OrientationKeyConfig, where: str, at: str = "") -> n
         error = float(np.max(np.abs(R.T @ R - np.eye(3))))
         if error > UNIT_TOLERANCE or np.linalg.det(R) < 0:
             raise ConfigError(
-                f"{where}.rotation_matrix {R.tolist()}{at} is not a rotation: max |R^T R - I|"
-                f" = {error:.3g} (at most {UNIT_TOLERANCE:g}), det = "
+                f"{where}.rotation_matrix {R.tolist()}{at} is not a rotation: "
+                f"max |R^T R - I| = {error:.3g} (at most {UNIT_TOLERANCE:g}), det = "
                 f"{np.linalg.det(R):.6g} (must be +1)")
         # The nearest rotation (polar factor) removes the typed digits' error.
         U, _, Vt = np.linalg.svd(R)

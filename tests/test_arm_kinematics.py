@@ -26,9 +26,9 @@ from spacebot.model import MakeSpaceRobot
 from spacebot.orientation import (
     FixedOrientation,
     PosePath,
+    RotationVector,
     SlerpOrientation,
     SplineOrientation,
-    RotationVector,
 )
 from spacebot.paths import LinePath, SplinePath
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
