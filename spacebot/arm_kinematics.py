@@ -54,6 +54,7 @@ from pydrake.solvers import Solve
 from scipy.interpolate import BSpline, make_interp_spline
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
+from spacebot.kinematics import ArmKinematics, PathKinematics
 from spacebot.model import SpaceRobot, contiguous_index
 from spacebot.orientation import PosePath, RotationVector
 
@@ -98,15 +99,11 @@ class ArmTrack:
     objective: Optional[str] = None
 
 
-class _PoseKinematics:
+class _PoseKinematics(ArmKinematics):
     """One context for the end effector's pose, spatial Jacobian and bias."""
 
     def __init__(self, robot: SpaceRobot):
-        self.robot = robot
-        self.plant = robot.plant
-        self.context = self.plant.CreateDefaultContext()
-        self.frame_W = self.plant.world_frame()
-        self.frame_E = robot.end_effector_frame
+        super().__init__(robot)
         self.q_full = robot.FullPositions(np.zeros(robot.num_arm_joints))
         self.q_at = contiguous_index(robot.arm_q_indices)
         self.cols = contiguous_index(robot.arm_v_indices)
@@ -433,8 +430,6 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
     beyond its limits), SingularityError and ConfigError (a redundancy
     objective on a 6-joint arm, an arm of other than 6 or 7 joints), each
     naming S."""
-    from spacebot.kinematics import PathKinematics
-
     track = ResolveArm(robot, path, tol, q_guess)
     s = path.Evaluate(s).s
     kin = _PoseKinematics(robot)

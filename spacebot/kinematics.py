@@ -47,7 +47,7 @@ class PathKinematics:
     p_BE: np.ndarray
 
 
-class _ArmKinematics:
+class ArmKinematics:
     """One reusable context for the arm's forward kinematics and Jacobians."""
 
     def __init__(self, robot: SpaceRobot):
@@ -100,7 +100,7 @@ def CalcEndEffectorMotion(
     qddot (M, na) [rad/s^2] are given, its velocity J q' (M, 3) [m/s] and
     acceleration J q'' + J'q' (M, 3) [m/s^2] (else None, None).
     """
-    kin = _ArmKinematics(robot)
+    kin = ArmKinematics(robot)
     p = np.empty((len(q), 3))
     pdot = np.empty_like(p) if qdot is not None else None
     pddot = np.empty_like(p) if qdot is not None else None
@@ -114,7 +114,7 @@ def CalcEndEffectorMotion(
     return p, pdot, pddot
 
 
-def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
+def _positions_and_jacobians(kin: ArmKinematics, q: np.ndarray):
     """p_WE (N, 3) and the arm columns of its translational Jacobian (N, 3, na)
     at joint angles q (N, na), one reused context."""
     plant, context, robot = kin.plant, kin.context, kin.robot
@@ -137,7 +137,7 @@ def _positions_and_jacobians(kin: _ArmKinematics, q: np.ndarray):
     return p, J
 
 
-def _bias_accelerations(kin: _ArmKinematics, q: np.ndarray, v: np.ndarray):
+def _bias_accelerations(kin: ArmKinematics, q: np.ndarray, v: np.ndarray):
     """The end effector's bias acceleration J'v (N, 3) at q, v (N, na) each."""
     plant, context, robot = kin.plant, kin.context, kin.robot
     nq = plant.num_positions()
@@ -161,7 +161,7 @@ def _bias_accelerations(kin: _ArmKinematics, q: np.ndarray, v: np.ndarray):
     return out
 
 
-def _paper_closed_form(robot, kin: _ArmKinematics, points, elbow_sign, tol):
+def _paper_closed_form(robot, kin: ArmKinematics, points, elbow_sign, tol):
     """The paper's arm: roll phi4 about X, then a planar arm in (phi5, phi6)."""
     if robot.num_arm_joints != 3:
         raise ConfigError("paper_closed_form inverse kinematics needs 3 arm joints")
@@ -297,7 +297,7 @@ def SolvePathKinematics(
     at S = 0 (default: Drake's InverseKinematics on the elbow_sign branch).
     """
     points = path.Evaluate(s)
-    kin = _ArmKinematics(robot)
+    kin = ArmKinematics(robot)
     na = robot.num_arm_joints
     if path.space == "joint":
         if points.p.shape[1] != na:
