@@ -9,9 +9,11 @@ from __future__ import annotations
 import dataclasses
 
 from spacebot.model import MakeSpaceRobot, SpaceRobot
+from spacebot.orientation import MakeTaskPath
 from spacebot.paths import MakePath, Path, SplinePath
 from spacebot.planning import MakePathProblem, PathProblem
-from spacebot.schema import REFERENCE_TASK_URL, load_task_config
+from spacebot.planning.problem import WithTipSpeedLimit
+from spacebot.schema import REFERENCE_TASK_URL, TaskConfig, load_task_config
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,20 +155,25 @@ ARM7_TASK_URL = "package://spacebot/tasks/arm7_pose.yaml"
 
 @dataclasses.dataclass
 class PoseTaskCase:
-    """A pose-path task file (orientation, redundancy): every call loads the
-    task afresh (a new path: its arm resolution is not cached between runs)
-    on one robot."""
+    """A pose-path task (orientation, redundancy) on its robot.  As for
+    `TaskCase`, the task file is read once; every problem builds its pose
+    path afresh (its arm resolution, cached on the path, is not reused
+    between timed runs)."""
 
     robot: SpaceRobot
-    url: str
+    config: TaskConfig
 
     @classmethod
     def Load(cls, url: str = ARM7_TASK_URL) -> "PoseTaskCase":
         config = load_task_config(url)
-        return cls(robot=MakeSpaceRobot(config.system), url=url)
+        return cls(robot=MakeSpaceRobot(config.system), config=config)
 
     def MakeProblem(self, num_points: int) -> PathProblem:
-        """The path problem on num_points grid points (IK, redundancy, m*, b*)."""
-        from spacebot.planning import LoadTask
-
-        return LoadTask(self.url, num_points, robot=self.robot)
+        """The path problem on num_points grid points: the pose path, its IK
+        with the redundancy resolution, m*, b* (and the tip-speed bound)."""
+        problem = MakePathProblem(self.robot, MakeTaskPath(self.config), num_points,
+                                  jet_force_N=self.config.limits.jet_force_N,
+                                  motor_torque_Nm=self.config.limits.motor_torque_Nm)
+        if self.config.max_tip_speed_m_s is not None:
+            problem = WithTipSpeedLimit(problem, self.config.max_tip_speed_m_s)
+        return problem

@@ -423,8 +423,9 @@ ARMS_COLUMNS = [
     Value("BDG time [s]", "bdg_time_s", ".4f"), RelativeDifference("convex_vs_bdg"),
 ]
 ARMS_INTRO = ("The 7-DOF servicing arm's pose task (models/tasks/arm7_pose.yaml, "
-              "reaction-minimising redundancy): loading the task, pose-path inverse "
-              "kinematics with the redundancy resolution, m*, b* and BDG.")
+              "reaction-minimising redundancy) end to end as above: the pose path, "
+              "its inverse kinematics with the redundancy resolution, m*, b* and "
+              "BDG (the task file read once).")
 SECTIONS.append(Section("Arms: the 7-DOF pose task", "arms", ARMS_COLUMNS, ARMS_INTRO))
 
 

@@ -365,8 +365,8 @@ def BenchThrusters(suite: Suite, num_points: int = 1000) -> list[dict]:
 
 def BenchArms(suite: Suite, num_points: int = 1000) -> list[dict]:
     """The 7-DOF arm's pose task (`PoseTaskCase`) end to end at num_points:
-    loading the task file, pose-path IK with its redundancy resolution,
-    m*, b*, then BDG (limits at the grid points), and convex for agreement."""
+    the pose path, its IK with the redundancy resolution, m*, b*, then BDG
+    (limits at the grid points); convex for the agreement."""
     task = PoseTaskCase.Load()
     t_bdg, _, bdg = timed(
         lambda: PlanBdg(task.MakeProblem(num_points), hold_inside_intervals=False),
