@@ -245,8 +245,8 @@ def test_nominal_simulation_on_7dof(arm7):
     effector's pose (forward kinematics of the simulated q against the pose
     path at the plan's S(t)) within 1e-6 m and 1e-6 rad.  N = 3000: the
     feedforward between grid points is exact only to the grid's resolution
-    (at N = 1000 the rotation error is 3.4e-6 rad, a 0.4 g wrist inertia's
-    share of it)."""
+    (at N = 1000: 4.0e-7 m and 2.1e-6 rad; at N = 3000: 2.6e-8 m and 1.4e-7
+    rad)."""
     problem = LoadTask(ARM7_TASK, 3000, robot=arm7)
     plan = PlanBdg(problem)
     result = Simulate(plan, "nominal")
