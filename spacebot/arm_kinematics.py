@@ -431,7 +431,7 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
     objective on a 6-joint arm, an arm of other than 6 or 7 joints), each
     naming S."""
     track = ResolveArm(robot, path, tol, q_guess)
-    s = path.Evaluate(s).s
+    s = path.CheckedCoordinates(s)
     kin = _PoseKinematics(robot)
     seed = _hermite(track, np.clip(s, 0.0, path.length))
     targets = _task_targets(path, s)

@@ -296,6 +296,10 @@ def SolvePathKinematics(
     q_guess (na,): for the Newton solver, a start near the wanted IK branch
     at S = 0 (default: Drake's InverseKinematics on the elbow_sign branch).
     """
+    if isinstance(path, PosePath):
+        from spacebot.arm_kinematics import SolvePosePathKinematics
+
+        return SolvePosePathKinematics(robot, path, s, singularity_tolerance, q_guess)
     points = path.Evaluate(s)
     kin = ArmKinematics(robot)
     na = robot.num_arm_joints
@@ -312,10 +316,6 @@ def SolvePathKinematics(
             p_BE[k] = kin.position()
         return PathKinematics(points.s, q, dq, ddq, p_BE)
 
-    if isinstance(path, PosePath):
-        from spacebot.arm_kinematics import SolvePosePathKinematics
-
-        return SolvePosePathKinematics(robot, path, s, singularity_tolerance, q_guess)
     if robot.config.inverse_kinematics == "paper_closed_form":
         q = _paper_closed_form(robot, kin, points, elbow_sign, singularity_tolerance)
     else:

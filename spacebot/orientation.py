@@ -280,10 +280,15 @@ class PosePath(Path):
 
     def EvaluateOrientation(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R_BE (N, 3, 3), w (N, 3) [rad per unit S] and w' (N, 3) at S (N,)."""
+        s = self.CheckedCoordinates(s)
+        return self.orientation.Evaluate(np.clip(s, 0.0, self.length))
+
+    def CheckedCoordinates(self, s) -> np.ndarray:
+        """S (N,) as floats; ConfigError (from `Evaluate`) outside [0, length]."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         if np.any(s < -1e-12) or np.any(s > self.length * (1 + 1e-12) + 1e-12):
             self.Evaluate(s)  # raises, naming the range
-        return self.orientation.Evaluate(np.clip(s, 0.0, self.length))
+        return s
 
     def EvaluatePose(self, s) -> tuple[PathPoints, tuple]:
         """(position `PathPoints`, (R, w, w')) at S (N,)."""
