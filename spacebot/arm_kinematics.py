@@ -266,9 +266,10 @@ def _newton(kin, targets, s, q, track: Optional[ArmTrack], tol):
                 J @ np.transpose(J, (0, 2, 1)), e[:, :, None])[:, :, 0])
     k = int(np.argmax(np.max(np.abs(e), axis=1)))
     raise UnreachableError(
-        f"path point S = {s[k]:.6g}: the pose p_BE = {np.round(p_des[k], 6).tolist()} "
-        f"is out of reach (Newton's method left an error of {np.abs(e[k]).max():.3g}; "
-        f"it moved the joints by {np.abs(q[k] - start[k]).max():.3g} rad)")
+        f"path point S = {s[k]:.6g}: no inverse kinematics for the pose p_BE = "
+        f"{np.round(p_des[k], 6).tolist()} (out of reach?): Newton's method left an "
+        f"error of {np.abs(e[k]).max():.3g} after moving the joints by "
+        f"{np.abs(q[k] - start[k]).max():.3g} rad")
 
 
 def _augmented(J: np.ndarray, r: Optional[int]) -> np.ndarray:
