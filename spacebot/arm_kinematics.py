@@ -247,7 +247,6 @@ def _newton(kin, targets, s, q, track: Optional[ArmTrack], tol):
     r = None if track is None else track.redundant_joint
     psi = None if r is None else track.psi(s)
     q = q.copy()
-    start = q.copy()
     for _ in range(20):
         p, R, J = kin.poses_and_jacobians(q)
         e = _pose_errors(p_des, R_des, p, R)
@@ -264,12 +263,12 @@ def _newton(kin, targets, s, q, track: Optional[ArmTrack], tol):
         else:  # the start of a 7-joint track: the least-norm step
             q = q + np.einsum("nji,nj->ni", J, np.linalg.solve(
                 J @ np.transpose(J, (0, 2, 1)), e[:, :, None])[:, :, 0])
-    k = int(np.argmax(np.max(np.abs(e), axis=1)))
+    error = np.max(np.abs(e), axis=1)
+    k = int(np.flatnonzero(error >= POSE_TOLERANCE)[0])  # the first along S
     raise UnreachableError(
         f"path point S = {s[k]:.6g}: no inverse kinematics for the pose p_BE = "
         f"{np.round(p_des[k], 6).tolist()} (out of reach?): Newton's method left an "
-        f"error of {np.abs(e[k]).max():.3g} after moving the joints by "
-        f"{np.abs(q[k] - start[k]).max():.3g} rad")
+        f"error of {error[k]:.3g} [m, rad]")
 
 
 def _augmented(J: np.ndarray, r: Optional[int]) -> np.ndarray:
