@@ -11,8 +11,9 @@ w in B [rad/m] (for a pure rotation, [rad/rad]).  Three profiles:
 - fixed: one key, w = 0.
 - slerp: great arcs on SO(3) between consecutive keys, R = R_k exp([a_k]x u)
   with a_k = log(R_k^T R_k+1) and u the fraction of the segment: w = R_k a_k /
-  dS_k is constant on each segment (it jumps at the keys, as a polyline's
-  tangent does).
+  dS_k is constant on each segment.  Where it would jump at a key (a corner,
+  which the arm cannot follow at S' > 0) the keys are refused: two keys, or
+  keys along one great arc at a steady rate.
 - spline: a C2 spline on SO(3) through the keys, the normalised C2 cubic
   spline c(S) through the (sign-aligned) key quaternions: q = c / |c|.  With
   r = |c|,  q' = (c' - q (q.c')) / r  and  q'' = (c'' - 2 q' r' - q r'') / r,
@@ -42,6 +43,10 @@ rotation matrix (max |R^T R - I|), may be [-]: YAML keys typed with six or
 more digits pass, anything else is not a rotation."""
 
 REDUNDANCY_OBJECTIVES = ("posture", "reaction")
+
+CORNER_TOLERANCE = 1e-9
+"""The largest jump of slerp's rate at a key, relative to 1 + |w| [-]: keys
+on one great arc at a steady rate pass; any other jump is a corner."""
 
 
 def QuaternionProduct(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -179,6 +184,18 @@ class SlerpOrientation(OrientationProfile):
         # a_k in E_k (body of key k) and its image R_k a_k in B.
         self._a = RotationVector(np.einsum("kji,kjl->kil", R[:-1], R[1:]))
         self._w = np.einsum("kij,kj->ki", R[:-1], self._a) / np.diff(self.s_keys)[:, None]
+        # A rate that jumps at a key is a corner: the joints' rates would jump
+        # there, which no finite force does at S' > 0.
+        jump = np.linalg.norm(np.diff(self._w, axis=0), axis=1)
+        corners = np.flatnonzero(jump > CORNER_TOLERANCE * (1.0 + np.linalg.norm(
+            self._w[1:], axis=1)))
+        if corners.size:
+            k = int(corners[0]) + 1
+            raise ConfigError(
+                f"orientation.keys[{k}] (the key at S = {self.s_keys[k]:.6g}): slerp "
+                f"turns a corner there (its rate jumps by {jump[k - 1]:.3g} rad per "
+                "unit S), which the arm cannot follow without stopping; use "
+                "interpolation: spline (C2 through the keys), or keys on one great arc")
 
     def Evaluate(self, s):
         s = np.atleast_1d(np.asarray(s, dtype=float))

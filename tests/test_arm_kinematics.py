@@ -298,3 +298,20 @@ def test_planners_agree_on_random_7dof_paths(seed, arm7):
         problem = MakePathProblem(arm7, path, 300)
         bdg, convex = PlanBdg(problem), PlanConvex(problem)
         assert convex.duration == pytest.approx(bdg.duration, rel=2e-3)
+
+
+def test_pure_rotation_plans(arm7):
+    """A pure rotation (S the angle) plans like any path: the planners agree
+    within 0.2 %, and a tip-speed limit (the tip stands still: no bound)
+    leaves the time unchanged."""
+    q0 = np.asarray(arm7.config.nominal_posture)
+    p, R = PoseOf(arm7, q0)
+    turn = RollPitchYaw([0.0, 0.4, 0.8]).ToRotationMatrix().matrix()
+    keys = np.array([_quaternion(R[0]), _quaternion(turn @ R[0])])
+    angle = np.linalg.norm(RotationVector(turn[None])[0])
+    spin = PosePath(p[0], SlerpOrientation(keys, np.array([0.0, angle])), "reaction")
+    problem = MakePathProblem(arm7, spin, 300)
+    bdg, convex = PlanBdg(problem), PlanConvex(problem)
+    assert convex.duration == pytest.approx(bdg.duration, rel=2e-3)
+    slow = PlanBdg(WithTipSpeedLimit(problem, 0.01))
+    assert slow.duration == pytest.approx(bdg.duration, rel=1e-12)
