@@ -399,6 +399,11 @@ def ResolveArm(robot: SpaceRobot, path: PosePath, tol: float,
     cached = path.resolutions.get(key)
     if cached is not None and cached[0] is robot:
         return cached[1]
+    for (_, _, tol_cached), (robot_cached, track) in path.resolutions.items():
+        # A start at a cached track's own start posture is that track.
+        if (robot_cached is robot and tol_cached == tol and q_guess is not None
+                and np.max(np.abs(track.q[0] - q_guess)) < 1e-9):
+            return track
     kin = _PoseKinematics(robot)
     seed = NominalPosture(robot, path) if q_guess is None else np.asarray(q_guess)
     q0 = _start_posture(robot, kin, path, seed, tol)
