@@ -203,8 +203,10 @@ def _joint_limits(robot: SpaceRobot):
 
 
 def _start_posture(robot, kin, path, q_seed, tol):
-    """The arm at S = 0: Drake's InverseKinematics (pose constraints, joint
-    limits) with the least squared distance from q_seed, polished by Newton."""
+    """The arm at S = 0: Newton's least-norm steps from q_seed (a solution
+    near it, fast); where they fail, leave the joint limits or move a joint
+    more than pi/2, Drake's InverseKinematics (pose constraints, joint
+    limits, the least squared distance from q_seed), polished by Newton."""
     targets = _task_targets(path, np.array([0.0]))
     p0, R0 = targets[0], targets[1]
     try:  # Newton's least-norm steps from the seed: near it, and fast.
