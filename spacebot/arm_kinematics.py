@@ -75,6 +75,11 @@ Newton's method and, on a 7-joint arm, defines psi(S); on the shipped 2.09 m
 pose task the joints move at most 0.11 rad a step, and Newton's method from
 the track's Hermite seeds converges in two steps."""
 
+IK_RESTARTS = 20
+"""Starts of Drake's InverseKinematics at S = 0 (the seed, then random
+postures in [-pi, pi]) before a pose counts as out of reach (a local solver:
+far from a solution SNOPT reports the constraints infeasible)."""
+
 POSE_TOLERANCE = 1e-12
 """Newton's method stops when the pose error is below this [m, rad]."""
 
@@ -218,26 +223,47 @@ def _start_posture(robot, kin, path, q_seed, tol):
             return q
     except (UnreachableError, SingularityError):
         pass
+    where = (f"S = 0: the pose p_BE = {np.round(p0[0], 6).tolist()}, R_BE = "
+             f"{np.round(R0[0], 4).tolist()}")
+    # The solver's tolerances (1e-6 m, 1e-6 rad) leave the last digits to
+    # Newton's method; restarts from random postures for a local solver.
+    rng = np.random.default_rng(0)
+    lower, upper = _joint_limits(robot)
+    for trial in range(IK_RESTARTS):
+        start = q_seed if trial == 0 else np.clip(
+            rng.uniform(-np.pi, np.pi, len(q_seed)), lower, upper)
+        q = _drake_ik(robot, kin, p0[0], R0[0], q_seed, start)
+        if q is None:
+            continue
+        try:
+            return _newton(kin, targets, np.array([0.0]), q[None, :], None, tol)[0][0]
+        except (UnreachableError, SingularityError):
+            continue
+    raise UnreachableError(f"{where} is out of reach within the joint limits "
+                           f"(Drake's InverseKinematics found no solution from "
+                           f"{IK_RESTARTS} starts)")
+
+
+def _drake_ik(robot, kin, p0, R0, q_near, start):
+    """Drake's InverseKinematics at one pose: joint limits, the least squared
+    distance from q_near, from start; the arm's angles (na,) or None."""
     plant = robot.plant
     ik = InverseKinematics(plant, with_joint_limits=True)
-    ik.AddPositionConstraint(kin.frame_E, np.zeros(3), kin.frame_W, p0[0], p0[0])
-    ik.AddOrientationConstraint(kin.frame_W, RotationMatrix(R0[0]), kin.frame_E,
-                                RotationMatrix(), 1e-9)
+    ik.AddPositionConstraint(kin.frame_E, np.zeros(3), kin.frame_W, p0 - 1e-6,
+                             p0 + 1e-6)
+    ik.AddOrientationConstraint(kin.frame_W, RotationMatrix(R0), kin.frame_E,
+                                RotationMatrix(), 1e-6)
     prog = ik.get_mutable_prog()
     q_var = ik.q()
-    seed = robot.FullPositions(q_seed)
+    seed = robot.FullPositions(start)
     base = slice(robot.base_q_start, robot.base_q_start + 7)
     prog.AddBoundingBoxConstraint(seed[base], seed[base], q_var[base])
     arm = [q_var[i] for i in robot.arm_q_indices]
-    prog.AddQuadraticErrorCost(np.eye(len(arm)), q_seed, arm)
+    prog.AddQuadraticErrorCost(np.eye(len(arm)), q_near, arm)
     result = Solve(prog, seed)
-    where = (f"S = 0: the pose p_BE = {np.round(p0[0], 6).tolist()}, R_BE = "
-             f"{np.round(R0[0], 4).tolist()}")
     if not result.is_success():
-        raise UnreachableError(f"{where} is out of reach within the joint limits "
-                               "(Drake's InverseKinematics found no solution)")
-    q = robot.ArmPositions(result.GetSolution(q_var))[None, :]
-    return _newton(kin, targets, np.array([0.0]), q, None, tol)[0][0]
+        return None
+    return robot.ArmPositions(result.GetSolution(q_var))
 
 
 def _newton(kin, targets, s, q, track: Optional[ArmTrack], tol):

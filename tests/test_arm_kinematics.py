@@ -315,3 +315,13 @@ def test_pure_rotation_plans(arm7):
     assert convex.duration == pytest.approx(bdg.duration, rel=2e-3)
     slow = PlanBdg(WithTipSpeedLimit(problem, 0.01))
     assert slow.duration == pytest.approx(bdg.duration, rel=1e-12)
+
+
+def test_start_far_from_the_nominal_posture(arm7):
+    """A start pose far from the nominal posture (every joint 2 rad away,
+    beyond Newton's pi/2 reach from it) falls back to Drake's
+    InverseKinematics; the solution has every property all the same."""
+    path, q_a = random_pose_path(arm7, np.random.default_rng(7), "spline", "posture")
+    path.nominal_posture = q_a + 2.0 * np.sign(np.cos(np.arange(7)))
+    kin = check_kinematics(arm7, path, 200)
+    assert np.max(np.abs(kin.q[0] - path.nominal_posture)) > 0.1

@@ -682,6 +682,11 @@ POSE_CASES = [
                          "  line: {start: [3.35, 0.6, -0.54], end: [5.5, 0.9, -0.9]}\n",
                          ARM_KEYS),
               UnreachableError, "S = ", "out of reach"),
+    _arm_case("pose-start-unreachable", "a start pose out of reach",
+              _pose_task("arm7_system.yaml",
+                         "  line: {start: [5.5, 0.6, -0.54], end: [3.0, 0.9, -0.9]}\n",
+                         ARM_KEYS),
+              UnreachableError, "S = 0", "out of reach", "InverseKinematics"),
     _arm_case("pose-through-singularity", "a pose path into the wrist singularity",
               _pose_task("arm6_system.yaml",
                          "  line: {start: [3.3432, 0.6326, -0.5445], "
