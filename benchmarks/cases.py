@@ -9,9 +9,11 @@ from __future__ import annotations
 import dataclasses
 
 from spacebot.model import MakeSpaceRobot, SpaceRobot
+from spacebot.orientation import MakeTaskPath
 from spacebot.paths import MakePath, Path, SplinePath
 from spacebot.planning import MakePathProblem, PathProblem
-from spacebot.schema import REFERENCE_TASK_URL, load_task_config
+from spacebot.planning.problem import WithTipSpeedLimit
+from spacebot.schema import REFERENCE_TASK_URL, TaskConfig, load_task_config
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +44,9 @@ class Targets:
         ("nominal", 20.0), ("model-error", 15.0))
     # Budget of `size` on the two shipped tasks (problems + SizeTasks) [s].
     sizing_budget_s: float = 2.0
+    # Budget of the 7-DOF pose task end to end (pose-path IK + redundancy +
+    # m*, b* + BDG) at N = 1000 [s].
+    arm7_end_to_end_budget_s: float = 0.100
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,3 +156,33 @@ class Suite:
         """Simulations per variant (each takes about a second)."""
         return min(self.repeats, 3)
 
+
+
+ARM7_TASK_URL = "package://spacebot/tasks/arm7_pose.yaml"
+"""The 7-DOF arm's pose task (reaction redundancy) of the arms benchmark."""
+
+
+@dataclasses.dataclass
+class PoseTaskCase:
+    """A pose-path task (orientation, redundancy) on its robot.  As for
+    `TaskCase`, the task file is read once; every problem builds its pose
+    path afresh (its arm resolution, cached on the path, is not reused
+    between timed runs)."""
+
+    robot: SpaceRobot
+    config: TaskConfig
+
+    @classmethod
+    def Load(cls, url: str = ARM7_TASK_URL) -> "PoseTaskCase":
+        config = load_task_config(url)
+        return cls(robot=MakeSpaceRobot(config.system), config=config)
+
+    def MakeProblem(self, num_points: int) -> PathProblem:
+        """The path problem on num_points grid points: the pose path, its IK
+        with the redundancy resolution, m*, b* (and the tip-speed bound)."""
+        problem = MakePathProblem(self.robot, MakeTaskPath(self.config), num_points,
+                                  jet_force_N=self.config.limits.jet_force_N,
+                                  motor_torque_Nm=self.config.limits.motor_torque_Nm)
+        if self.config.max_tip_speed_m_s is not None:
+            problem = WithTipSpeedLimit(problem, self.config.max_tip_speed_m_s)
+        return problem
