@@ -46,8 +46,9 @@ def _load(args, task):
     from spacebot.jets import ParseFailedJets
     from spacebot.planning import LoadTask
 
-    return LoadTask(task, num_points=args.grid_points,
-                    failed_jets=ParseFailedJets(args.failed_jets))
+    problem = LoadTask(task, num_points=args.grid_points,
+                       failed_jets=ParseFailedJets(args.failed_jets))
+    return problem.WithMargin(getattr(args, "margin", 0.0))
 
 
 def _plan(args):
@@ -234,6 +235,21 @@ def _check(args):
     return summary if args.json else result.status
 
 
+def _margin(text):
+    from spacebot.margins import CheckMargin
+
+    try:
+        return CheckMargin(text)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _add_margin(parser):
+    parser.add_argument("--margin", type=_margin, default=0.0, metavar="R",
+                        help="plan with (1 - R) of every actuator limit, keeping R "
+                        "for feedback (0 <= R < 1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from spacebot.planning import METHODS
 
@@ -252,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                       help="plan as if these jets gave no force")
     plan.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(plan)
     plan.set_defaults(run=_plan)
 
     from spacebot.simulation import VARIANTS
@@ -270,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                           help="plan as if these jets gave no force")
     simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(simulate)
     simulate.set_defaults(run=_simulate)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
@@ -304,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                       help="plan as if these jets gave no force")
     size.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(size)
     size.set_defaults(run=_size)
 
     from spacebot.check import DEFAULT_PATH_TOLERANCE
@@ -328,8 +347,12 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                        help="plan as if these jets gave no force")
     check.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(check)
     check.set_defaults(run=_check)
 
+    from spacebot.montecarlo_cli import AddMonteCarloParser
+
+    AddMonteCarloParser(sub, _add_margin)
     return parser
 
 

@@ -189,6 +189,9 @@ class PathDynamics(Rows):
     model_rows: bool = True
     system_file: str = ""
     model_signature: str = ""
+    # The control margin R the rows were planned with: every force row's
+    # limits (and jets) at (1 - R) of the actuators' (`WithMargin`).
+    margin: float = 0.0
 
     @property
     def row_groups(self) -> list[str]:
@@ -210,7 +213,7 @@ class PathDynamics(Rows):
             _with_force_rows(self, rows), m=self.forces_m @ fr.G.T,
             b=self.forces_b @ fr.G.T, limit_names=list(fr.names),
             num_jet_rows=other.num_jet_rows, jets=other.jets,
-            jet_facets=other.jet_facets, model_rows=False,
+            jet_facets=other.jet_facets, model_rows=False, margin=other.margin,
         )
 
     def WithLimits(
@@ -227,6 +230,11 @@ class PathDynamics(Rows):
         """
         check_positive_limit("limits", "jet_force_N", jet_force_N)
         check_positive_limit("limits", "motor_torque_Nm", motor_torque_Nm)
+        # The limits are the actuators'; with a control margin the rows keep
+        # (1 - margin) of them.
+        keep = 1.0 - self.margin
+        jet_force_N = None if jet_force_N is None else jet_force_N * keep
+        motor_torque_Nm = None if motor_torque_Nm is None else motor_torque_Nm * keep
         out = self
         if jet_force_N is not None:
             # The facets' normals do not change with the limits: same rows.
@@ -278,6 +286,30 @@ class PathDynamics(Rows):
             upper_slope=self.upper_slope * factor,
         )
         return dataclasses.replace(_with_force_rows(self, rows), model_rows=False)
+
+    def WithMargin(self, margin: float) -> "PathDynamics":
+        """A copy planned with (1 - margin) of every actuator's limits: every
+        force row's limits and slopes (jets, motors, and any actuator that
+        adds rows), and the jets' own limits (so the plan's allocation stays
+        within them), scaled; a redundant layout's wrench set shrinks by
+        (1 - margin).  The rest is left for feedback.  margin in [0, 1)
+        (`spacebot.margins.CheckMargin`); it replaces the copy's own margin,
+        it does not compound.  First-order bounds (speeds) are unchanged."""
+        from spacebot.margins import CheckMargin
+
+        margin = CheckMargin(margin)
+        if margin == self.margin:
+            return self
+        factor = (1.0 - margin) / (1.0 - self.margin)
+        out = self.WithRowScale(np.full(self.lower.shape, factor))
+        jets = dataclasses.replace(self.jets, lower=self.jets.lower * factor,
+                                   upper=self.jets.upper * factor)
+        return dataclasses.replace(out, jets=jets, margin=margin)
+
+    @property
+    def actuator_scale(self) -> float:
+        """The actuators' limits over the rows' (1 / (1 - margin))."""
+        return 1.0 / (1.0 - self.margin)
 
     def WithSpeedBounds(self, bounds: SpeedBounds) -> "PathDynamics":
         """A copy with these first-order bounds (N, J) added to its own."""

@@ -394,10 +394,12 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     builder.Connect(jet_ff, total.get_input_port(0))
     builder.Connect(jet_fb, total.get_input_port(1))
     # The jets saturate at the limits they were planned with (a failed jet:
-    # at zero; a one-way jet: at [0, max]).
+    # at zero; a one-way jet: at [0, max]); a plan with a control margin used
+    # (1 - margin) of them.
     planned_jets = plan.problem.dynamics.jets
-    cap_lo = planned_jets.lower * options.jet_capability_scale
-    cap_hi = planned_jets.upper * options.jet_capability_scale
+    full = plan.problem.dynamics.actuator_scale
+    cap_lo = planned_jets.lower * (options.jet_capability_scale * full)
+    cap_hi = planned_jets.upper * (options.jet_capability_scale * full)
     jet_sat = builder.AddSystem(Saturation(cap_lo, cap_hi))
     builder.Connect(total.get_output_port(), jet_sat.get_input_port())
     applied = jet_sat.get_output_port()
@@ -462,7 +464,7 @@ def _motor_limits(robot: SpaceRobot, plan: Plan, options: SimulationOptions):
     else:
         motor = np.array([g == MOTOR for g in dyn.row_groups])
         tau_lim = np.maximum(np.abs(dyn.upper[:, motor]),
-                             np.abs(dyn.lower[:, motor])).max(axis=0)
+                             np.abs(dyn.lower[:, motor])).max(axis=0) * dyn.actuator_scale
     plant = robot.plant
     by_joint = {plant.get_joint_actuator(i).joint().index(): plant.get_joint_actuator(i)
                 for i in plant.GetJointActuatorIndices()}

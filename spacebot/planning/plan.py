@@ -651,6 +651,7 @@ class Plan:
             "binding": self.BindingLimits(),
             "plan_time_s": self.diagnostics.plan_time_s,
             "failed_jets": list(self._dyn().jets.failed),
+            "margin": self._dyn().margin,
             **propellant,
         }
 

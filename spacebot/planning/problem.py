@@ -175,6 +175,16 @@ class PathProblem:
         return dataclasses.replace(
             self, dynamics=self.dynamics.WithJets(jets), failed_jets=jets.failed)
 
+    def WithMargin(self, margin: float) -> "PathProblem":
+        """A copy planned with (1 - margin) of every actuator's limits, the
+        rest kept for feedback (`PathDynamics.WithMargin`; margin in [0, 1))."""
+        return dataclasses.replace(self, dynamics=self.dynamics.WithMargin(margin))
+
+    @property
+    def margin(self) -> float:
+        """The control margin the problem plans with (0: none)."""
+        return self.dynamics.margin
+
 
 def MakePathProblem(
     robot: SpaceRobot,

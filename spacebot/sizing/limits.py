@@ -112,11 +112,12 @@ def UnitBounds(dyn, kind: str) -> tuple[np.ndarray, np.ndarray]:
     if kind == JET:
         from spacebot.limits import JetRows
 
-        rows = JetRows(dyn.jets.WithForceLimit(1.0), 1, dyn.forces_m.shape[1] - 6,
-                       dyn.jet_facets)
+        # With a control margin a limit L plans with (1 - margin) L.
+        rows = JetRows(dyn.jets.WithForceLimit(1.0 - dyn.margin), 1,
+                       dyn.forces_m.shape[1] - 6, dyn.jet_facets)
         return rows.lower[0], rows.upper[0]
     n = int(GroupMask(dyn, kind).sum())
-    return -np.ones(n), np.ones(n)
+    return -np.ones(n) * (1.0 - dyn.margin), np.ones(n) * (1.0 - dyn.margin)
 
 
 def OtherKind(kind: str) -> str:
@@ -168,9 +169,11 @@ def ReferenceLimit(problem: PathProblem, kind: str) -> float:
     """The problem's own (largest) limit of a kind [N or N m]."""
     dyn = problem.dynamics
     if kind == JET:
-        return float(np.max(np.maximum(np.abs(dyn.jets.lower), dyn.jets.upper)))
+        return float(np.max(np.maximum(np.abs(dyn.jets.lower), dyn.jets.upper))
+                     * dyn.actuator_scale)
     cols = GroupMask(dyn, kind)
-    return float(np.max(np.maximum(np.abs(dyn.lower[:, cols]), dyn.upper[:, cols])))
+    return float(np.max(np.maximum(np.abs(dyn.lower[:, cols]), dyn.upper[:, cols]))
+                 * dyn.actuator_scale)
 
 
 def _describe(task: SizingTask, kind: str, fixed: dict) -> str:

@@ -1,0 +1,2 @@
+def AddMonteCarloParser(sub, add_margin):
+    pass
