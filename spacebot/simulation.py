@@ -130,8 +130,37 @@ class SimulationOptions:
     # Integrator accuracy (Drake's error-controlled RK3) and log period [s].
     accuracy: float = 1e-9
     log_period_s: float = 2e-3
+    # Dispersions of one run of a Monte Carlo campaign (`spacebot.montecarlo`).
+    # Per body name, fractions on its mass alone and on its rotational inertia
+    # alone (added to body_errors), and the offset of its centre of mass in
+    # its body frame [m] (3 numbers).
+    body_mass_errors: dict = dataclasses.field(default_factory=dict)
+    body_inertia_errors: dict = dataclasses.field(default_factory=dict)
+    body_com_offsets_m: dict = dataclasses.field(default_factory=dict)
+    # Per jet (file order): its tilt [rad] about a seeded random axis normal
+    # to it (replaces jet_misalignment_rad), its thrust per unit command
+    # (times jet_force_scale).  None: as the scalar options say.
+    jet_tilts_rad: Optional[tuple] = None
+    jet_thrust_scales: Optional[tuple] = None
+    # Jets that give no thrust in the simulated plant, unknown to the plan and
+    # to the base hold's allocation (names).
+    silent_jets: tuple = ()
+    # A sampled base hold: the PD wrench computed every control_period_s [s]
+    # from the base pose and rate as measured, held in between (None: a
+    # continuous PD on the true state).  What it measures is sensor_delay_s
+    # old (rounded to whole periods) and carries seeded Gaussian noise of
+    # these standard deviations per axis and sample: attitude [rad], position
+    # [m], angular rate [rad/s], velocity [m/s].
+    control_period_s: Optional[float] = None
+    sensor_delay_s: float = 0.0
+    attitude_noise_rad: float = 0.0
+    position_noise_m: float = 0.0
+    rate_noise_rad_s: float = 0.0
+    velocity_noise_m_s: float = 0.0
 
     def check(self):
+        self._check_dispersions()
+
         for key in ("attitude_bandwidth_rad_s", "attitude_damping", "joint_kp",
                     "joint_kd", "random_error_fraction", "jet_misalignment_rad",
                     "hold_s"):
@@ -158,6 +187,38 @@ class SimulationOptions:
             if not (np.isfinite(value) and value > -1):
                 raise ConfigError(f"body error of {name!r} must be > -1, got {value!r}")
 
+    def _check_dispersions(self):
+        for key in ("sensor_delay_s", "attitude_noise_rad", "position_noise_m",
+                    "rate_noise_rad_s", "velocity_noise_m_s"):
+            value = getattr(self, key)
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigError(f"simulation option {key} must be >= 0, got {value!r}")
+        sensing = (self.sensor_delay_s or self.attitude_noise_rad or self.position_noise_m
+                   or self.rate_noise_rad_s or self.velocity_noise_m_s)
+        if self.control_period_s is None:
+            if sensing:
+                raise ConfigError(
+                    "simulation options: sensor noise and delay need a sampled base "
+                    "hold (control_period_s)")
+        elif not (np.isfinite(self.control_period_s) and self.control_period_s > 0):
+            raise ConfigError(
+                f"simulation option control_period_s must be > 0, got "
+                f"{self.control_period_s!r}")
+        for key in ("body_mass_errors", "body_inertia_errors"):
+            for name, value in getattr(self, key).items():
+                if not (np.isfinite(value) and value > -1):
+                    raise ConfigError(f"{key} of {name!r} must be > -1, got {value!r}")
+        for name, value in self.body_com_offsets_m.items():
+            if np.shape(value) != (3,) or not np.all(np.isfinite(value)):
+                raise ConfigError(
+                    f"body_com_offsets_m of {name!r} must be 3 finite numbers [m], "
+                    f"got {value!r}")
+        for key in ("jet_tilts_rad", "jet_thrust_scales"):
+            value = getattr(self, key)
+            ok = value is None or np.all(np.isfinite(value) & (np.asarray(value) >= 0))
+            if not ok:
+                raise ConfigError(f"simulation option {key} must be >= 0, got {value!r}")
+
 
 def VariantOptions(variant: str, **overrides) -> SimulationOptions:
     """The options of a named variant (`simulate --variant`).
@@ -168,8 +229,12 @@ def VariantOptions(variant: str, **overrides) -> SimulationOptions:
     than the simulated jets give.
     """
     presets = {
-        "nominal": {},
-        "model-error": {"random_error_fraction": 0.03, "attitude_control": True},
+        # Error control at 1e-6: stepping at the grid times keeps the nominal
+        # base still to ~1e-9 m at any accuracy up to 1e-4 (measured); the
+        # model-error metrics move by < 1e-4 of themselves from 1e-9.
+        "nominal": {"accuracy": 1e-6},
+        "model-error": {"random_error_fraction": 0.03, "attitude_control": True,
+                        "accuracy": 1e-6},
         "jets-off": {"jet_feedforward": False},
         "jets-short": {"jet_capability_scale": 1.0 / 1.2},
         "pwm": {"pwm_hz": DEFAULT_PWM_HZ},
@@ -207,20 +272,87 @@ class BaseHoldController(LeafSystem):
         self._q_at = robot.base_q_start
         self._v_at = nq + robot.base_v_start
         self._allocate = FeedbackAllocation(robot.jets if jets is None else jets)
+        # Floats for `_fast_wrench`.
+        self._c_B = tuple(float(c) for c in robot.p_BBcm_B)
+        self._p0 = tuple(float(c) for c in self._p_WBcm0)
+        self._kp_rot = tuple(float(k) for k in np.broadcast_to(self._gains[0], 3))
+        self._kd_rot = tuple(float(k) for k in np.broadcast_to(self._gains[1], 3))
+        self._rotated = not np.array_equal(self._R_B0W, np.eye(3))
         nx = robot.plant.num_multibody_states()
         self._state = self.DeclareVectorInputPort("state", nx)
-        self.DeclareVectorOutputPort("jet_commands", robot.num_jets, self._calc)
+        self._DeclareOutput()
+
+    def _DeclareOutput(self):
+        self.DeclareVectorOutputPort("jet_commands", self._robot.num_jets, self._calc)
 
     def _calc(self, context, output):
-        x = self._state.Eval(context)
+        output.SetFromVector(self._allocate(self._fast_wrench(self._state.Eval(context))))
+
+    def _fast_wrench(self, x) -> np.ndarray:
+        """`_wrench` of `_measure`(x) (6,), in float arithmetic: the callback
+        runs at every integrator stage, and NumPy's per-call cost on
+        3-vectors was most of it (the same numbers to rounding; the
+        cross-check is `CalcBaseHoldWrench`)."""
+        i, j = self._q_at, self._v_at
+        qw, qx, qy, qz, px, py, pz = x[i : i + 7].tolist()
+        wx, wy, wz, vx, vy, vz = x[j : j + 6].tolist()
+        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw, qx, qy, qz = qw * n, qx * n, qy * n, qz * n
+        r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), \
+            2 * (qx * qz + qw * qy)
+        r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), \
+            2 * (qy * qz - qw * qx)
+        r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), \
+            1 - 2 * (qx * qx + qy * qy)
+        R = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+        cx, cy, cz = self._c_B
+        # p_BoBcm_W = R c; v_WBcm = v + w x p_BoBcm_W.
+        bx = r00 * cx + r01 * cy + r02 * cz
+        by = r10 * cx + r11 * cy + r12 * cz
+        bz = r20 * cx + r21 * cy + r22 * cz
+        ux, uy, uz = vx + wy * bz - wz * by, vy + wz * bx - wx * bz, vz + wx * by - wy * bx
+        if self._rotated:
+            tx, ty, tz = _rotation_vector(np.array(R) @ self._R_B0W).tolist()
+        else:
+            # _rotation_vector(R) in floats, for the small angles of a held base.
+            k0, k1, k2 = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+            sin = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
+            cos = 0.5 * (r00 + r11 + r22 - 1.0)
+            if sin > 1e-6 or cos > 0:
+                angle = math.atan2(sin, cos)
+                f = angle / sin if sin > 1e-12 else 1.0 + angle * angle / 6.0
+                tx, ty, tz = f * k0, f * k1, f * k2
+            else:
+                tx, ty, tz = _rotation_vector(np.array(R)).tolist()
+        kr0, kr1, kr2 = self._kp_rot
+        kd0, kd1, kd2 = self._kd_rot
+        kp, kd = self._gains[2], self._gains[3]
+        ex, ey, ez = px + bx - self._p0[0], py + by - self._p0[1], pz + bz - self._p0[2]
+        fx, fy, fz = -kp * ex - kd * ux, -kp * ey - kd * uy, -kp * ez - kd * uz
+        # M_B = -kp_rot (R^T theta) - kd_rot (R^T w);  F_B = R^T f.
+        return np.array([
+            -kr0 * (r00 * tx + r10 * ty + r20 * tz) - kd0 * (r00 * wx + r10 * wy
+                                                             + r20 * wz),
+            -kr1 * (r01 * tx + r11 * ty + r21 * tz) - kd1 * (r01 * wx + r11 * wy
+                                                             + r21 * wz),
+            -kr2 * (r02 * tx + r12 * ty + r22 * tz) - kd2 * (r02 * wx + r12 * wy
+                                                             + r22 * wz),
+            r00 * fx + r10 * fy + r20 * fz,
+            r01 * fx + r11 * fy + r21 * fz,
+            r02 * fx + r12 * fy + r22 * fz,
+        ])
+
+    def _measure(self, x):
+        """(R_WB, theta_W, w_W, p_WBcm, v_WBcm) of plant state x, in float
+        arithmetic (a callback at every integrator stage: NumPy's per-call
+        cost on 3-vectors is most of it)."""
         i, j = self._q_at, self._v_at
         R_WB = _rotation_from_quaternion(x[i : i + 4])
         p_WBo, w_W, v_WBo = x[i + 4 : i + 7], x[j : j + 3], x[j + 3 : j + 6]
         p_BoBcm_W = R_WB @ self._robot.p_BBcm_B
         theta_W = _rotation_vector(R_WB @ self._R_B0W)
         v_WBcm = v_WBo + _cross(w_W, p_BoBcm_W)
-        output.SetFromVector(self._allocate(self._wrench(
-            R_WB, theta_W, w_W, p_WBo + p_BoBcm_W, v_WBcm)))
+        return R_WB, theta_W, w_W, p_WBo + p_BoBcm_W, v_WBcm
 
     def _wrench(self, R_WB, theta_W, w_W, p_WBcm, v_WBcm):
         kp_rot, kd_rot, kp_pos, kd_pos = self._gains
@@ -244,6 +376,60 @@ class BaseHoldController(LeafSystem):
             R_WB.matrix(), error.axis() * error.angle(), V_WB.rotational(),
             X_WB.multiply(robot.p_BBcm_B), v_WBcm,
         )
+
+
+class SampledBaseHoldController(BaseHoldController):
+    """The base hold of `BaseHoldController` as a flight computer runs it:
+    every period [s] it measures the base's attitude error, position, angular
+    rate and velocity (12 numbers), adds seeded Gaussian noise of standard
+    deviations noise (12,), and commands the wrench of the measurement taken
+    delay_steps periods before, held until the next period (a zero-order
+    hold).  The attitude it uses to express the wrench in B is the measured
+    one, exp(theta) R_WB0.  Noise sample k belongs to the period starting at
+    k period, so a run is the same whatever the integrator does.
+    """
+
+    def __init__(self, robot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0, jets=None, *,
+                 period: float, delay_steps: int = 0, noise=np.zeros(12),
+                 duration: float = 0.0, seed: int = 0):
+        self._period = float(period)
+        self._delay_steps = int(delay_steps)
+        self._nj = robot.num_jets
+        ticks = int(math.ceil(duration / period)) + 2
+        sigma = np.asarray(noise, dtype=float)
+        self._noise = (np.random.default_rng(seed + 2).normal(size=(ticks, 12)) * sigma
+                       if np.any(sigma) else np.zeros((ticks, 12)))
+        super().__init__(robot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0, jets)
+
+    def _DeclareOutput(self):
+        size = self._nj + 12 * self._delay_steps
+        self._xd = self.DeclareDiscreteState(np.zeros(size))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        self.DeclareVectorOutputPort(
+            "jet_commands", self._nj,
+            lambda context, output: output.SetFromVector(
+                context.get_discrete_state(self._xd).value()[: self._nj]),
+            prerequisites_of_calc={self.xd_ticket()})
+
+    def _update(self, context, discrete_state):
+        _, theta_W, w_W, p_WBcm, v_WBcm = self._measure(self._state.Eval(context))
+        tick = min(int(round(context.get_time() / self._period)), len(self._noise) - 1)
+        measured = np.concatenate([theta_W, p_WBcm - self._p_WBcm0, w_W, v_WBcm])
+        measured += self._noise[tick]
+        old = context.get_discrete_state(self._xd).value()
+        fifo = np.concatenate([old[self._nj :], measured])
+        used, fifo = fifo[:12], fifo[12:]
+        theta, p, w, v = used[:3], used[3:6], used[6:9], used[9:]
+        R_WB = RotationMatrix(AngleAxis(np.linalg.norm(theta), _unit(theta))).matrix() \
+            @ self._R_WB0.matrix()
+        forces = self._allocate(self._wrench(R_WB, theta, w, p + self._p_WBcm0, v))
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(
+            np.concatenate([forces, fifo]))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else np.array([1.0, 0.0, 0.0])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -296,6 +482,11 @@ def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
     unknown = set(errors) - names
     if unknown:
         raise ConfigError(f"body_errors names unknown bodies {sorted(unknown)}")
+    for key in ("body_mass_errors", "body_inertia_errors", "body_com_offsets_m"):
+        unknown = set(getattr(options, key)) - names
+        if unknown:
+            raise ConfigError(f"{key} names unknown bodies {sorted(unknown)}; the "
+                              f"bodies are {', '.join(sorted(names))}")
     for body in bodies:
         M = body.CalcSpatialInertiaInBodyFrame(context)
         if M.get_mass() == 0:
@@ -306,30 +497,50 @@ def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
             p = options.random_error_fraction
             f_mass += rng.uniform(-p, p)
             f_inertia += rng.uniform(-p, p)
+        f_mass += options.body_mass_errors.get(body.name(), 0.0)
+        f_inertia += options.body_inertia_errors.get(body.name(), 0.0)
         mass = M.get_mass() * (1 + f_mass)
         p_BoBcm = M.get_com()
         J = M.Shift(p_BoBcm).CalcRotationalInertia().CopyToFullMatrix3() * (1 + f_inertia)
+        # The central inertia moves with an offset centre of mass.
+        p_BoBcm = p_BoBcm + np.asarray(options.body_com_offsets_m.get(body.name(),
+                                                                      np.zeros(3)))
         I_Bcm = RotationalInertia(J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2])
         new = SpatialInertia.MakeFromCentralInertia(mass, p_BoBcm, I_Bcm)
         body.SetSpatialInertiaInBodyFrame(context, new)
 
 
 def _jet_infos(robot: SpaceRobot, options: SimulationOptions) -> list[PropellerInfo]:
-    if options.jet_misalignment_rad == 0 and options.jet_force_scale == 1:
+    nj = robot.num_jets
+    tilts = (np.full(nj, options.jet_misalignment_rad) if options.jet_tilts_rad is None
+             else np.asarray(options.jet_tilts_rad, dtype=float))
+    scales = options.jet_force_scale * (
+        np.ones(nj) if options.jet_thrust_scales is None
+        else np.asarray(options.jet_thrust_scales, dtype=float))
+    for key, values in (("jet_tilts_rad", tilts), ("jet_thrust_scales", scales)):
+        if values.shape != (nj,):
+            raise ConfigError(f"simulation option {key} needs one number per jet "
+                              f"({nj}), got {values.size}")
+    unknown = [n for n in options.silent_jets if n not in robot.jets.names]
+    if unknown:
+        raise ConfigError(f"silent jet {unknown[0]!r} is not a jet; the jets are "
+                          f"{', '.join(robot.jets.names)}")
+    scales = np.where([n in options.silent_jets for n in robot.jets.names], 0.0, scales)
+    if np.all(tilts == 0) and np.all(scales == 1):
         return robot.PropellerInfos()
     rng = np.random.default_rng(options.seed + 1)
     infos = []
-    for p_BcmJ, u in zip(robot.p_BcmJ_B, robot.u_B):
+    for p_BcmJ, u, tilt, scale in zip(robot.p_BcmJ_B, robot.u_B, tilts, scales):
         axis = np.cross(u, rng.normal(size=3))
         axis /= np.linalg.norm(axis)
-        R = RotationMatrix(AngleAxis(options.jet_misalignment_rad, axis))
+        R = RotationMatrix(AngleAxis(tilt, axis))
         u_sim = R.multiply(u)
         X_BP = RigidTransform(
             RotationMatrix.MakeFromOneVector(u_sim, 2), p_BcmJ + robot.p_BBcm_B
         )
         infos.append(
             PropellerInfo(robot.base_body.index(), X_BP,
-                          thrust_ratio=options.jet_force_scale, moment_ratio=0.0)
+                          thrust_ratio=float(scale), moment_ratio=0.0)
         )
     return infos
 
@@ -380,12 +591,11 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         I_full = M_base.Shift(M_base.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
         I_base = np.diag(I_full)
         mass = plant.CalcTotalMass(context)
+        gains = (robot, I_base * w**2, 2 * zeta * I_base * w, mass * w**2,
+                 2 * zeta * mass * w, RigidTransform(), plan.problem.dynamics.jets)
         controller = builder.AddSystem(
-            BaseHoldController(
-                robot, I_base * w**2, 2 * zeta * I_base * w, mass * w**2,
-                2 * zeta * mass * w, RigidTransform(), plan.problem.dynamics.jets,
-            )
-        )
+            BaseHoldController(*gains) if options.control_period_s is None
+            else _SampledController(gains, plan, options))
         builder.Connect(plant.get_state_output_port(), controller.get_input_port())
         jet_fb = controller.get_output_port()
     else:
@@ -417,10 +627,7 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     # Motors: feedforward (+ joint PD), saturated at the motor limits.
     tau_port = split.get_output_port(1)
     if options.joint_kp or options.joint_kd:
-        joint_pd = builder.AddSystem(
-            _JointPd(robot, plan, options.joint_kp, options.joint_kd, options.hold_s)
-        )
-        builder.Connect(plant.get_state_output_port(), joint_pd.get_input_port())
+        joint_pd = _AddJointPd(builder, plant, robot, plan, options)
         tau_sum = builder.AddSystem(Adder(2, na))
         builder.Connect(tau_port, tau_sum.get_input_port(0))
         builder.Connect(joint_pd.get_output_port(), tau_sum.get_input_port(1))
@@ -450,6 +657,15 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     out.jet_capability = np.maximum(np.abs(cap_lo), np.abs(cap_hi))
     out.motor_capability = tau_lim
     return out
+
+
+def _SampledController(gains, plan: Plan, options: SimulationOptions):
+    period = options.control_period_s
+    noise = np.repeat([options.attitude_noise_rad, options.position_noise_m,
+                       options.rate_noise_rad_s, options.velocity_noise_m_s], 3)
+    return SampledBaseHoldController(
+        *gains, period=period, delay_steps=int(round(options.sensor_delay_s / period)),
+        noise=noise, duration=plan.duration + options.hold_s, seed=options.seed)
 
 
 def _motor_limits(robot: SpaceRobot, plan: Plan, options: SimulationOptions):
@@ -485,30 +701,28 @@ def _actuation_matrix(robot: SpaceRobot) -> np.ndarray:
     return B
 
 
-class _JointPd(LeafSystem):
-    """Optional PD tracking of the planned joint angles (off by default)."""
+def _AddJointPd(builder, plant, robot: SpaceRobot, plan: Plan, options):
+    """Optional PD tracking of the planned joint angles (off by default), in
+    Drake's own systems: the planned [q; q'] from a TrajectorySource of the
+    joint trajectory (held at its end: Drake clamps the time), the arm's
+    [q; v] picked from the plant state by a MatrixGain, and a PidController
+    (no integral term); returns the controller (output: the joint torques)."""
+    from pydrake.systems.controllers import PidController
 
-    def __init__(self, robot, plan, kp, kd, hold_s):
-        super().__init__()
-        self._robot = robot
-        self._q = plan.JointTrajectory()
-        self._qdot = self._q.derivative(1)
-        self._end = plan.duration
-        self._kp, self._kd = kp, kd
-        self._state = self.DeclareVectorInputPort(
-            "state", robot.plant.num_multibody_states()
-        )
-        self.DeclareVectorOutputPort("torque", robot.num_arm_joints, self._calc)
-
-    def _calc(self, context, output):
-        t = min(context.get_time(), self._end)
-        x = self._state.Eval(context)
-        nq = self._robot.plant.num_positions()
-        q = x[self._robot.arm_q_indices]
-        v = x[nq + self._robot.arm_v_indices]
-        q_ref = self._q.value(t).ravel()
-        v_ref = self._qdot.value(t).ravel() if context.get_time() < self._end else 0 * q
-        output.SetFromVector(self._kp * (q_ref - q) + self._kd * (v_ref - v))
+    na = robot.num_arm_joints
+    reference = builder.AddSystem(
+        TrajectorySource(plan.JointTrajectory(), output_derivative_order=1))
+    nq, nx = plant.num_positions(), plant.num_multibody_states()
+    pick = np.zeros((2 * na, nx))
+    pick[np.arange(na), robot.arm_q_indices] = 1.0
+    pick[na + np.arange(na), nq + robot.arm_v_indices] = 1.0
+    arm_state = builder.AddSystem(MatrixGain(pick))
+    pd = builder.AddSystem(PidController(np.full(na, options.joint_kp), np.zeros(na),
+                                         np.full(na, options.joint_kd)))
+    builder.Connect(plant.get_state_output_port(), arm_state.get_input_port())
+    builder.Connect(arm_state.get_output_port(), pd.get_input_port_estimated_state())
+    builder.Connect(reference.get_output_port(), pd.get_input_port_desired_state())
+    return pd
 
 
 def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
