@@ -1,2 +1,172 @@
-def AddMonteCarloParser(sub, add_margin):
-    pass
+"""``python -m spacebot montecarlo TASK.yaml --runs N --seed S ...``: the
+command of `spacebot.montecarlo` (its parser and its run)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+
+from spacebot.errors import ConfigError
+
+_logger = logging.getLogger("spacebot")
+
+
+def _type(check):
+    """An argparse type from a spacebot check raising ConfigError."""
+    def parse(text):
+        try:
+            return check(text)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return parse
+
+
+def _int(text):
+    try:
+        return int(text)
+    except ValueError:
+        raise ConfigError(f"not a whole number: {text!r}") from None
+
+
+def _runs(text):
+    from spacebot.montecarlo import CheckRuns
+
+    return CheckRuns(_int(text))
+
+
+def _seed(text):
+    value = _int(text)
+    if value < 0:
+        raise ConfigError(f"--seed must be >= 0, got {value}")
+    return value
+
+
+def _grid(text):
+    value = _int(text)
+    if value < 2:
+        raise ConfigError(f"--grid-points must be >= 2, got {value}")
+    return value
+
+
+def _workers(text):
+    value = _int(text)
+    if value < 1:
+        raise ConfigError(f"--workers must be >= 1, got {value}")
+    return value
+
+
+def _confidence(text):
+    from spacebot.montecarlo import CheckConfidence
+
+    return CheckConfidence(text)
+
+
+class ProgressBar:
+    """A progress bar on a stream (stderr): ``[#####.....] 40/100``, redrawn
+    in place on a terminal, every 10 % otherwise."""
+
+    def __init__(self, what: str, stream=None, width: int = 30):
+        self._what, self._width = what, width
+        self._stream = sys.stderr if stream is None else stream
+        self._tty = getattr(self._stream, "isatty", lambda: False)()
+        self._shown = -1
+
+    def __call__(self, done: int, total: int):
+        tenth = 10 * done // total
+        if not self._tty and tenth == self._shown and done != total:
+            return
+        self._shown = tenth
+        filled = self._width * done // total
+        bar = "#" * filled + "." * (self._width - filled)
+        end = "\n" if (done == total or not self._tty) else ""
+        self._stream.write(f"\r{self._what} [{bar}] {done}/{total}{end}")
+        self._stream.flush()
+
+
+def _montecarlo(args):
+    from spacebot.io import make_output_folder
+    from spacebot.jets import ParseFailedJets
+    from spacebot.jobs import MakeProcessPool
+    from spacebot.montecarlo import CampaignSpec, RerunOne, RunMonteCarlo
+    from spacebot.schema import DEFAULT_DISPERSIONS_URL, load_dispersion_config
+
+    dispersions = load_dispersion_config(args.dispersions or DEFAULT_DISPERSIONS_URL)
+    if args.out is not None:
+        make_output_folder(args.out)  # an unwritable --out fails before the runs
+    task = os.fspath(args.task)
+    failed = ParseFailedJets(args.failed_jets)
+    if args.rerun is not None:
+        import dataclasses
+
+        spec = CampaignSpec(task=task, margin=args.margin, dispersions=dispersions,
+                            grid_points=args.grid_points, failed_jets=failed)
+        return dataclasses.asdict(RerunOne(spec, args.rerun))
+    progress = None if args.no_progress else ProgressBar("montecarlo")
+    workers = args.workers or os.cpu_count() or 1
+    pool = MakeProcessPool(workers) if workers > 1 else None
+    try:
+        result = RunMonteCarlo(
+            task, args.runs, seed=args.seed, margin=args.margin, dispersions=dispersions,
+            executor=pool, progress=progress, confidence=args.confidence,
+            grid_points=args.grid_points, failed_jets=failed)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    summary = result.Summary()
+    if args.out is not None:
+        csv, js = result.Save(args.out)
+        summary["files"] = [os.fspath(csv), os.fspath(js)]
+    if args.json:
+        return summary
+    lines = [
+        f"{summary['runs']} runs (seed {summary['seed']}, margin {summary['margin']:g}) "
+        f"of a {summary['plan_time_s']:.4f} s plan",
+        f"  success: {summary['successes']}/{summary['runs']} = "
+        f"{summary['success_rate']:.4f}, lower bound {summary['success_lower_bound']:.4f}"
+        f" at {summary['confidence']:g} confidence",
+    ]
+    for key in ("p50", "p95", "p9973"):
+        values = summary[key]
+        lines.append(f"  {key}: " + ", ".join(f"{k} {v:.4g}" for k, v in values.items()))
+    lines.append(f"  worst run {summary['worst_run']}: seed {summary['worst_seed']} "
+                 "(--rerun SEED reproduces it)")
+    if "files" in summary:
+        lines.append(f"  wrote {', '.join(summary['files'])}")
+    return "\n".join(lines)
+
+
+def AddMonteCarloParser(sub, add_margin) -> argparse.ArgumentParser:
+    """Adds the ``montecarlo`` command to the subparsers sub; add_margin adds
+    the shared --margin option.  Returns its parser."""
+    from spacebot.montecarlo import DEFAULT_CONFIDENCE
+
+    mc = sub.add_parser("montecarlo", help="a Monte Carlo dispersion campaign of a plan "
+                        "in closed-loop simulation")
+    mc.add_argument("task", help="task YAML file")
+    mc.add_argument("--runs", type=_type(_runs), required=True, help="number of runs")
+    mc.add_argument("--seed", type=_type(_seed), required=True,
+                    help="campaign seed; run i draws from a seed of (seed, i)")
+    add_margin(mc)
+    mc.add_argument("--dispersions", default=None, metavar="FILE",
+                    help="dispersion YAML (default models/dispersions.yaml)")
+    mc.add_argument("--workers", type=_type(_workers), default=None, metavar="K",
+                    help="processes (default: one per CPU; 1 runs here)")
+    mc.add_argument("--confidence", type=_type(_confidence), default=DEFAULT_CONFIDENCE,
+                    help="confidence of the success bound and the percentiles, in (0, 1)")
+    mc.add_argument("--grid-points", type=_type(_grid), default=1000,
+                    help="grid points along the path")
+    mc.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
+                    help="plan as if these jets gave no force")
+    mc.add_argument("--out", default=None, metavar="DIR",
+                    help="write runs.csv and summary.json there (atomically)")
+    mc.add_argument("--rerun", type=_type(_seed), default=None, metavar="SEED",
+                    help="re-run the one run of this run seed (a worst_seed) and print it")
+    mc.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mc.add_argument("--json", action="store_true", help="print one JSON object")
+    mc.set_defaults(run=_montecarlo)
+    return mc
+
+
+__all__ = ["AddMonteCarloParser", "ProgressBar"]

@@ -1,0 +1,379 @@
+"""Control margins and Monte Carlo campaigns (spacebot.margins,
+spacebot.montecarlo), measured against closed forms and peer algorithms."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from spacebot import cli
+from spacebot.errors import ConfigError
+from spacebot.jobs import MakeProcessPool
+from spacebot.model import MakeSpaceRobot
+from spacebot.montecarlo import (
+    CampaignSpec,
+    ClopperPearsonLower,
+    DrawRunOptions,
+    OrderStatisticIndex,
+    RerunOne,
+    RunMonteCarlo,
+    RunSeed,
+)
+from spacebot.planning import LoadTask, PlanBdg
+from spacebot.schema import (
+    MODELS_DIR,
+    REFERENCE_TASK_URL,
+    DispersionConfig,
+    load_dispersion_config,
+)
+from spacebot.simulation import (
+    BaseHoldController,
+    SampledBaseHoldController,
+    Simulate,
+    SimulationOptions,
+    VariantOptions,
+)
+from spacebot.sizing import JET, MakeSizingTasks, SizeLimit
+
+RCS16_TASK = "package://spacebot/tasks/reference_rcs16.yaml"
+# Small campaigns on a coarse grid keep these tests to seconds a run.
+GRID = 300
+
+
+# --- the confidence bound and the order statistics ---------------------------
+
+
+def test_clopper_pearson_known_values():
+    """Hanson & Beard's success-only campaigns: 0 failures in 59 runs show
+    95 % at 95 % confidence, in 852 runs 99.73 % at 90 %: (1 - C)^(1/n)."""
+    assert ClopperPearsonLower(59, 59, 0.95) == pytest.approx(0.05 ** (1 / 59), rel=1e-15)
+    assert 0.95 <= ClopperPearsonLower(59, 59, 0.95) < 0.9505
+    assert 0.9973 <= ClopperPearsonLower(852, 852, 0.90) < 0.99731
+    # 58 runs are too few for 95 % at 95 %.
+    assert ClopperPearsonLower(58, 58, 0.95) < 0.95
+    assert ClopperPearsonLower(0, 10, 0.9) == 0.0
+
+
+def test_clopper_pearson_against_scipy():
+    """On seeded random (k, n, C): the one-sided bound at C is the two-sided
+    exact interval's lower end at 2C - 1 (scipy.stats.binomtest), and it is
+    the p at which P(X >= k) = 1 - C (the definition, by the binomial tail),
+    both to ~1e-12 (the beta quantile's rounding)."""
+    rng = np.random.default_rng(18)
+    for _ in range(40):
+        n = int(rng.integers(1, 2000))
+        k = int(rng.integers(1, n + 1))
+        C = float(rng.uniform(0.55, 0.999))
+        lower = ClopperPearsonLower(k, n, C)
+        peer = stats.binomtest(k, n).proportion_ci(2 * C - 1, method="exact").low
+        assert lower == pytest.approx(peer, rel=1e-9, abs=1e-12)
+        assert stats.binom.sf(k - 1, n, lower) == pytest.approx(1 - C, rel=1e-7)
+
+
+def test_order_statistic_bounds_the_quantile():
+    """The chosen order statistic x_(j) bounds the p-quantile from above with
+    the confidence it reports: counted on 4000 seeded samples of n uniform
+    numbers (the p-quantile is p), within 4 binomial standard deviations."""
+    j, c = OrderStatisticIndex(852, 0.9973, 0.9)
+    assert j == 852 and c == pytest.approx(1 - 0.9973**852, rel=1e-12)
+    rng = np.random.default_rng(7)
+    for n, p, C in ((40, 0.5, 0.9), (100, 0.95, 0.9), (30, 0.9973, 0.9)):
+        j, c = OrderStatisticIndex(n, p, C)
+        assert c >= C or j == n
+        samples = np.sort(rng.uniform(size=(4000, n)), axis=1)[:, j - 1]
+        covered = np.mean(samples >= p)
+        assert abs(covered - c) <= 4 * math.sqrt(c * (1 - c) / 4000) + 1e-3
+
+
+def test_run_seeds_do_not_depend_on_each_other():
+    seeds = [RunSeed(5, i) for i in range(1000)]
+    assert len(set(seeds)) == 1000
+    assert RunSeed(5, 17) == seeds[17] and RunSeed(6, 17) != seeds[17]
+
+
+# --- margins ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return LoadTask(REFERENCE_TASK_URL, 1000)
+
+
+def test_margin_scales_every_limit_and_the_time(reference):
+    """With every force limit at (1 - R) the time-optimal plan is the same
+    path at sqrt(1 - R) of the speed (S'' and S'^2 scale with the limits), so
+    its time is T0 / sqrt(1 - R): to the planner's 1e-9.  Its peak jet forces
+    and torques are (1 - R) of the unmargined plan's."""
+    base = PlanBdg(reference)
+    for R in (0.1, 0.2, 0.5):
+        plan = PlanBdg(reference.WithMargin(R))
+        assert plan.duration == pytest.approx(base.duration / math.sqrt(1 - R), rel=1e-9)
+        np.testing.assert_allclose(plan.PeakJetForces(), (1 - R) * base.PeakJetForces(),
+                                   rtol=1e-6, atol=1e-9)
+        assert plan.Summary()["margin"] == R
+        # Margins replace, they do not compound.
+        assert reference.WithMargin(0.3).WithMargin(R).dynamics.upper == pytest.approx(
+            reference.WithMargin(R).dynamics.upper)
+
+
+def test_margin_on_a_redundant_layout_keeps_allocation_inside():
+    """RCS-16 (one-way, redundant): the plan's allocated jet forces stay
+    within (1 - R) of every jet's limit, and the simulation saturates at the
+    full limits."""
+    problem = LoadTask(RCS16_TASK, GRID)
+    R = 0.25
+    plan = PlanBdg(problem.WithMargin(R))
+    full = problem.dynamics.jets
+    F = plan.JetForcesAtIntervalEnds()
+    assert np.all(F <= (1 - R) * full.upper + 1e-6)
+    assert np.all(F >= (1 - R) * full.lower - 1e-6)
+    assert plan.duration == pytest.approx(PlanBdg(problem).duration / math.sqrt(1 - R),
+                                          rel=1e-6)
+    result = Simulate(plan, "nominal", VariantOptions("nominal", hold_s=0.05))
+    np.testing.assert_allclose(result.jet_upper_N, full.upper, rtol=1e-12)
+    assert result.max_jet_demand_over_capability == pytest.approx(1 - R, abs=1e-3)
+
+
+def test_sizing_with_a_margin():
+    """Size with a margin R = size the unmargined task with the other
+    actuator at (1 - R) of its limit, then divide by (1 - R): the rows are
+    linear in the limits.  The two are different cone programs (rows scaled
+    differently), each solved to the solver's tolerance: they agree to 1.1e-5
+    (measured), so 1e-4."""
+    problem = LoadTask(MODELS_DIR / "tasks" / "line.yaml", 200)
+    R = 0.2
+    T = 1.3 * PlanBdg(problem).duration
+    margined = SizeLimit(MakeSizingTasks([problem.WithMargin(R)], T), JET).value
+    motor = problem.dynamics.upper[0, -1]
+    plain = SizeLimit(MakeSizingTasks([problem], T), JET, other=(1 - R) * motor).value
+    assert margined == pytest.approx(plain / (1 - R), rel=1e-4)
+
+
+def test_bad_margins():
+    problem = LoadTask(MODELS_DIR / "tasks" / "line.yaml", 100)
+    for bad in (-0.1, 1.0, 2.0, float("nan"), "x"):
+        with pytest.raises(ConfigError, match=r"\[0, 1\)"):
+            problem.WithMargin(bad)
+
+
+# --- the simulation's new dispersions -----------------------------------------
+
+
+def test_sampled_controller_delays_and_holds():
+    """With a delay of 2 periods, the command after the 3rd update is the
+    continuous law's (`CalcBaseHoldWrench` through the plant) of the 1st
+    measured state, and it holds between updates."""
+    robot = MakeSpaceRobot()
+    gains = (robot, np.array([1.0, 2.0, 3.0]), np.array([0.4, 0.5, 0.6]), 7.0, 8.0)
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    X_WB0 = RigidTransform()
+    sampled = SampledBaseHoldController(*gains, X_WB0, period=0.01, delay_steps=2,
+                                        duration=1.0)
+    law = BaseHoldController(*gains, X_WB0)
+    context = sampled.CreateDefaultContext()
+    rng = np.random.default_rng(4)
+    states = []
+    for _ in range(3):
+        X_WB = RigidTransform(RollPitchYaw(*(1e-2 * rng.normal(size=3))),
+                              1e-2 * rng.normal(size=3))
+        x = np.concatenate([robot.FullPositions(rng.normal(size=3), X_WB),
+                            1e-2 * rng.normal(size=robot.plant.num_velocities())])
+        states.append(x)
+        sampled.get_input_port().FixValue(context, x)
+        update = sampled.EvalUniquePeriodicDiscreteUpdate(context)
+        context.SetDiscreteState(update.value())
+    expected = robot.JetForcesFromBaseWrench(law.CalcBaseHoldWrench(states[0]))
+    np.testing.assert_allclose(sampled.get_output_port().Eval(context), expected,
+                               rtol=1e-9, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def line_plan():
+    return PlanBdg(LoadTask(MODELS_DIR / "tasks" / "line.yaml", GRID))
+
+
+def test_all_jets_silent_is_jets_off(line_plan):
+    """Jets that give no thrust unknown to the plan: with every jet silent
+    the base moves exactly as with the feedforward off (to the integrator's
+    accuracy)."""
+    names = tuple(line_plan.problem.dynamics.jets.names)
+    silent = Simulate(line_plan, "nominal", SimulationOptions(silent_jets=names))
+    off = Simulate(line_plan, "jets-off")
+    assert silent.max_base_displacement_m == pytest.approx(off.max_base_displacement_m,
+                                                           rel=1e-5)
+    assert silent.max_base_displacement_m > 1e-3
+
+
+def test_sampled_hold_approaches_the_continuous_one(line_plan):
+    """At 500 Hz without noise or delay the sampled base hold is the
+    continuous one to a few per cent (zero-order hold: an error of order
+    bandwidth x period = 0.8 %)."""
+    continuous = Simulate(line_plan, "model-error")
+    sampled = Simulate(line_plan, "model-error",
+                       VariantOptions("model-error", control_period_s=0.002))
+    assert sampled.max_base_displacement_m == pytest.approx(
+        continuous.max_base_displacement_m, rel=0.05)
+    assert sampled.max_base_rotation_rad == pytest.approx(
+        continuous.max_base_rotation_rad, rel=0.05)
+
+
+def test_com_offset_moves_the_simulated_centre_of_mass(line_plan):
+    """A centre-of-mass offset of the spacecraft with the jets off: the base
+    drifts otherwise than without it (the arm's reaction acts about another
+    point), and the system's momentum stays zero (it starts at rest; the
+    arm's own momenta are ~1 N s, the integrator's accuracy 1e-9)."""
+    offset = SimulationOptions(jet_feedforward=False,
+                               body_com_offsets_m={"spacecraft": [0.05, 0.0, 0.0]})
+    with_offset = Simulate(line_plan, "jets-off", offset)
+    plain = Simulate(line_plan, "jets-off")
+    assert with_offset.max_base_displacement_m != pytest.approx(
+        plain.max_base_displacement_m, rel=1e-4)
+    drift = np.max(np.abs(with_offset.momentum - with_offset.momentum[0]))
+    assert drift <= 1e-7
+    with pytest.raises(ConfigError, match="unknown bodies"):
+        Simulate(line_plan, "nominal", SimulationOptions(body_com_offsets_m={"x": [0, 0, 0]}))
+
+
+# --- dispersions --------------------------------------------------------------
+
+
+def test_dispersion_file_documents_the_defaults():
+    assert load_dispersion_config(MODELS_DIR / "dispersions.yaml") == DispersionConfig()
+
+
+def test_draws_have_the_spreads(tmp_path):
+    """2000 runs' draws: Gaussian spreads truncated at 3 sigma (standard
+    deviation 0.9866 sigma), within 5 % (sampling error ~1.6 %); the failed
+    jet at its probability; the delay uniform on whole periods."""
+    d = dataclasses.replace(DispersionConfig(), failed_jet_probability=0.3)
+    jets = [f"j{i}" for i in range(6)]
+    draws = [DrawRunOptions(d, RunSeed(1, i), ["a", "b"], jets) for i in range(2000)]
+    mass = np.array([o.body_mass_errors["a"] for o, _ in draws])
+    thrust = np.array([o.jet_thrust_scales[2] for o, _ in draws]) - 1
+    truncated_std = stats.truncnorm(-3, 3).std()
+    assert np.std(mass) == pytest.approx(truncated_std * d.mass_fraction, rel=0.05)
+    assert np.std(thrust) == pytest.approx(truncated_std * d.jet_thrust_fraction, rel=0.05)
+    assert np.max(np.abs(mass)) <= 3 * d.mass_fraction
+    failed = np.array([f for _, f in draws])
+    assert np.mean(failed >= 0) == pytest.approx(0.3, abs=0.04)
+    delays = np.array([o.sensor_delay_s for o, _ in draws]) / 0.01
+    np.testing.assert_allclose(delays, np.round(delays), atol=1e-9)
+    assert set(np.round(delays)) == {0.0, 1.0, 2.0}
+
+
+# --- campaigns ----------------------------------------------------------------
+
+
+def assert_same_runs(a, b):
+    """The same runs bit for bit (nan, for no Isp, equal to nan)."""
+    table = lambda r: np.array([dataclasses.astuple(x) for x in r.runs], dtype=float)  # noqa: E731
+    np.testing.assert_array_equal(table(a), table(b))
+    assert [x.seed for x in a.runs] == [x.seed for x in b.runs]
+
+
+def _campaign(executor=None, runs=4, margin=0.0, **kwargs):
+    return RunMonteCarlo(REFERENCE_TASK_URL, runs, seed=11, margin=margin,
+                         executor=executor, grid_points=GRID, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return _campaign()
+
+
+def test_same_seed_same_aggregates_on_any_executor(serial):
+    """1 worker (here), a pool of 2 processes and a Dask LocalCluster of 2
+    worker processes: the same runs, bit for bit."""
+    with MakeProcessPool(2) as pool:
+        pooled = _campaign(pool)
+    assert_same_runs(pooled, serial)
+    assert json.dumps(pooled.Summary()) == json.dumps(serial.Summary())
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = _campaign(client.get_executor())
+    assert_same_runs(dask, serial)
+
+
+def test_a_worst_seed_reruns_bit_for_bit(serial):
+    worst = serial.worst
+    spec = serial.spec
+    again = RerunOne(spec, serial.Summary()["worst_seed"], index=worst.index)
+    np.testing.assert_array_equal(np.array(dataclasses.astuple(again), dtype=float),
+                                  np.array(dataclasses.astuple(worst), dtype=float))
+    assert worst.requirement_use == max(r.requirement_use for r in serial.runs)
+
+
+def test_summary_is_the_contract(serial, tmp_path):
+    summary = serial.Summary()
+    for key in ("runs", "seed", "margin", "plan_time_s", "success_rate",
+                "success_lower_bound", "p50", "p95", "p9973", "worst_seed"):
+        assert key in summary
+    for key in ("p50", "p95", "p9973"):
+        assert set(summary[key]) == {"max_base_displacement_m", "max_base_rotation_rad",
+                                     "max_path_error_m"}
+    n, k = summary["runs"], summary["successes"]
+    assert summary["success_lower_bound"] == ClopperPearsonLower(k, n, 0.9)
+    # 4 runs: P99.73 at 90 % needs more, so it is the largest run.
+    assert summary["p9973"]["max_base_displacement_m"] == max(
+        r.max_base_displacement_m for r in serial.runs)
+    csv, js = serial.Save(tmp_path / "out")
+    table = np.genfromtxt(csv, delimiter=",", names=True)
+    np.testing.assert_array_equal(table["max_base_displacement_m"],
+                                  serial.Column("max_base_displacement_m"))
+    assert json.loads(js.read_text())["worst_seed"] == summary["worst_seed"]
+
+
+def test_margins_trade_time_for_displacement():
+    """Margins 0, 0.1, 0.2 on the same dispersed plants (the same seed): the
+    plan time rises as 1 / sqrt(1 - R) and the P99.73 base displacement falls
+    (at R = 0 the jets saturate and the base hold has nothing left)."""
+    with MakeProcessPool(2) as pool:
+        results = [_campaign(pool, runs=4, margin=R) for R in (0.0, 0.1, 0.2)]
+    times = [r.plan_time_s for r in results]
+    assert times[0] < times[1] < times[2]
+    p9973 = [r.Summary()["p9973"]["max_base_displacement_m"] for r in results]
+    assert p9973[0] > p9973[1] > p9973[2]
+    assert results[0].Column("saturation_time_s").max() > 0.5
+    assert results[2].Column("saturation_time_s").max() < 0.1
+
+
+def test_cli_montecarlo_json_and_files(tmp_path, capsys):
+    out = tmp_path / "campaign"
+    code = cli.main(["montecarlo", str(MODELS_DIR / "tasks" / "reference.yaml"),
+                     "--runs", "2", "--seed", "3", "--workers", "1", "--grid-points",
+                     str(GRID), "--json", "--out", str(out), "--margin", "0.1"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads(captured.out)
+    assert summary["runs"] == 2 and summary["margin"] == 0.1
+    assert "2/2" in captured.err  # the progress bar
+    assert (out / "runs.csv").is_file() and (out / "summary.json").is_file()
+    code = cli.main(["montecarlo", str(MODELS_DIR / "tasks" / "reference.yaml"),
+                     "--runs", "2", "--seed", "3", "--grid-points", str(GRID), "--margin",
+                     "0.1", "--rerun", str(summary["worst_seed"]), "--json"])
+    rerun = json.loads(capsys.readouterr().out)
+    assert rerun["seed"] == summary["worst_seed"]
+    rows = np.genfromtxt(out / "runs.csv", delimiter=",", names=True)
+    worst = rows[rows["seed"] == summary["worst_seed"]][0]
+    assert rerun["max_base_displacement_m"] == worst["max_base_displacement_m"]
+
+
+def test_an_interrupted_campaign_writes_nothing(tmp_path, monkeypatch, capsys):
+    import spacebot.montecarlo as montecarlo
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(montecarlo, "RunJobs", interrupt)
+    out = tmp_path / "campaign"
+    code = cli.main(["montecarlo", str(MODELS_DIR / "tasks" / "line.yaml"), "--runs", "3",
+                     "--seed", "1", "--workers", "1", "--grid-points", "100", "--out",
+                     str(out)])
+    assert code == 130
+    assert list(out.iterdir()) == []
