@@ -11,6 +11,8 @@ import sys
 from spacebot.errors import ConfigError
 
 _logger = logging.getLogger("spacebot")
+# Runs a worker process does before a fresh one replaces it.
+RECYCLE_RUNS = 100
 
 
 def _type(check):
@@ -105,7 +107,10 @@ def _montecarlo(args):
         return dataclasses.asdict(RerunOne(spec, args.rerun))
     progress = None if args.no_progress else ProgressBar("montecarlo")
     workers = args.workers or os.cpu_count() or 1
-    pool = MakeProcessPool(workers) if workers > 1 else None
+    # Fresh workers every RECYCLE_RUNS runs: pydrake leaks each simulated
+    # diagram (a few MB a run).
+    pool = (MakeProcessPool(workers, max_tasks_per_child=RECYCLE_RUNS) if workers > 1
+            else None)
     try:
         result = RunMonteCarlo(
             task, args.runs, seed=args.seed, margin=args.margin, dispersions=dispersions,

@@ -405,11 +405,11 @@ class SampledBaseHoldController(BaseHoldController):
         size = self._nj + 12 * self._delay_steps
         self._xd = self.DeclareDiscreteState(np.zeros(size))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        self.DeclareVectorOutputPort(
-            "jet_commands", self._nj,
-            lambda context, output: output.SetFromVector(
-                context.get_discrete_state(self._xd).value()[: self._nj]),
-            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort("jet_commands", self._nj, self._held,
+                                     prerequisites_of_calc={self.xd_ticket()})
+
+    def _held(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._xd).value()[: self._nj])
 
     def _update(self, context, discrete_state):
         _, theta_W, w_W, p_WBcm, v_WBcm = self._measure(self._state.Eval(context))

@@ -14,7 +14,6 @@ from spacebot.errors import ConfigError
 from spacebot.jobs import MakeProcessPool
 from spacebot.model import MakeSpaceRobot
 from spacebot.montecarlo import (
-    CampaignSpec,
     ClopperPearsonLower,
     DrawRunOptions,
     OrderStatisticIndex,
@@ -235,7 +234,8 @@ def test_com_offset_moves_the_simulated_centre_of_mass(line_plan):
     drift = np.max(np.abs(with_offset.momentum - with_offset.momentum[0]))
     assert drift <= 1e-7
     with pytest.raises(ConfigError, match="unknown bodies"):
-        Simulate(line_plan, "nominal", SimulationOptions(body_com_offsets_m={"x": [0, 0, 0]}))
+        Simulate(line_plan, "nominal",
+                 SimulationOptions(body_com_offsets_m={"x": [0, 0, 0]}))
 
 
 # --- dispersions --------------------------------------------------------------
