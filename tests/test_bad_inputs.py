@@ -49,7 +49,7 @@ from spacebot.planning import (
 )
 from spacebot.planning.problem import LoadTask
 from spacebot.schema import MODELS_DIR, MassModelConfig, load_mass_model, load_system_config
-from spacebot.simulation import Simulate
+from spacebot.simulation import Simulate, SimulationOptions
 from spacebot.sizing import JET, LightestDesign, MakeSizingTasks, SizeLimit
 
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
@@ -656,7 +656,104 @@ SIZE_CHECK_CASES = [
          lambda c: ["check", os.fspath(LINE_TASK)], USAGE, ("--motion", "required")),
 ]
 
-CASES = TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
+def _dispersions(c, text):
+    from spacebot.schema import load_dispersion_config
+
+    return load_dispersion_config(c.write(text, "dispersions.yaml"))
+
+
+def _montecarlo(c, *extra):
+    return ["montecarlo", os.fspath(LINE_TASK), "--runs", "2", "--seed", "1",
+            "--grid-points", "100", "--workers", "1", *extra]
+
+
+def _campaign(**kwargs):
+    from spacebot.montecarlo import RunMonteCarlo
+
+    return RunMonteCarlo(LINE_TASK, **{"runs": 2, "grid_points": 100, **kwargs})
+
+
+MONTECARLO_CASES = [
+    Case("margin-one", "API", "a margin of 1 (nothing left to plan with)",
+         lambda c: c.line_problem().WithMargin(1.0), ConfigError,
+         ("--margin", "[0, 1)", "1.0")),
+    Case("margin-negative", "API", "a margin of -0.1",
+         lambda c: c.line_problem().WithMargin(-0.1), ConfigError, ("[0, 1)", "-0.1")),
+    Case("cli-margin-out-of-range", "CLI", "plan --margin 1.5",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--margin", "1.5"], USAGE,
+         ("--margin", "[0, 1)", "1.5")),
+    Case("cli-simulate-margin-word", "CLI", "simulate --margin half",
+         lambda c: ["simulate", os.fspath(REFERENCE_TASK), "--margin", "half"], USAGE,
+         ("--margin", "'half'")),
+    Case("montecarlo-runs-zero", "API", "a campaign of 0 runs",
+         lambda c: _campaign(runs=0), ConfigError, ("--runs", ">= 1", "0")),
+    Case("montecarlo-confidence-one", "API", "confidence 1",
+         lambda c: _campaign(confidence=1.0), ConfigError, ("--confidence", "(0, 1)")),
+    Case("montecarlo-negative-seed", "API", "seed -1",
+         lambda c: _campaign(seed=-1), ConfigError, ("--seed", ">= 0", "-1")),
+    Case("cli-montecarlo-runs-zero", "CLI", "montecarlo --runs 0",
+         lambda c: _montecarlo(c)[:2] + ["--runs", "0", "--seed", "1"], USAGE,
+         ("--runs", ">= 1", "got 0")),
+    Case("cli-montecarlo-runs-negative", "CLI", "montecarlo --runs -5",
+         lambda c: _montecarlo(c)[:2] + ["--runs", "-5", "--seed", "1"], USAGE,
+         ("--runs", ">= 1", "-5")),
+    Case("cli-montecarlo-margin", "CLI", "montecarlo --margin 1",
+         lambda c: _montecarlo(c, "--margin", "1"), USAGE, ("--margin", "[0, 1)")),
+    Case("cli-montecarlo-confidence-zero", "CLI", "montecarlo --confidence 0",
+         lambda c: _montecarlo(c, "--confidence", "0"), USAGE,
+         ("--confidence", "(0, 1)", "'0'")),
+    Case("cli-montecarlo-confidence-above-one", "CLI", "montecarlo --confidence 1.2",
+         lambda c: _montecarlo(c, "--confidence", "1.2"), USAGE,
+         ("--confidence", "(0, 1)", "'1.2'")),
+    Case("cli-montecarlo-no-seed", "CLI", "montecarlo without --seed",
+         lambda c: ["montecarlo", os.fspath(LINE_TASK), "--runs", "2"], USAGE,
+         ("--seed", "required")),
+    Case("dispersions-unknown-key", "dispersion file", "a misspelt key",
+         lambda c: _dispersions(c, "mass_fractoin: 0.02\n"), ConfigError,
+         ("dispersions.yaml", "unknown key 'mass_fractoin'", "mass_fraction")),
+    Case("dispersions-unknown-requirement", "dispersion file",
+         "an unknown requirement",
+         lambda c: _dispersions(c, "requirements: {max_speed: 1.0}\n"), ConfigError,
+         ("dispersions.yaml", "requirements", "unknown key 'max_speed'")),
+    Case("dispersions-negative-spread", "dispersion file", "a negative spread",
+         lambda c: _dispersions(c, "com_offset_m: -0.01\n"), ConfigError,
+         ("dispersions.yaml", "com_offset_m", ">= 0", "-0.01")),
+    Case("dispersions-huge-mass-spread", "dispersion file",
+         "a mass spread whose 3 sigma is -100 %",
+         lambda c: _dispersions(c, "mass_fraction: 0.4\n"), ConfigError,
+         ("dispersions.yaml", "mass_fraction", "< 1/3")),
+    Case("dispersions-probability", "dispersion file", "failed-jet probability 1.5",
+         lambda c: _dispersions(c, "failed_jet_probability: 1.5\n"), ConfigError,
+         ("dispersions.yaml", "failed_jet_probability", "[0, 1]", "1.5")),
+    Case("dispersions-zero-requirement", "dispersion file", "a requirement of 0",
+         lambda c: _dispersions(c, "requirements: {max_path_error_m: 0.0}\n"),
+         ConfigError, ("dispersions.yaml", "requirements.max_path_error_m", "> 0")),
+    Case("cli-montecarlo-bad-dispersions", "CLI",
+         "montecarlo --dispersions with a negative spread",
+         lambda c: _montecarlo(c, "--dispersions", os.fspath(
+             c.write("jet_thrust_fraction: -1\n", "dispersions.yaml"))), ConfigError,
+         ("dispersions.yaml", "jet_thrust_fraction", ">= 0")),
+    Case("cli-montecarlo-missing-dispersions", "CLI",
+         "montecarlo --dispersions of a missing file",
+         lambda c: _montecarlo(c, "--dispersions", os.fspath(c.tmp / "none.yaml")),
+         ConfigError, ("none.yaml", "no such file")),
+    Case("cli-montecarlo-out-below-a-file", "CLI", "montecarlo --out below a file",
+         lambda c: _montecarlo(c, "--out", os.fspath(c.write("x", "file.txt") / "mc")),
+         OutputError, ("cannot create output folder", "file.txt is a file")),
+    Case("simulate-noise-without-sampling", "API",
+         "sensor noise on a continuous base hold",
+         lambda c: Simulate(PlanBdg(c.line_problem()), "model-error",
+                            SimulationOptions(attitude_control=True,
+                                              attitude_noise_rad=1e-4)),
+         ConfigError, ("sensor noise", "control_period_s")),
+    Case("simulate-silent-jet-unknown", "API", "a silent jet that is not a jet",
+         lambda c: Simulate(PlanBdg(c.line_problem()), "nominal",
+                            SimulationOptions(silent_jets=("jet9",))),
+         ConfigError, ("silent jet 'jet9'", "jet1")),
+]
+
+CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
+         + MONTECARLO_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [
