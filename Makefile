@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 export MPLBACKEND := Agg
 export PYTHONHASHSEED := 0
 
-.PHONY: setup test test-fast test-long notebooks reproduce bench lint clean
+.PHONY: setup test test-fast test-long notebooks reproduce bench lint clean campaign
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -36,6 +36,15 @@ test-long: $(STAMP)
 	  --hypothesis-show-statistics
 	$(PY) -m pytest -q -rxX tests/test_campaign.py tests/test_thruster_campaign.py \
 	  --campaign-tasks 120
+
+## The README's Monte Carlo table: 852 closed-loop runs of the reference task at
+## margins 0, 0.1 and 0.2 on 2 workers (a few minutes a margin), in campaign/.
+CAMPAIGN_RUNS ?= 852
+campaign: $(STAMP)
+	for margin in 0 0.1 0.2; do \
+	  $(PY) -m spacebot montecarlo models/tasks/reference.yaml --runs $(CAMPAIGN_RUNS) \
+	    --seed 2026 --margin $$margin --workers 2 --out campaign/margin-$$margin || exit 1; \
+	done
 
 ## Re-execute the notebooks in place (so the committed ones show results).
 notebooks: $(STAMP)

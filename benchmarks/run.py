@@ -315,7 +315,40 @@ def BenchSimulation(task: TaskCase, suite: Suite,
         _logger.info(
             "simulation %s %g: rtf %.1f", variant, accuracy, row["real_time_factor"]
         )
+    rows.append(BenchCampaignRun(plan, suite, bounds))
     return rows
+
+
+def BenchCampaignRun(plan, suite: Suite, bounds: SimulationBounds) -> dict:
+    """Run 0 of a Monte Carlo campaign (`spacebot.montecarlo`, the default
+    dispersions): the sampled base hold on noisy, delayed measurements, joint
+    PD, dispersed masses and jets; the same keys as the other rows."""
+    from spacebot.montecarlo import DrawRunOptions, RunSeed
+    from spacebot.schema import load_dispersion_config
+
+    robot = plan.problem.robot
+    plant = robot.plant
+    bodies = [plant.get_body(i).name()
+              for i in plant.GetBodyIndices(robot.base_body.model_instance())]
+    options, _ = DrawRunOptions(load_dispersion_config(), RunSeed(0, 0), bodies,
+                                list(robot.jets.names))
+    results, totals = [], []
+    for _ in range(max(1, suite.simulation_repeats)):
+        started = time.perf_counter()
+        results.append(Simulate(plan, "model-error", options))
+        totals.append(time.perf_counter() - started)
+    r = results[-1]
+    row = {"variant": "montecarlo-run", "accuracy": options.accuracy,
+           "simulated_s": float(r.t[-1]),
+           "integration_s": statistics.median(x.wall_time_s for x in results),
+           "simulate_call_s": statistics.median(totals)}
+    row["real_time_factor"] = row["simulated_s"] / row["integration_s"]
+    row["real_time_factor_whole_call"] = row["simulated_s"] / row["simulate_call_s"]
+    for key, _ in bounds.items():
+        row[key] = getattr(r, key)
+    row["meets_bounds"] = False  # dispersed: the bounds are the nominal plan's
+    _logger.info("simulation montecarlo-run: rtf %.1f", row["real_time_factor"])
+    return row
 
 
 THRUSTER_LAYOUTS = (("paper, 6 two-way", "package://spacebot/tasks/reference.yaml"),

@@ -105,6 +105,7 @@ def _simulate(args):
     summary = result.Summary()
     summary["task"] = os.fspath(args.task)
     summary["method"] = plan.method
+    summary["margin"] = plan.problem.margin
     if options.pwm_hz is not None:
         summary["pwm_hz"] = options.pwm_hz
     if args.json:
