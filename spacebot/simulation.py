@@ -420,16 +420,22 @@ class SampledBaseHoldController(BaseHoldController):
         fifo = np.concatenate([old[self._nj :], measured])
         used, fifo = fifo[:12], fifo[12:]
         theta, p, w, v = used[:3], used[3:6], used[6:9], used[9:]
-        R_WB = RotationMatrix(AngleAxis(np.linalg.norm(theta), _unit(theta))).matrix() \
-            @ self._R_WB0.matrix()
+        R_WB = _rotation_from_vector(theta) @ self._R_WB0.matrix()
         forces = self._allocate(self._wrench(R_WB, theta, w, p + self._p_WBcm0, v))
         discrete_state.get_mutable_vector(self._xd).SetFromVector(
             np.concatenate([forces, fifo]))
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else np.array([1.0, 0.0, 0.0])
+def _rotation_from_vector(theta: np.ndarray) -> np.ndarray:
+    """R (3x3) of the rotation vector theta (3,) [rad] (Rodrigues' formula;
+    the inverse of `_rotation_vector`)."""
+    x, y, z = theta.tolist()
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle == 0.0:
+        return np.eye(3)
+    x, y, z = x / angle, y / angle, z / angle
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

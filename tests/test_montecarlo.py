@@ -163,8 +163,9 @@ def test_bad_margins():
 
 def test_sampled_controller_delays_and_holds():
     """With a delay of 2 periods, the command after the 3rd update is the
-    continuous law's (`CalcBaseHoldWrench` through the plant) of the 1st
-    measured state, and it holds between updates."""
+    continuous law's (`CalcBaseHoldWrench`, through the plant and Drake's
+    AngleAxis) of the 1st measured state: the FIFO, and the attitude rebuilt
+    from the measured rotation vector (Rodrigues), agree to rounding."""
     robot = MakeSpaceRobot()
     gains = (robot, np.array([1.0, 2.0, 3.0]), np.array([0.4, 0.5, 0.6]), 7.0, 8.0)
     from pydrake.math import RigidTransform, RollPitchYaw
@@ -377,3 +378,4 @@ def test_an_interrupted_campaign_writes_nothing(tmp_path, monkeypatch, capsys):
                      str(out)])
     assert code == 130
     assert list(out.iterdir()) == []
+

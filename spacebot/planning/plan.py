@@ -264,9 +264,14 @@ class Plan:
 
     def JointTrajectory(self, samples_per_interval: int = 1) -> PiecewisePolynomial:
         """q(t) as a cubic Hermite Drake trajectory through the grid (or finer)."""
-        t = _refine(self.t, samples_per_interval)
-        state = self.Evaluate(t)
-        return PiecewisePolynomial.CubicHermite(t, state["q"].T, state["qdot"].T)
+        key = ("joint_trajectory", samples_per_interval, self.sdot.tobytes(),
+               self.t.tobytes(), id(self.problem))
+        if key not in self._cache:  # inverse kinematics at the samples: once
+            t = _refine(self.t, samples_per_interval)
+            state = self.Evaluate(t)
+            self._cache[key] = (t, state["q"].T.copy(), state["qdot"].T.copy())
+        t, q, qdot = self._cache[key]
+        return PiecewisePolynomial.CubicHermite(t, q, qdot)
 
     # Samples of every interval at the normalised times r = tau / dt below:
     # the ends reuse the grid's m*, b*, the thirds are new path points.
