@@ -38,25 +38,17 @@ def _runs(text):
     return CheckRuns(_int(text))
 
 
-def _seed(text):
-    value = _int(text)
-    if value < 0:
-        raise ConfigError(f"--seed must be >= 0, got {value}")
-    return value
+def _at_least(key: str, low: int):
+    """A parser of a whole number >= low for option key."""
+    def parse(text):
+        value = _int(text)
+        if value < low:
+            raise ConfigError(f"{key} must be >= {low}, got {value}")
+        return value
+    return parse
 
 
-def _grid(text):
-    value = _int(text)
-    if value < 2:
-        raise ConfigError(f"--grid-points must be >= 2, got {value}")
-    return value
-
-
-def _workers(text):
-    value = _int(text)
-    if value < 1:
-        raise ConfigError(f"--workers must be >= 1, got {value}")
-    return value
+_seed = _at_least("--seed", 0)
 
 
 def _confidence(text):
@@ -156,11 +148,13 @@ def AddMonteCarloParser(sub, add_margin) -> argparse.ArgumentParser:
     add_margin(mc)
     mc.add_argument("--dispersions", default=None, metavar="FILE",
                     help="dispersion YAML (default models/dispersions.yaml)")
-    mc.add_argument("--workers", type=_type(_workers), default=None, metavar="K",
+    mc.add_argument("--workers", type=_type(_at_least("--workers", 1)), default=None,
+                    metavar="K",
                     help="processes (default: one per CPU; 1 runs here)")
     mc.add_argument("--confidence", type=_type(_confidence), default=DEFAULT_CONFIDENCE,
                     help="confidence of the success bound and the percentiles, in (0, 1)")
-    mc.add_argument("--grid-points", type=_type(_grid), default=1000,
+    mc.add_argument("--grid-points", type=_type(_at_least("--grid-points", 2)),
+                    default=1000,
                     help="grid points along the path")
     mc.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                     help="plan as if these jets gave no force")

@@ -662,6 +662,11 @@ def _dispersions(c, text):
     return load_dispersion_config(c.write(text, "dispersions.yaml"))
 
 
+def _dispersion_case(id, bad, text, *fragments):
+    return Case(id, "dispersion file", bad, lambda c: _dispersions(c, text + "\n"),
+                ConfigError, ("dispersions.yaml",) + fragments)
+
+
 def _montecarlo(c, *extra):
     return ["montecarlo", os.fspath(LINE_TASK), "--runs", "2", "--seed", "1",
             "--grid-points", "100", "--workers", "1", *extra]
@@ -708,26 +713,21 @@ MONTECARLO_CASES = [
     Case("cli-montecarlo-no-seed", "CLI", "montecarlo without --seed",
          lambda c: ["montecarlo", os.fspath(LINE_TASK), "--runs", "2"], USAGE,
          ("--seed", "required")),
-    Case("dispersions-unknown-key", "dispersion file", "a misspelt key",
-         lambda c: _dispersions(c, "mass_fractoin: 0.02\n"), ConfigError,
-         ("dispersions.yaml", "unknown key 'mass_fractoin'", "mass_fraction")),
-    Case("dispersions-unknown-requirement", "dispersion file",
-         "an unknown requirement",
-         lambda c: _dispersions(c, "requirements: {max_speed: 1.0}\n"), ConfigError,
-         ("dispersions.yaml", "requirements", "unknown key 'max_speed'")),
-    Case("dispersions-negative-spread", "dispersion file", "a negative spread",
-         lambda c: _dispersions(c, "com_offset_m: -0.01\n"), ConfigError,
-         ("dispersions.yaml", "com_offset_m", ">= 0", "-0.01")),
-    Case("dispersions-huge-mass-spread", "dispersion file",
-         "a mass spread whose 3 sigma is -100 %",
-         lambda c: _dispersions(c, "mass_fraction: 0.4\n"), ConfigError,
-         ("dispersions.yaml", "mass_fraction", "< 1/3")),
-    Case("dispersions-probability", "dispersion file", "failed-jet probability 1.5",
-         lambda c: _dispersions(c, "failed_jet_probability: 1.5\n"), ConfigError,
-         ("dispersions.yaml", "failed_jet_probability", "[0, 1]", "1.5")),
-    Case("dispersions-zero-requirement", "dispersion file", "a requirement of 0",
-         lambda c: _dispersions(c, "requirements: {max_path_error_m: 0.0}\n"),
-         ConfigError, ("dispersions.yaml", "requirements.max_path_error_m", "> 0")),
+    _dispersion_case("dispersions-unknown-key", "a misspelt key", "mass_fractoin: 0.02",
+                     "unknown key 'mass_fractoin'", "mass_fraction"),
+    _dispersion_case("dispersions-unknown-requirement", "an unknown requirement",
+                     "requirements: {max_speed: 1.0}", "requirements",
+                     "unknown key 'max_speed'"),
+    _dispersion_case("dispersions-negative-spread", "a negative spread",
+                     "com_offset_m: -0.01", "com_offset_m", ">= 0", "-0.01"),
+    _dispersion_case("dispersions-huge-mass-spread", "a mass spread whose 3 sigma is "
+                     "-100 %", "mass_fraction: 0.4", "mass_fraction", "< 1/3"),
+    _dispersion_case("dispersions-probability", "failed-jet probability 1.5",
+                     "failed_jet_probability: 1.5", "failed_jet_probability", "[0, 1]",
+                     "1.5"),
+    _dispersion_case("dispersions-zero-requirement", "a requirement of 0",
+                     "requirements: {max_path_error_m: 0.0}",
+                     "requirements.max_path_error_m", "> 0"),
     Case("cli-montecarlo-bad-dispersions", "CLI",
          "montecarlo --dispersions with a negative spread",
          lambda c: _montecarlo(c, "--dispersions", os.fspath(
