@@ -29,22 +29,17 @@ Progress = Callable[[int, int], None]
 
 def MakeProcessPool(
     max_workers: Optional[int] = None,
-    max_tasks_per_child: Optional[int] = None,
 ) -> concurrent.futures.ProcessPoolExecutor:
     """A pool of max_workers processes (None: one per CPU).
 
     max_workers: the number of worker processes; they start when jobs are
-    submitted, not before.  max_tasks_per_child: a worker is replaced by a
-    fresh one after this many jobs (None: never), which returns what the
-    jobs leaked (pydrake keeps every diagram with a Python LeafSystem alive,
-    a few MB a simulation).  Use it as a context manager (``with
+    submitted, not before.  Use it as a context manager (``with
     MakeProcessPool() as pool:``) or shut it down when done.
     """
     # "spawn": the workers start clean instead of forking a process that holds
     # Drake's and the solvers' threads.
     return concurrent.futures.ProcessPoolExecutor(
-        max_workers=max_workers, mp_context=multiprocessing.get_context("spawn"),
-        max_tasks_per_child=max_tasks_per_child,
+        max_workers=max_workers, mp_context=multiprocessing.get_context("spawn")
     )
 
 

@@ -376,6 +376,40 @@ def _plain(value):
     return value
 
 
+def MakeCampaignSpec(task: "str | os.PathLike", margin: float = 0.0,
+                     dispersions: "DispersionConfig | str | os.PathLike | None" = None,
+                     grid_points: int = 1000, method: str = "bdg",
+                     failed_jets: Sequence[str] = ()) -> CampaignSpec:
+    """What every run of a campaign shares, checked: margin in [0, 1);
+    dispersions a `DispersionConfig`, a dispersion file, or None for
+    models/dispersions.yaml."""
+    margin = CheckMargin(margin)
+    if dispersions is None:
+        dispersions = load_dispersion_config(DEFAULT_DISPERSIONS_URL)
+    elif not isinstance(dispersions, DispersionConfig):
+        dispersions = load_dispersion_config(dispersions)
+    else:
+        check_dispersion_config(dispersions)
+    return CampaignSpec(task=os.fspath(task), margin=margin, dispersions=dispersions,
+                        grid_points=int(grid_points), method=method,
+                        failed_jets=tuple(failed_jets))
+
+
+def RunCampaign(spec: CampaignSpec, seed: int, indices: Sequence[int], executor=None,
+                progress: Optional[Progress] = None) -> list:
+    """The `RunResult` of runs indices (each drawn from `RunSeed`(seed, i)), in
+    that order, on executor (`spacebot.jobs.RunJobs`)."""
+    return RunJobs(_run_job, [(spec, int(i), int(seed)) for i in indices], executor,
+                   progress, what="Monte Carlo runs")
+
+
+def CheckSeed(seed) -> int:
+    """seed as an int >= 0; ConfigError otherwise."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"--seed must be a whole number >= 0, got {seed!r}")
+    return int(seed)
+
+
 def RunMonteCarlo(task: "str | os.PathLike", runs: int, seed: int = 0, margin: float = 0.0,
                   dispersions: "DispersionConfig | str | os.PathLike | None" = None,
                   executor=None, progress: Optional[Progress] = None,
@@ -392,25 +426,14 @@ def RunMonteCarlo(task: "str | os.PathLike", runs: int, seed: int = 0, margin: f
     confidence in (0, 1): of the success bound and the percentiles.
     """
     runs = CheckRuns(runs)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError(f"--seed must be a whole number >= 0, got {seed!r}")
+    seed = CheckSeed(seed)
     confidence = CheckConfidence(confidence)
-    margin = CheckMargin(margin)
-    if dispersions is None:
-        dispersions = load_dispersion_config(DEFAULT_DISPERSIONS_URL)
-    elif not isinstance(dispersions, DispersionConfig):
-        dispersions = load_dispersion_config(dispersions)
-    else:
-        check_dispersion_config(dispersions)
-    spec = CampaignSpec(task=os.fspath(task), margin=margin, dispersions=dispersions,
-                        grid_points=int(grid_points), method=method,
-                        failed_jets=tuple(failed_jets))
+    spec = MakeCampaignSpec(task, margin, dispersions, grid_points, method, failed_jets)
     plan = CampaignPlan(spec)  # here first: a bad task fails before any job
     _logger.info("campaign: %d runs of a %.4g s plan (margin %g)", runs, plan.duration,
-                 margin)
-    results = RunJobs(_run_job, [(spec, i, int(seed)) for i in range(runs)], executor,
-                      progress, what="Monte Carlo runs")
-    return MonteCarloResult(spec=spec, seed=int(seed), confidence=confidence,
+                 spec.margin)
+    results = RunCampaign(spec, seed, range(runs), executor, progress)
+    return MonteCarloResult(spec=spec, seed=seed, confidence=confidence,
                             plan_time_s=float(plan.duration), runs=list(results))
 
 
@@ -422,6 +445,7 @@ def RerunOne(spec: CampaignSpec, run_seed: int, index: int = 0) -> RunResult:
 
 __all__ = [
     "CSV_COLUMNS", "CampaignPlan", "CampaignSpec", "CheckConfidence", "CheckRuns",
+    "CheckSeed", "MakeCampaignSpec", "RunCampaign",
     "ClopperPearsonLower", "DrawRunOptions", "METRICS", "MonteCarloResult",
     "OrderStatisticIndex", "PERCENTILES", "RequirementsConfig", "RerunOne", "RunMonteCarlo",
     "RunOne", "RunResult", "RunSeed",

@@ -11,8 +11,8 @@ import sys
 from spacebot.errors import ConfigError
 
 _logger = logging.getLogger("spacebot")
-# Runs a worker process does before a fresh one replaces it.
-RECYCLE_RUNS = 100
+# Runs a worker process does before fresh ones replace the pool.
+RECYCLE_RUNS = 200
 
 
 def _type(check):
@@ -83,7 +83,13 @@ def _montecarlo(args):
     from spacebot.io import make_output_folder
     from spacebot.jets import ParseFailedJets
     from spacebot.jobs import MakeProcessPool
-    from spacebot.montecarlo import CampaignSpec, RerunOne, RunMonteCarlo
+    from spacebot.montecarlo import (
+        CampaignPlan,
+        MakeCampaignSpec,
+        MonteCarloResult,
+        RerunOne,
+        RunCampaign,
+    )
     from spacebot.schema import DEFAULT_DISPERSIONS_URL, load_dispersion_config
 
     dispersions = load_dispersion_config(args.dispersions or DEFAULT_DISPERSIONS_URL)
@@ -94,23 +100,33 @@ def _montecarlo(args):
     if args.rerun is not None:
         import dataclasses
 
-        spec = CampaignSpec(task=task, margin=args.margin, dispersions=dispersions,
-                            grid_points=args.grid_points, failed_jets=failed)
+        spec = MakeCampaignSpec(task, args.margin, dispersions, args.grid_points,
+                                failed_jets=failed)
         return dataclasses.asdict(RerunOne(spec, args.rerun))
-    progress = None if args.no_progress else ProgressBar("montecarlo")
+    spec = MakeCampaignSpec(task, args.margin, dispersions, args.grid_points,
+                            failed_jets=failed)
+    plan = CampaignPlan(spec)  # a bad task fails here, before any worker starts
+    bar = None if args.no_progress else ProgressBar("montecarlo")
     workers = args.workers or os.cpu_count() or 1
-    # Fresh workers every RECYCLE_RUNS runs: pydrake leaks each simulated
-    # diagram (a few MB a run).
-    pool = (MakeProcessPool(workers, max_tasks_per_child=RECYCLE_RUNS) if workers > 1
-            else None)
-    try:
-        result = RunMonteCarlo(
-            task, args.runs, seed=args.seed, margin=args.margin, dispersions=dispersions,
-            executor=pool, progress=progress, confidence=args.confidence,
-            grid_points=args.grid_points, failed_jets=failed)
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
+    runs = []
+    # Fresh worker processes every RECYCLE_RUNS runs a worker: pydrake keeps
+    # every simulated diagram alive (a few MB a run).  (Python 3.11's
+    # max_tasks_per_child can hang the pool.)
+    chunk = RECYCLE_RUNS * workers
+    for first in range(0, args.runs, chunk):
+        indices = range(first, min(args.runs, first + chunk))
+
+        def progress(done, total, first=first):
+            if bar is not None:
+                bar(first + done, args.runs)
+
+        if workers == 1:
+            runs += RunCampaign(spec, args.seed, indices, None, progress)
+            continue
+        with MakeProcessPool(workers) as pool:
+            runs += RunCampaign(spec, args.seed, indices, pool, progress)
+    result = MonteCarloResult(spec=spec, seed=args.seed, confidence=args.confidence,
+                              plan_time_s=float(plan.duration), runs=runs)
     summary = result.Summary()
     if args.out is not None:
         csv, js = result.Save(args.out)

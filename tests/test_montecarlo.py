@@ -379,3 +379,20 @@ def test_an_interrupted_campaign_writes_nothing(tmp_path, monkeypatch, capsys):
     assert code == 130
     assert list(out.iterdir()) == []
 
+
+
+def test_cli_campaign_in_fresh_pools_is_the_same(tmp_path, monkeypatch, capsys, serial):
+    """The command line runs a campaign in chunks, each on a fresh pool of
+    workers (pydrake leaks every simulated diagram): chunks of 2 runs on 2
+    workers give the API's serial runs, bit for bit."""
+    import spacebot.montecarlo_cli as montecarlo_cli
+
+    monkeypatch.setattr(montecarlo_cli, "RECYCLE_RUNS", 1)
+    out = tmp_path / "campaign"
+    code = cli.main(["montecarlo", REFERENCE_TASK_URL, "--runs", str(serial.num_runs),
+                     "--seed", str(serial.seed), "--workers", "2", "--grid-points",
+                     str(GRID), "--json", "--no-progress", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    rows = np.genfromtxt(out / "runs.csv", delimiter=",", names=True)
+    expected = np.array([dataclasses.astuple(r) for r in serial.runs], dtype=float)
+    np.testing.assert_array_equal(np.array(rows.tolist(), dtype=float), expected)
