@@ -92,6 +92,8 @@ def _montecarlo(args):
     )
     from spacebot.schema import DEFAULT_DISPERSIONS_URL, load_dispersion_config
 
+    if args.runs is None and args.rerun is None:
+        raise ConfigError("montecarlo needs --runs N (or --rerun SEED)")
     dispersions = load_dispersion_config(args.dispersions or DEFAULT_DISPERSIONS_URL)
     if args.out is not None:
         make_output_folder(args.out)  # an unwritable --out fails before the runs
@@ -158,7 +160,8 @@ def AddMonteCarloParser(sub, add_margin) -> argparse.ArgumentParser:
     mc = sub.add_parser("montecarlo", help="a Monte Carlo dispersion campaign of a plan "
                         "in closed-loop simulation")
     mc.add_argument("task", help="task YAML file")
-    mc.add_argument("--runs", type=_type(_runs), required=True, help="number of runs")
+    mc.add_argument("--runs", type=_type(_runs), default=None,
+                    help="number of runs (required unless --rerun)")
     mc.add_argument("--seed", type=_type(_seed), required=True,
                     help="campaign seed; run i draws from a seed of (seed, i)")
     add_margin(mc)

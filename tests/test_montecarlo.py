@@ -356,7 +356,7 @@ def test_cli_montecarlo_json_and_files(tmp_path, capsys):
     assert "2/2" in captured.err  # the progress bar
     assert (out / "runs.csv").is_file() and (out / "summary.json").is_file()
     code = cli.main(["montecarlo", str(MODELS_DIR / "tasks" / "reference.yaml"),
-                     "--runs", "2", "--seed", "3", "--grid-points", str(GRID), "--margin",
+                     "--seed", "3", "--grid-points", str(GRID), "--margin",
                      "0.1", "--rerun", str(summary["worst_seed"]), "--json"])
     rerun = json.loads(capsys.readouterr().out)
     assert rerun["seed"] == summary["worst_seed"]
