@@ -46,9 +46,10 @@ def _load(args, task):
     from spacebot.jets import ParseFailedJets
     from spacebot.planning import LoadTask
 
-    return LoadTask(task, num_points=args.grid_points,
-                    failed_jets=ParseFailedJets(args.failed_jets),
-                    mode=getattr(args, "mode", None))
+    problem = LoadTask(task, num_points=args.grid_points,
+                       failed_jets=ParseFailedJets(args.failed_jets),
+                       mode=getattr(args, "mode", None))
+    return problem.WithMargin(getattr(args, "margin", 0.0))
 
 
 def _plan(args):
@@ -112,6 +113,7 @@ def _simulate(args):
     summary = result.Summary()
     summary["task"] = os.fspath(args.task)
     summary["method"] = plan.method
+    summary["margin"] = plan.problem.margin
     if options.pwm_hz is not None:
         summary["pwm_hz"] = options.pwm_hz
     if args.json:
@@ -247,6 +249,21 @@ def _check(args):
     return summary if args.json else result.status
 
 
+def _margin(text):
+    from spacebot.margins import CheckMargin
+
+    try:
+        return CheckMargin(text)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _add_margin(parser):
+    parser.add_argument("--margin", type=_margin, default=0.0, metavar="R",
+                        help="plan with (1 - R) of every actuator limit, keeping R "
+                        "for feedback (0 <= R < 1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from spacebot.planning import METHODS
     from spacebot.schema import MODES
@@ -268,6 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--mode", choices=MODES, default=None,
                       help="actuation mode (default: the task's mode, else held)")
     plan.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(plan)
     plan.set_defaults(run=_plan)
 
     from spacebot.simulation import VARIANTS
@@ -288,6 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--mode", choices=MODES, default=None,
                       help="actuation mode (default: the task's mode, else held)")
     simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(simulate)
     simulate.set_defaults(run=_simulate)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
@@ -324,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--mode", choices=MODES, default=None,
                       help="actuation mode (default: the task's mode, else held)")
     size.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(size)
     size.set_defaults(run=_size)
 
     from spacebot.check import DEFAULT_PATH_TOLERANCE
@@ -350,6 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--mode", choices=MODES, default=None,
                       help="actuation mode (default: the task's mode, else held)")
     check.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(check)
     check.set_defaults(run=_check)
 
     compare = sub.add_parser(
@@ -364,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--json", action="store_true", help="print one JSON object")
     compare.set_defaults(run=_compare)
 
+    from spacebot.montecarlo_cli import AddMonteCarloParser
+
+    AddMonteCarloParser(sub, _add_margin)
     return parser
 
 

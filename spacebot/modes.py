@@ -149,11 +149,13 @@ def CalcModePathDynamics(robot, kinematics, mode: str,
     parts = [MotorRows(robot, kinematics.dq, motor_torque_Nm)]
     bounds = [JointSpeedBounds(robot, kinematics.dq)]
     wheel_h = np.zeros((N, 0))
+    wheel_bounds = ()
     if mode == WHEELS:
         wheels = RequireWheels(robot)
         parts.insert(0, WheelRows(wheels, N, na))
         wheel_h = WheelMomentumPerSpeed(wheels, modal.angular_momentum)
         bounds.append(WheelMomentumBounds(wheels, wheel_h))
+        wheel_bounds = tuple(bounds[-1].names)
     rows = StackRows(parts)
     speed = SpeedBounds(np.hstack([b.v_max for b in bounds]),
                         [n for b in bounds for n in b.names])
@@ -166,6 +168,7 @@ def CalcModePathDynamics(robot, kinematics, mode: str,
         jet_facets=None, system_file=robot.system_file,
         model_signature=model_signature(robot), mode=mode,
         base_velocity=modal.base_velocity, wheel_momentum_per_speed=wheel_h,
+        wheel_bound_names=wheel_bounds,
     )
 
 
