@@ -19,7 +19,8 @@ position_noise_m: 1.0e-4       # relative navigation, per axis and sample
 rate_noise_rad_s: 1.0e-5       # gyro, per axis and sample
 velocity_noise_m_s: 1.0e-5     # per axis and sample
 pwm_hz: null                   # on/off jets at this rate [Hz]; null: throttled
-requirements:                  # a run succeeds when it meets all three
+requirements:                  # a run succeeds when it meets all of them
   max_base_displacement_m: 2.0e-3
   max_base_rotation_rad: 2.0e-3
   max_path_error_m: 5.0e-3
+  max_orientation_error_rad: 5.0e-3  # pose paths only (6/7-DOF arms)

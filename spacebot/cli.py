@@ -174,6 +174,7 @@ def _size(args):
         )
         summary = report.Summary()
         summary["grid_points"] = args.grid_points
+        summary["margin"] = args.margin
         if args.chart:
             from spacebot.plotting import SaveFigure
             from spacebot.sizing_plots import PlotDesignChart
@@ -211,6 +212,9 @@ def _size(args):
             f"  {task['task']}: in {task['required_time_s']:.6g} s needs "
             f"{task['min_jet_force_N']:.6g} N or {task['min_motor_torque_Nm']:.6g} N m"
         )
+    if args.margin:
+        lines.append(f"  planned with a margin of {args.margin:g} (the limits above are "
+                     "the actuators')")
     if "chart" in summary:
         lines.append(f"  chart: {', '.join(summary['chart'])}")
     return "\n".join(lines)
@@ -246,6 +250,7 @@ def _check(args):
                    else args.figure)
     summary = result.Summary()
     summary["task"] = os.fspath(args.task)
+    summary["margin"] = problem.margin
     return summary if args.json else result.status
 
 
@@ -353,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("task", help="task YAML file")
     check.add_argument("--motion", required=True, help=(
-        "CSV with columns t,S (timing law) or t,phi4,phi5,phi6 (joint trajectory), "
+        "CSV with columns t,S (timing law) or t and one per arm joint (joint trajectory), "
         "or a plan .npz from 'plan --save'"))
     check.add_argument("--grid-points", type=_positive_int, default=1000,
                        help="grid points along the path")
@@ -383,6 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--grid-points", type=_positive_int, default=1000,
                          help="grid points along the path")
     compare.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(compare)
     compare.set_defaults(run=_compare)
 
     from spacebot.montecarlo_cli import AddMonteCarloParser
@@ -395,7 +401,7 @@ def _compare(args):
     from spacebot.compare import CompareModes, ParseModes
 
     comparison = CompareModes(args.task, ParseModes(args.modes), args.grid_points,
-                              args.method)
+                              args.method, args.margin)
     return comparison.Summary() if args.json else comparison.Table()
 
 

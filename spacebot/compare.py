@@ -43,7 +43,9 @@ class ModeComparison:
                 row["peak_wheel_momentum_Nms"] = plan_summary["peak_wheel_momentum_Nms"]
                 row["max_wheel_momentum_Nms"] = sim_summary["max_wheel_momentum_Nms"]
             rows[mode] = row
-        return {"task": self.task, "modes": list(self.modes), "results": rows}
+        margin = self.plans[0].problem.margin if self.plans else 0.0
+        return {"task": self.task, "modes": list(self.modes), "margin": margin,
+                "results": rows}
 
     def Table(self) -> str:
         """The comparison as a short text table."""
@@ -88,16 +90,17 @@ def DefaultModes(task) -> list:
 
 
 def CompareModes(task: "str | os.PathLike", modes: Optional[Sequence[str]] = None,
-                 num_points: int = 1000, method: str = "bdg") -> ModeComparison:
+                 num_points: int = 1000, method: str = "bdg",
+                 margin: float = 0.0) -> ModeComparison:
     """Plans and simulates (nominal) task in each of modes (None:
-    `DefaultModes`)."""
+    `DefaultModes`), each planned with the control margin (`WithMargin`)."""
     from spacebot.planning import LoadTask, PlanPath
     from spacebot.simulation import Simulate
 
     modes = DefaultModes(task) if modes is None else list(modes)
     plans, sims = [], []
     for mode in modes:
-        plan = PlanPath(LoadTask(task, num_points, mode=mode), method)
+        plan = PlanPath(LoadTask(task, num_points, mode=mode).WithMargin(margin), method)
         plans.append(plan)
         sims.append(Simulate(plan, "nominal"))
     return ModeComparison(os.fspath(task), modes, plans, sims)

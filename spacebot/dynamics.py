@@ -433,8 +433,6 @@ def CalcPathDynamics(
                               "to set or fail (use mode held)")
         return CalcModePathDynamics(robot, kinematics, mode, motor_torque_Nm)
     plant = robot.plant
-    context = plant.CreateDefaultContext()
-    forces = MultibodyForces(plant)
     N, na = len(kinematics.s), robot.num_arm_joints
     nq, nv = plant.num_positions(), plant.num_velocities()
     arm = robot.arm_v_indices
@@ -443,21 +441,28 @@ def CalcPathDynamics(
     # one inverse dynamics with vdot = q'' and m* = M(q) q' comes from the mass
     # matrix at the same state (no second state change: measured 30 % faster
     # than two inverse dynamics at two states).
-    x = np.concatenate([robot.FullPositions(np.zeros(na)), np.zeros(nv)])
-    states = np.tile(x, (N, 1))
-    states[:, nq + arm] = kinematics.dq
-    states[:, robot.arm_q_indices] = kinematics.q
-    vdots = np.zeros((N, nv))
-    vdots[:, arm] = kinematics.ddq
-    tau_b = np.empty((N, nv))
-    M = np.empty((N, nv, nv))
-    SetState = plant.SetPositionsAndVelocities
-    InverseDynamics = plant.CalcInverseDynamics
-    MassMatrix = plant.CalcMassMatrix
-    for k in range(N):
-        SetState(context, states[k])
-        tau_b[k] = InverseDynamics(context, vdots[k], forces)
-        M[k] = MassMatrix(context)
+    terms = kinematics.PlantTerms(plant)
+    if terms is not None:
+        # The IK's passes left M(q) and ID(q, q', 0): ID is affine in vdot.
+        M, tau_v = terms
+        tau_b = np.einsum("kij,kj->ki", M[:, :, arm], kinematics.ddq) + tau_v
+    else:
+        context, forces = plant.CreateDefaultContext(), MultibodyForces(plant)
+        x = np.concatenate([robot.FullPositions(np.zeros(na)), np.zeros(nv)])
+        states = np.tile(x, (N, 1))
+        states[:, nq + arm] = kinematics.dq
+        states[:, robot.arm_q_indices] = kinematics.q
+        vdots = np.zeros((N, nv))
+        vdots[:, arm] = kinematics.ddq
+        tau_b = np.empty((N, nv))
+        M = np.empty((N, nv, nv))
+        SetState = plant.SetPositionsAndVelocities
+        InverseDynamics = plant.CalcInverseDynamics
+        MassMatrix = plant.CalcMassMatrix
+        for k in range(N):
+            SetState(context, states[k])
+            tau_b[k] = InverseDynamics(context, vdots[k], forces)
+            M[k] = MassMatrix(context)
     dq = kinematics.dq
     M_arm = M[:, :, arm]
     tau_m = np.einsum("kij,kj->ki", M_arm, dq)

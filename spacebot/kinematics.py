@@ -16,7 +16,7 @@ import logging
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 from pydrake.solvers import Solve
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
@@ -45,6 +45,19 @@ class PathKinematics:
     dq: np.ndarray
     ddq: np.ndarray
     p_BE: np.ndarray
+    # Computed on the way by the Cartesian IK (its loops set each grid point's
+    # state anyway), for `spacebot.dynamics.CalcPathDynamics`: the mass matrix
+    # M(q) (N, nv, nv) and the velocity forces ID(q, v = q', vdot = 0) (N, nv)
+    # of `plant` (the base at the identity pose, at rest); else None.
+    mass_matrix: np.ndarray | None = None
+    velocity_forces: np.ndarray | None = None
+    plant: object = None
+
+    def PlantTerms(self, plant):
+        """(M, ID(q, q', 0)) when they were computed for this plant, else None."""
+        if self.plant is plant and self.mass_matrix is not None:
+            return self.mass_matrix, self.velocity_forces
+        return None
 
 
 class ArmKinematics:
@@ -115,50 +128,58 @@ def CalcEndEffectorMotion(
 
 
 def _positions_and_jacobians(kin: ArmKinematics, q: np.ndarray):
-    """p_WE (N, 3) and the arm columns of its translational Jacobian (N, 3, na)
-    at joint angles q (N, na), one reused context."""
+    """p_WE (N, 3), the arm columns of its translational Jacobian (N, 3, na)
+    and the mass matrix M(q) (N, nv, nv) at joint angles q (N, na), one reused
+    context (M from the same cached position kinematics)."""
     plant, context, robot = kin.plant, kin.context, kin.robot
-    N = len(q)
+    N, nv = len(q), plant.num_velocities()
     # Every grid point's full position vector at once; the loop only calls Drake.
     positions = np.tile(robot.FullPositions(np.zeros(robot.num_arm_joints)), (N, 1))
     positions[:, robot.arm_q_indices] = q
-    cols = contiguous_index(kin.cols)
-    p = np.empty((N, 3))
-    J = np.empty((N, 3, len(kin.cols)))
+    p = np.empty((N, 3, 1))
+    J = np.empty((N, 3, nv))
+    M = np.empty((N, nv, nv))
     origin = np.zeros(3)
     wrt = JacobianWrtVariable.kV
     frame_E, frame_W = kin.frame_E, kin.frame_W
     SetPositions = plant.SetPositions
     PointsPositions = plant.CalcPointsPositions
     Jacobian = plant.CalcJacobianTranslationalVelocity
+    MassMatrix = plant.CalcMassMatrix
     for k in range(N):
         SetPositions(context, positions[k])
-        p[k] = PointsPositions(context, frame_E, origin, frame_W)[:, 0]
-        J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)[:, cols]
-    return p, J
+        p[k] = PointsPositions(context, frame_E, origin, frame_W)
+        J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)
+        M[k] = MassMatrix(context)
+    return p[:, :, 0], J[:, :, contiguous_index(kin.cols)], M
 
 
 def _bias_accelerations(kin: ArmKinematics, q: np.ndarray, v: np.ndarray):
-    """The end effector's bias acceleration J'v (N, 3) at q, v (N, na) each."""
+    """The end effector's bias acceleration J'v (N, 3) and the plant's inverse
+    dynamics at vdot = 0 (N, nv) at q, v (N, na) each (the base at the
+    identity pose, at rest), from the same cached velocity kinematics."""
     plant, context, robot = kin.plant, kin.context, kin.robot
-    nq = plant.num_positions()
+    nq, nv = plant.num_positions(), plant.num_velocities()
     x = np.concatenate(
-        [robot.FullPositions(np.zeros(robot.num_arm_joints)),
-         np.zeros(plant.num_velocities())]
+        [robot.FullPositions(np.zeros(robot.num_arm_joints)), np.zeros(nv)]
     )
     states = np.tile(x, (len(q), 1))
     states[:, robot.arm_q_indices] = q
     states[:, nq + robot.arm_v_indices] = v
-    out = np.empty((len(q), 3))
+    out = np.empty((len(q), 3, 1))
+    tau = np.empty((len(q), nv))
+    zero, forces = np.zeros(nv), MultibodyForces(plant)
     origin = np.zeros(3)
     wrt = JacobianWrtVariable.kV
     frame_E, frame_W = kin.frame_E, kin.frame_W
     SetState = plant.SetPositionsAndVelocities
     Bias = plant.CalcBiasTranslationalAcceleration
+    InverseDynamics = plant.CalcInverseDynamics
     for k in range(len(q)):
         SetState(context, states[k])
-        out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W)[:, 0]
-    return out
+        out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W)
+        tau[k] = InverseDynamics(context, zero, forces)
+    return out[:, :, 0], tau
 
 
 def _paper_closed_form(robot, kin: ArmKinematics, points, elbow_sign, tol):
@@ -320,9 +341,12 @@ def SolvePathKinematics(
         q = _paper_closed_form(robot, kin, points, elbow_sign, singularity_tolerance)
     else:
         q = _newton(robot, kin, points, elbow_sign, singularity_tolerance, q_guess)
-    p_BE, J = _positions_and_jacobians(kin, q)
+    # M(q) and ID(q, q', 0) on the way: CalcPathDynamics would set every
+    # grid point's state again for them (measured: a quarter of the path
+    # problem's time at N = 1000).
+    p_BE, J, M = _positions_and_jacobians(kin, q)
     dq = np.linalg.solve(J, points.dp[:, :, None])[:, :, 0]
-    bias = _bias_accelerations(kin, q, dq)
+    bias, tau = _bias_accelerations(kin, q, dq)
     ddq = np.linalg.solve(J, (points.ddp - bias)[:, :, None])[:, :, 0]
     residual = np.max(np.linalg.norm(p_BE - points.p, axis=1))
     if residual > 1e-9:
@@ -330,4 +354,4 @@ def SolvePathKinematics(
             f"{robot.system_file}: inverse kinematics misses the path by "
             f"{residual:.3g} m; is inverse_kinematics right for this arm?"
         )
-    return PathKinematics(points.s, q, dq, ddq, p_BE)
+    return PathKinematics(points.s, q, dq, ddq, p_BE, M, tau, robot.plant)

@@ -337,6 +337,12 @@ def SolveInertialPathKinematics(robot, path, s: np.ndarray, elbow_sign: int,
     if path.space != "task":
         raise ConfigError("frame: inertial needs an end-effector path (line, arc, "
                           "spline), not a joint-space path")
+    from spacebot.orientation import PosePath
+
+    if isinstance(path, PosePath):
+        raise ConfigError("frame: inertial takes a position path: an orientation "
+                          "fixed in space is not supported (give the pose path in "
+                          "the spacecraft frame, frame: base)")
     start = SolvePathKinematics(robot, path, np.array([0.0]), elbow_sign,
                                 singularity_tolerance)
     ode = _InertialPathOde(robot, path, mode, singularity_tolerance)

@@ -61,7 +61,9 @@ from spacebot.schema import (
 _logger = logging.getLogger(__name__)
 
 METRICS = ("max_base_displacement_m", "max_base_rotation_rad", "max_path_error_m")
-"""The metrics with a requirement (`RequirementsConfig`'s fields)."""
+"""The metrics with a requirement on every task (`RequirementsConfig`'s fields)."""
+POSE_METRIC = "max_orientation_error_rad"
+"""The metric with a requirement on pose paths only (nan on position paths)."""
 PERCENTILES = (("p50", 0.50), ("p95", 0.95), ("p9973", 0.9973))
 DEFAULT_CONFIDENCE = 0.9
 # Gaussian spreads are truncated at this many standard deviations.
@@ -94,7 +96,8 @@ class RunResult:
     metrics [m, rad, m], the jets' largest demand over capability, how long
     some jet was saturated [s], the impulse [N s] and propellant [kg] (nan
     without Isp) the jets spent, the jet that failed (-1: none) and the
-    sensor delay [s]."""
+    sensor delay [s]; on a pose path the tool's orientation error [rad]
+    (nan on a position path)."""
 
     index: int
     seed: int
@@ -109,6 +112,7 @@ class RunResult:
     failed_jet: int
     sensor_delay_s: float
     requirement_use: float
+    max_orientation_error_rad: float = math.nan
 
 
 CSV_COLUMNS = tuple(f.name for f in dataclasses.fields(RunResult))
@@ -129,13 +133,15 @@ def _truncated(rng: np.random.Generator, sigma: float, size=None) -> np.ndarray:
 
 
 def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Sequence[str],
-                   jet_names: Sequence[str], plan_duration_s: float = 0.0):
+                   jet_names: Sequence[str], plan_duration_s: float = 0.0,
+                   planned_failed: Sequence[str] = ()):
     """The `SimulationOptions` of one run: everything drawn from
     numpy's default_rng(run_seed) in a fixed order (per body: mass,
     inertia, centre of mass; per jet: tilt, thrust; the failed jet; the
     delay), then the simulation's own seeded draws (tilt axes, noise) from
     run_seed.  body_names: the bodies (their order fixes the draws);
-    jet_names: the jets, file order."""
+    jet_names: the jets, file order; planned_failed: jets the plan already
+    flies without, not drawn to fail (they give no force anyway)."""
     from spacebot.simulation import SimulationOptions
 
     d = dispersions
@@ -149,7 +155,8 @@ def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Seq
     tilts = np.abs(_truncated(rng, d.jet_misalignment_rad, nj))
     thrust = 1.0 + _truncated(rng, d.jet_thrust_fraction, nj)
     fails = rng.uniform() < d.failed_jet_probability
-    failed = int(rng.integers(nj)) if fails else -1
+    working = [j for j, n in enumerate(jet_names) if n not in set(planned_failed)]
+    failed = working[int(rng.integers(len(working)))] if fails and working else -1
     period = 1.0 / d.control_rate_hz
     delay = period * math.floor(rng.uniform(0.0, d.sensor_delay_max_s) / period + 0.5)
     options = SimulationOptions(
@@ -215,11 +222,13 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
     bodies = [plant.get_body(i).name()
               for i in plant.GetBodyIndices(robot.base_body.model_instance())]
     options, failed = DrawRunOptions(spec.dispersions, run_seed, bodies,
-                                     list(robot.jets.names), plan.duration)
+                                     list(robot.jets.names), plan.duration,
+                                     planned_failed=spec.failed_jets)
     result = Simulate(plan, "model-error", options)
     req = spec.dispersions.requirements
-    values = {m: float(getattr(result, m)) for m in METRICS}
-    use = max(values[m] / getattr(req, m) for m in METRICS)
+    metrics = METRICS if result.orientation_error is None else METRICS + (POSE_METRIC,)
+    values = {m: float(getattr(result, m)) for m in metrics}
+    use = max(values[m] / getattr(req, m) for m in metrics)
     propellant = result.propellant_kg
     return RunResult(
         index=int(index), seed=int(run_seed), success=bool(use <= 1.0), **values,
@@ -338,8 +347,11 @@ class MonteCarloResult:
             "success_rate": self.successes / n,
             "success_lower_bound": ClopperPearsonLower(self.successes, n, self.confidence),
         }
+        metrics = METRICS
+        if not np.any(np.isnan(self.Column(POSE_METRIC))):  # a pose path
+            metrics = METRICS + (POSE_METRIC,)
         for key, p in PERCENTILES:
-            out[key] = {m: self.Percentile(m, p) for m in METRICS}
+            out[key] = {m: self.Percentile(m, p) for m in metrics}
         out["percentile_confidence"] = {
             key: OrderStatisticIndex(n, p, self.confidence)[1] for key, p in PERCENTILES}
         out["worst_seed"] = int(self.worst.seed)
@@ -453,7 +465,7 @@ def RerunOne(spec: CampaignSpec, run_seed: int, index: int = 0) -> RunResult:
 __all__ = [
     "CSV_COLUMNS", "CampaignPlan", "CampaignSpec", "CheckConfidence", "CheckRuns",
     "CheckSeed", "MakeCampaignSpec", "RunCampaign",
-    "ClopperPearsonLower", "DrawRunOptions", "METRICS", "MonteCarloResult",
+    "ClopperPearsonLower", "DrawRunOptions", "METRICS", "MonteCarloResult", "POSE_METRIC",
     "OrderStatisticIndex", "PERCENTILES", "RequirementsConfig", "RerunOne", "RunMonteCarlo",
     "RunOne", "RunResult", "RunSeed",
 ]

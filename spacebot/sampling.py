@@ -122,6 +122,11 @@ def _forward(problem, q, qdot=None, qddot=None):
 
 
 def _joint_samples(problem, motion, tolerance) -> MotionSamples:
+    if problem.frame == "inertial":
+        raise ConfigError(
+            f"{motion.source}: a joint trajectory cannot be checked against a path "
+            "fixed in space (frame: inertial): where its tip is on the path depends "
+            "on the base's motion; check the plan file (plan --save) instead")
     na = problem.robot.num_arm_joints
     breaks = np.asarray(motion.trajectory.get_segment_times())
     q_breaks = motion.trajectory.vector_values(breaks).T
@@ -200,7 +205,13 @@ def _check_saved_path(problem, plan: Plan, tolerance) -> None:
         )
     theirs, _, _ = _forward(problem, q)
     length = problem.path.length
-    ours = problem.path.Evaluate(np.clip(plan.s, 0.0, length)).p
+    if problem.frame == "inertial":
+        # The path is fixed in space and the base moves along it: compare the
+        # tip in B of the task's own joint motion q(S) at the plan's S.
+        at = problem.dynamics.kinematics.At(np.clip(plan.s, 0.0, length))
+        ours, _, _ = _forward(problem, at.q)
+    else:
+        ours = problem.path.Evaluate(np.clip(plan.s, 0.0, length)).p
     gap = np.linalg.norm(theirs - ours, axis=1)
     if gap.max() > tolerance:
         k = int(np.argmax(gap > tolerance))

@@ -599,6 +599,9 @@ class RequirementsConfig:
     max_base_rotation_rad: float = 2e-3
     # Largest distance of the end effector from the planned path [m].
     max_path_error_m: float = 5e-3
+    # Pose paths only: the tool's largest rotation from the path's
+    # orientation at the plan's S(t) [rad].
+    max_orientation_error_rad: float = 5e-3
 
 
 @dataclasses.dataclass

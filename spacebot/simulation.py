@@ -55,6 +55,7 @@ from pydrake.systems.primitives import (
     Saturation,
     TrajectorySource,
 )
+from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.dynamics import model_signature
 from spacebot.errors import ConfigError
@@ -717,17 +718,29 @@ def _actuation_matrix(robot: SpaceRobot) -> np.ndarray:
     return B
 
 
+def HeldJointTrajectory(plan: Plan) -> PiecewisePolynomial:
+    """The plan's q(t), then q(T) held still: a plan that ends moving
+    (end_speed > 0) is followed by a hold at rest, not at q'(T) (Drake clamps
+    a trajectory's derivative at its end value too)."""
+    trajectory = plan.JointTrajectory()
+    T = trajectory.end_time()
+    q_T = trajectory.value(T)
+    trajectory.ConcatenateInTime(
+        PiecewisePolynomial.ZeroOrderHold([T, T + 1.0], np.hstack([q_T, q_T])))
+    return trajectory
+
+
 def _AddJointPd(builder, plant, robot: SpaceRobot, plan: Plan, options):
     """Optional PD tracking of the planned joint angles (off by default), in
     Drake's own systems: the planned [q; q'] from a TrajectorySource of the
-    joint trajectory (held at its end: Drake clamps the time), the arm's
+    joint trajectory (`HeldJointTrajectory`: at rest after the plan), the arm's
     [q; v] picked from the plant state by a MatrixGain, and a PidController
     (no integral term); returns the controller (output: the joint torques)."""
     from pydrake.systems.controllers import PidController
 
     na = robot.num_arm_joints
     reference = builder.AddSystem(
-        TrajectorySource(plan.JointTrajectory(), output_derivative_order=1))
+        TrajectorySource(HeldJointTrajectory(plan), output_derivative_order=1))
     nq, nx = plant.num_positions(), plant.num_multibody_states()
     pick = np.zeros((2 * na, nx))
     pick[np.arange(na), robot.arm_q_indices] = 1.0
@@ -739,6 +752,20 @@ def _AddJointPd(builder, plant, robot: SpaceRobot, plan: Plan, options):
     builder.Connect(arm_state.get_output_port(), pd.get_input_port_estimated_state())
     builder.Connect(reference.get_output_port(), pd.get_input_port_desired_state())
     return pd
+
+
+def _orientation_error(plan: Plan, t: np.ndarray, q: np.ndarray):
+    """On a pose path, the tool's rotation angle (M,) [rad] from the path's
+    orientation at the plan's S(t) (S = L after the plan; forward kinematics
+    of the simulated q in B); None on a position path."""
+    from spacebot.arm_kinematics import PoseErrors
+    from spacebot.orientation import PosePath
+
+    path = plan.problem.path
+    if not isinstance(path, PosePath):
+        return None
+    s, _, _ = plan.PathStateAt(np.minimum(t, plan.duration))
+    return PoseErrors(plan.problem.robot, path, s, q)[1]
 
 
 def _path_distance(plan: Plan, p_BE: np.ndarray) -> np.ndarray:
@@ -871,6 +898,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
         qdot=x[:, plant.num_positions() + robot.arm_v_indices],
         p_BE=p_BE,
         path_error=_path_distance(plan, p_BE),
+        orientation_error=_orientation_error(plan, t, x[:, robot.arm_q_indices]),
         jet_feedforward=logs["jet_ff"].data().T,
         jet_feedback=logs["jet_fb"].data().T,
         jet_applied=logs["jet_applied"].data().T,

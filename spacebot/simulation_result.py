@@ -109,6 +109,16 @@ class SimulationResult:
     wheel_momentum_Nms: np.ndarray = None
     wheel_max_torque_Nm: np.ndarray = None
     wheel_max_momentum_Nms: np.ndarray = None
+    # Pose paths (`spacebot.orientation`): the tool's rotation angle from the
+    # path's orientation at the plan's S(t) (M,) [rad] (None: a position path).
+    orientation_error: np.ndarray = None
+
+    @property
+    def max_orientation_error_rad(self):
+        """The largest `orientation_error` [rad] (None for a position path)."""
+        if self.orientation_error is None:
+            return None
+        return float(np.max(self.orientation_error))
 
     @property
     def max_wheel_momentum_Nms(self):
@@ -227,4 +237,6 @@ class SimulationResult:
             "mode": self.mode,
             **({} if self.wheel_momentum_Nms is None else {
                 "max_wheel_momentum_Nms": self.max_wheel_momentum_Nms.tolist()}),
+            **({} if self.orientation_error is None else {
+                "max_orientation_error_rad": self.max_orientation_error_rad}),
         }

@@ -260,6 +260,11 @@ def test_nominal_simulation_on_7dof(arm7):
     position, rotation = PoseErrors(arm7, problem.path, s, result.q[inside])
     print("pose error", position.max(), rotation.max())
     assert position.max() <= 1e-6 and rotation.max() <= 1e-6
+    # The simulation's own metric: the same, and after the plan at S = L.
+    np.testing.assert_allclose(result.orientation_error[inside], rotation, rtol=1e-12,
+                               atol=1e-15)
+    assert result.max_orientation_error_rad <= 1e-6
+    assert result.Summary()["max_orientation_error_rad"] == result.max_orientation_error_rad
     assert result.max_jet_demand_over_capability <= 1.0 + 1e-6
 
 

@@ -349,3 +349,59 @@ def test_cli_plan_simulate_compare_json():
     assert sim["mode"] == "wheels"
     # 300 points: passes the capacity by 4e-5 between grid points (O(ds^2)).
     assert max(sim["max_wheel_momentum_Nms"]) <= 0.5 * (1 + 1e-4)
+
+
+def test_feedforward_csv_has_the_wheel_torques(tmp_path):
+    """plan --csv in wheels mode: one tau column a wheel, the same torques
+    as the simulation's wheel feedforward (the rows' cubics) at the grid
+    times, to rounding; the jets' columns are zero (jets off)."""
+    from spacebot.simulation_modes import WheelFeedforwardTrajectory
+
+    plan = PlanPath(LoadTask(TASKS / "reference_wheels_small.yaml", 200), "bdg")
+    out = tmp_path / "ff.csv"
+    plan.SaveFeedforwardCsv(out)
+    table = np.genfromtxt(out, delimiter=",", names=True)
+    wheels = [f"tau_{n}_Nm" for n in plan.problem.robot.wheels.names]
+    csv = np.column_stack([table[n] for n in wheels])
+    trajectory = WheelFeedforwardTrajectory(plan)
+    expected = np.array([trajectory.value(t)[:, 0] for t in plan.t])
+    np.testing.assert_allclose(csv, expected, rtol=0, atol=1e-10)
+    assert np.abs(csv).max() == pytest.approx(0.1, rel=1e-9)  # rw torque binds
+    assert all(np.all(table[f"F_{n}_N"] == 0) for n in plan.problem.robot.jets.names)
+
+
+def test_check_a_saved_plan_of_an_inertial_path(tmp_path, capsys):
+    """A plan of a path fixed in space, saved and checked against its task:
+    its joint angles trace the task's own q(S) (the base moves), so it is
+    the task's path, and the time-optimal plan uses a limit fully (ratio 1
+    to 1e-9)."""
+    from spacebot import cli
+
+    task = str(TASKS / "line_inertial.yaml")
+    saved = tmp_path / "plan.npz"
+    assert cli.main(["plan", task, "--grid-points", "200", "--save", str(saved)]) == 0
+    capsys.readouterr()
+    assert cli.main(["check", task, "--grid-points", "200", "--motion", str(saved),
+                     "--json"]) == 0
+    checked = json.loads(capsys.readouterr().out)
+    assert checked["feasible"]
+    assert checked["worst_ratio"] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_compare_with_a_margin(capsys):
+    """compare --margin R: every mode planned with (1 - R) of its limits.
+    Where only force rows bind (held: jets; free: motors; torque-bound
+    wheels), the time is T0 / sqrt(1 - R) to the planner's 1e-9."""
+    from spacebot import cli
+
+    R = 0.19
+    args = ["compare", str(TASKS / "reference_wheels.yaml"), "--grid-points", "200",
+            "--modes", "held,free,wheels", "--json"]
+    assert cli.main(args) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert cli.main(args + ["--margin", str(R)]) == 0
+    margined = json.loads(capsys.readouterr().out)
+    assert plain["margin"] == 0.0 and margined["margin"] == R
+    for mode in ("held", "free", "wheels"):
+        assert margined["results"][mode]["time_s"] == pytest.approx(
+            plain["results"][mode]["time_s"] / np.sqrt(1 - R), rel=1e-9)

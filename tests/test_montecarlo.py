@@ -301,6 +301,13 @@ def test_draws_have_the_spreads(tmp_path):
     delays = np.array([o.sensor_delay_s for o, _ in draws]) / 0.01
     np.testing.assert_allclose(delays, np.round(delays), atol=1e-9)
     assert set(np.round(delays)) == {0.0, 1.0, 2.0}
+    # Jets the plan already flies without are not drawn to fail; the other
+    # draws are the same.
+    known = [DrawRunOptions(d, RunSeed(1, i), ["a", "b"], jets, planned_failed=["j2"])
+             for i in range(2000)]
+    again = np.array([f for _, f in known])
+    assert 2 not in again and np.array_equal(again >= 0, failed >= 0)
+    assert all(o.jet_tilts_rad == p.jet_tilts_rad for (o, _), (p, _) in zip(known, draws))
 
 
 # --- campaigns ----------------------------------------------------------------
@@ -365,6 +372,31 @@ def test_summary_is_the_contract(serial, tmp_path):
     np.testing.assert_array_equal(table["max_base_displacement_m"],
                                   serial.Column("max_base_displacement_m"))
     assert json.loads(js.read_text())["worst_seed"] == summary["worst_seed"]
+    assert np.all(np.isnan(table["max_orientation_error_rad"]))  # a position path
+
+
+def test_a_pose_path_campaign_judges_the_tool_orientation():
+    """On the 7-DOF pose task each run also reports the tool's orientation
+    error (the simulation's metric, re-run bit for bit) and is judged on it:
+    with a requirement below every run's error no run succeeds, and the
+    percentiles carry the metric."""
+    from spacebot.montecarlo import POSE_METRIC, MakeCampaignSpec
+
+    task = MODELS_DIR / "tasks" / "arm7_pose.yaml"
+    result = RunMonteCarlo(task, runs=2, seed=3, grid_points=200)
+    errors = result.Column(POSE_METRIC)
+    assert np.all(np.isfinite(errors)) and np.all(errors > 0)
+    assert POSE_METRIC in result.Summary()["p50"]
+    strict = dataclasses.replace(
+        load_dispersion_config(), requirements=dataclasses.replace(
+            load_dispersion_config().requirements,
+            max_orientation_error_rad=0.5 * errors.min()))
+    judged = RunMonteCarlo(task, runs=2, seed=3, grid_points=200, dispersions=strict)
+    assert judged.successes == 0
+    np.testing.assert_array_equal(judged.Column(POSE_METRIC), errors)
+    spec = MakeCampaignSpec(task, grid_points=200)
+    again = RerunOne(spec, result.runs[1].seed, index=1)
+    assert again.max_orientation_error_rad == result.runs[1].max_orientation_error_rad
 
 
 def test_margins_trade_time_for_displacement():
@@ -433,3 +465,22 @@ def test_cli_campaign_in_fresh_pools_is_the_same(tmp_path, monkeypatch, capsys, 
     rows = np.genfromtxt(out / "runs.csv", delimiter=",", names=True)
     expected = np.array([dataclasses.astuple(r) for r in serial.runs], dtype=float)
     np.testing.assert_array_equal(np.array(rows.tolist(), dtype=float), expected)
+
+
+def test_joint_pd_reference_rests_after_a_plan_that_ends_moving():
+    """A plan that ends at S' > 0: the joint PD's reference is q(t) during
+    the plan (its trajectory, unchanged) and q(T) at rest after it."""
+    from spacebot.simulation import HeldJointTrajectory
+
+    problem = LoadTask(MODELS_DIR / "tasks" / "line.yaml", GRID)
+    moving = MakePathProblem(problem.robot, problem.path, GRID,
+                             elbow_sign=problem.elbow_sign, end_speed=0.2)
+    plan = PlanBdg(moving)
+    T = plan.duration
+    assert np.linalg.norm(plan.JointTrajectory().EvalDerivative(T, 1)) > 0.05
+    held = HeldJointTrajectory(plan)
+    for t in (0.3 * T, 0.9 * T):
+        np.testing.assert_array_equal(held.value(t), plan.JointTrajectory().value(t))
+    for t in (T + 1e-3, T + 0.5, T + 5.0):
+        np.testing.assert_array_equal(held.value(t), plan.JointTrajectory().value(T))
+        np.testing.assert_array_equal(held.EvalDerivative(t, 1), np.zeros((3, 1)))

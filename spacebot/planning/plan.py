@@ -641,10 +641,16 @@ class Plan:
         names += [f"q_{n}_rad" for n in motors]
         names += [f"F_{n}_N" for n in dyn.jets.names]
         names += [f"tau_{n}_Nm" for n in motors]
-        table = np.column_stack(
-            [self.t, self.s, self.sdot, self.sddot_at_grid, dyn.kinematics.q, commands]
-        )
-        atomic_write_csv(filename, names, table)
+        columns = [self.t, self.s, self.sdot, self.sddot_at_grid, dyn.kinematics.q,
+                   commands]
+        wheels = self.problem.robot.wheels if dyn.mode == "wheels" else None
+        if wheels is not None:
+            # The wheels' torques hold the attitude: their feedforward too.
+            values, _ = self.IntervalForces()
+            moments = np.vstack([values[:, 0, :3], values[-1:, -1, :3]])
+            columns.append(wheels.TorquesFromMoment(moments))
+            names += [f"tau_{n}_Nm" for n in wheels.names]
+        atomic_write_csv(filename, names, np.column_stack(columns))
 
     def Summary(self) -> dict:
         """The plan's key numbers, as plain Python (for JSON)."""
