@@ -24,14 +24,20 @@ _LABELS = {
 }
 
 
-def MarginTrade(results: Sequence[MonteCarloResult]) -> dict:
-    """The trade of campaigns at several margins, sorted by margin: margin
-    (M,), plan time [s] (M,), and per metric (M,) its P99.73 and P50 and the
-    success lower bound (M,)."""
-    results = sorted(results, key=lambda r: r.spec.margin)
-    out = {"margin": np.array([r.spec.margin for r in results]),
-           "plan_time_s": np.array([r.plan_time_s for r in results])}
-    summaries = [r.Summary() for r in results]
+def _summaries(results) -> list[dict]:
+    """Campaign summaries sorted by margin, from `MonteCarloResult`s or their
+    summaries (`MonteCarloResult.Summary()`, or a campaign's summary.json)."""
+    out = [r.Summary() if isinstance(r, MonteCarloResult) else dict(r) for r in results]
+    return sorted(out, key=lambda s: s["margin"])
+
+
+def MarginTrade(results: Sequence["MonteCarloResult | dict"]) -> dict:
+    """The trade of campaigns at several margins (results or their
+    summaries), sorted by margin: margin (M,), plan time [s] (M,), and per
+    metric (M,) its P99.73 and P50 and the success lower bound (M,)."""
+    summaries = _summaries(results)
+    out = {"margin": np.array([s["margin"] for s in summaries]),
+           "plan_time_s": np.array([s["plan_time_s"] for s in summaries])}
     for key in ("p50", "p9973"):
         for m in METRICS:
             out[f"{key}_{m}"] = np.array([s[key][m] for s in summaries])
@@ -39,7 +45,7 @@ def MarginTrade(results: Sequence[MonteCarloResult]) -> dict:
     return out
 
 
-def PlotMarginTrade(results: Sequence[MonteCarloResult], axes=None
+def PlotMarginTrade(results: Sequence["MonteCarloResult | dict"], axes=None
                     ) -> tuple[Figure, np.ndarray]:
     """Margin [-] against plan time [s] (left) and against the P99.73 (solid)
     and P50 (dashed) of the base displacement [m] and rotation [rad] (right,
@@ -61,7 +67,8 @@ def PlotMarginTrade(results: Sequence[MonteCarloResult], axes=None
     ax.set_title("the time a margin costs")
     ax = axes[1]
     right = ax.twinx()
-    requirements = results[0].spec.dispersions.requirements
+    first = _summaries(results)[0]
+    requirements = first["requirements"]
     for axis, metric, color in ((ax, "max_base_displacement_m", "tab:blue"),
                                 (right, "max_base_rotation_rad", "tab:red")):
         name, unit = _LABELS[metric]
@@ -69,12 +76,12 @@ def PlotMarginTrade(results: Sequence[MonteCarloResult], axes=None
                   label=f"{name}, P99.73")
         axis.plot(margin, trade[f"p50_{metric}"], "s--", color=color, alpha=0.6,
                   label=f"{name}, P50")
-        axis.axhline(getattr(requirements, metric), color=color, ls=":", lw=1)
+        axis.axhline(requirements[metric], color=color, ls=":", lw=1)
         axis.set_ylabel(f"{name} [{unit}]", color=color)
         axis.set_ylim(bottom=0)
     right.grid(False)
     ax.set_xlabel("control margin R")
-    n = results[0].num_runs
+    n = first["runs"]
     ax.set_title(f"what it buys ({n} runs a margin; requirements dotted)")
     lines = ax.get_lines() + right.get_lines()
     ax.legend([h for h in lines if h.get_label()[0] != "_"],
@@ -114,4 +121,34 @@ def PlotMetricHistograms(result: MonteCarloResult, axes=None, bins: int = 20
     return fig, np.ravel(axes)
 
 
+def main(argv=None) -> int:
+    """python -m spacebot.montecarlo_plots OUT SUMMARY.json...: the trade
+    chart of saved campaigns (their summary.json, e.g. `make campaign`'s) as
+    OUT.png and OUT.svg."""
+    import argparse
+    import json
+
+    from spacebot.plotting import SaveFigure
+
+    parser = argparse.ArgumentParser(prog="python -m spacebot.montecarlo_plots",
+                                     description=main.__doc__.splitlines()[0])
+    parser.add_argument("out", help="figure stem: OUT.png and OUT.svg")
+    parser.add_argument("summaries", nargs="+", help="campaigns' summary.json files")
+    args = parser.parse_args(argv)
+    summaries = []
+    for name in args.summaries:
+        try:
+            with open(name) as f:
+                summaries.append(json.load(f))
+        except (OSError, ValueError) as e:
+            parser.error(f"{name}: {e}")
+    fig, _ = PlotMarginTrade(summaries)
+    for path in SaveFigure(fig, args.out):
+        print(path)
+    return 0
+
+
 __all__ = ["MarginTrade", "PlotMarginTrade", "PlotMetricHistograms"]
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -399,7 +399,7 @@ def test_a_pose_path_campaign_judges_the_tool_orientation():
     assert again.max_orientation_error_rad == result.runs[1].max_orientation_error_rad
 
 
-def test_margins_trade_time_for_displacement():
+def test_margins_trade_time_for_displacement(tmp_path):
     """Margins 0, 0.1, 0.2 on the same dispersed plants (the same seed): the
     plan time rises as 1 / sqrt(1 - R) and the P99.73 base displacement falls
     (at R = 0 the jets saturate and the base hold has nothing left)."""
@@ -411,6 +411,17 @@ def test_margins_trade_time_for_displacement():
     assert p9973[0] > p9973[1] > p9973[2]
     assert results[0].Column("saturation_time_s").max() > 0.5
     assert results[2].Column("saturation_time_s").max() < 0.1
+    # The trade chart of the saved campaigns' summary.json files is the
+    # chart of the results.
+    from spacebot.montecarlo_plots import MarginTrade
+    from spacebot.montecarlo_plots import main as plot_main
+
+    files = [r.Save(tmp_path / f"m{i}")[1] for i, r in enumerate(results)]
+    saved = [json.loads(f.read_text()) for f in files]
+    for key, value in MarginTrade(results).items():
+        np.testing.assert_array_equal(MarginTrade(saved[::-1])[key], value)
+    assert plot_main([str(tmp_path / "trade"), *map(str, files)]) == 0
+    assert (tmp_path / "trade.png").stat().st_size > 0
 
 
 def test_cli_montecarlo_json_and_files(tmp_path, capsys):
