@@ -53,6 +53,14 @@ class PathKinematics:
     velocity_forces: np.ndarray | None = None
     plant: object = None
 
+    def __getstate__(self):
+        # A pickled copy (a worker's job) leaves the plant and its terms
+        # behind: Drake's plant does not pickle, and the copy's dynamics
+        # compute them again.
+        state = dict(self.__dict__)
+        state.update(mass_matrix=None, velocity_forces=None, plant=None)
+        return state
+
     def PlantTerms(self, plant):
         """(M, ID(q, q', 0)) when they were computed for this plant, else None."""
         if self.plant is plant and self.mass_matrix is not None:

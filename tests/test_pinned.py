@@ -42,6 +42,11 @@ HELD = 1e-6
 # when m* began to come from the mass matrix instead of a second inverse
 # dynamics: 1e-16 changes).
 CONE = 2e-6
+# The cone program's peak forces: where the time is flat in a profile's
+# direction the interior point may stop anywhere along it within its
+# tolerance; measured 4.7e-6 (line task) when b* began to come from the IK's
+# M(q) and ID(q, q', 0) (M q'' + c: 1e-16 changes).
+CONE_PEAK = 1e-5
 # The convex planner's linear program solves to 1e-10 (LP_OPTIONS): rounding
 # changes of its inputs move its peaks by ~1e-12 (measured 1.4e-12).
 LINEAR = 1e-9
@@ -63,7 +68,7 @@ def test_grid_times_and_peaks_are_unchanged(problems, name, method):
     rel = {"convex-socp": CONE, "convex": LINEAR}.get(method, SAME)
     assert plan.duration == pytest.approx(PINNED[f"{name}/{method}/time_s"], rel=rel)
     np.testing.assert_allclose(plan.PeakTstar(), PINNED[f"{name}/{method}/peak"],
-                               rtol=rel)
+                               rtol=CONE_PEAK if method == "convex-socp" else rel)
 
 
 @pytest.mark.parametrize("name", TASKS)
