@@ -49,7 +49,7 @@ from typing import Optional
 import numpy as np
 from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 from pydrake.solvers import Solve
 from scipy.interpolate import BSpline, make_interp_spline
 
@@ -140,21 +140,37 @@ class _PoseKinematics(ArmKinematics):
             J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)[:, cols]
         return X[:, :3, 3], X[:, :3, :3], J
 
-    def biases(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na)."""
+    def biases(self, q: np.ndarray, v: np.ndarray, plant_terms: bool = False):
+        """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na);
+        with plant_terms also the mass matrix M(q) (N, nv, nv) and the inverse
+        dynamics at vdot = 0 (N, nv) at the same states (the base at the
+        identity pose, at rest), for `spacebot.dynamics.CalcPathDynamics`."""
         plant, context, x = self.plant, self.context, self.x
-        out = np.empty((len(q), 6))
+        N, nv = len(q), plant.num_velocities()
+        out = np.empty((N, 6))
         origin = np.zeros(3)
         wrt = JacobianWrtVariable.kV
         frame_W, frame_E, q_at, v_at = self.frame_W, self.frame_E, self.q_at, self.v_at
         SetState = plant.SetPositionsAndVelocities
         Bias = plant.CalcBiasSpatialAcceleration
-        for k in range(len(q)):
+        if not plant_terms:
+            for k in range(N):
+                x[q_at] = q[k]
+                x[v_at] = v[k]
+                SetState(context, x)
+                out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
+            return out
+        M, tau = np.empty((N, nv, nv)), np.empty((N, nv))
+        zero, forces = np.zeros(nv), MultibodyForces(plant)
+        MassMatrix, InverseDynamics = plant.CalcMassMatrix, plant.CalcInverseDynamics
+        for k in range(N):
             x[q_at] = q[k]
             x[v_at] = v[k]
             SetState(context, x)
             out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
-        return out
+            M[k] = MassMatrix(context)
+            tau[k] = InverseDynamics(context, zero, forces)
+        return out, M, tau
 
     def reaction_map(self, q_arm: np.ndarray) -> np.ndarray:
         """G (nj, na): joint rates (per unit S) -> the jet forces holding the base
@@ -328,9 +344,10 @@ def _check_conditioning(s, A, tol, A_inv=None):
             f"value of the arm's Jacobian {sigma[i]:.3g} < tolerance {tol:g}")
 
 
-def _rates(kin, targets, s, q, J, r, psi, tol):
+def _rates(kin, targets, s, q, J, r, psi, tol, plant_terms: bool = False):
     """q' and q'' (N, na) from [J; e_r^T] with x', x'' (and psi', psi''), after
-    checking [J; e_r^T] for singularities (`_check_conditioning`)."""
+    checking [J; e_r^T] for singularities (`_check_conditioning`); with
+    plant_terms also M(q) and ID(q, q', 0) (`_PoseKinematics.biases`)."""
     dx, ddx = targets[2], targets[3]
     A = _augmented(J, r)
     try:
@@ -341,11 +358,12 @@ def _rates(kin, targets, s, q, J, r, psi, tol):
     if r is not None:
         dx = np.hstack([dx, psi.derivative(1)(s)[:, None]])
     dq = np.einsum("nij,nj->ni", A_inv, dx)
-    ddx = ddx - kin.biases(q, dq)
+    biases = kin.biases(q, dq, plant_terms)
+    ddx = ddx - (biases[0] if plant_terms else biases)
     if r is not None:
         ddx = np.hstack([ddx, psi.derivative(2)(s)[:, None]])
     ddq = np.einsum("nij,nj->ni", A_inv, ddx)
-    return dq, ddq
+    return (dq, ddq, *biases[1:]) if plant_terms else (dq, ddq)
 
 
 def _task_rate(kin, dx, q, objective, q_nom):
@@ -486,8 +504,8 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
             f"beyond its limits [{lower[j]:.6g}, {upper[j]:.6g}] rad")
     # The check in _rates: [J; e_r^T] is singular wherever J is (and where
     # the joint r stops moving the self-motion).
-    dq, ddq = _rates(kin, targets, s, q, J, r, track.psi, tol)
-    return PathKinematics(s, q, dq, ddq, p)
+    dq, ddq, M, tau = _rates(kin, targets, s, q, J, r, track.psi, tol, plant_terms=True)
+    return PathKinematics(s, q, dq, ddq, p, M, tau, robot.plant)
 
 
 def PoseOf(robot: SpaceRobot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -350,8 +350,8 @@ def SolvePathKinematics(
     else:
         q = _newton(robot, kin, points, elbow_sign, singularity_tolerance, q_guess)
     # M(q) and ID(q, q', 0) on the way: CalcPathDynamics would set every
-    # grid point's state again for them (measured: a quarter of the path
-    # problem's time at N = 1000).
+    # grid point's state again for them (IK + m*, b* of the reference task at
+    # N = 1000: 28.7 -> 25.6 ms CPU, measured interleaved).
     p_BE, J, M = _positions_and_jacobians(kin, q)
     dq = np.linalg.solve(J, points.dp[:, :, None])[:, :, 0]
     bias, tau = _bias_accelerations(kin, q, dq)

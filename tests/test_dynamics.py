@@ -335,3 +335,25 @@ def test_with_limits_replaces_jet_limits(robot, dynamics):
 def test_bad_grid(robot):
     with pytest.raises(ConfigError, match="grid points"):
         MakePathDynamics(robot, PATHS["line"][0], num_points=1)
+
+
+@pytest.mark.parametrize("name", ["line", "arc", "spline"])
+def test_the_ik_passes_plant_terms_are_the_inverse_dynamics(robot, name):
+    """The Cartesian IK leaves M(q) and ID(q, q', 0) for CalcPathDynamics,
+    which then forms b* = M q'' + ID(q, q', 0): the same required forces as
+    Drake's inverse dynamics at vdot = q'' (the loop without them) to
+    rounding.  Another plant (a robot built again) does not take them: its
+    dynamics come from its own inverse dynamics."""
+    path, elbow_sign = PATHS[name]
+    s = np.linspace(0.0, path.length, 200)
+    kin = SolvePathKinematics(robot, path, s, elbow_sign)
+    assert kin.PlantTerms(robot.plant) is not None
+    bare = dataclasses.replace(kin, mass_matrix=None, velocity_forces=None, plant=None)
+    fast, loop = CalcPathDynamics(robot, kin), CalcPathDynamics(robot, bare)
+    for a, b in ((fast.forces_m, loop.forces_m), (fast.forces_b, loop.forces_b)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+    another = MakeSpaceRobot()
+    assert kin.PlantTerms(another.plant) is None
+    other = CalcPathDynamics(another, kin)
+    np.testing.assert_allclose(other.forces_b, loop.forces_b, rtol=0,
+                               atol=1e-12 * np.abs(loop.forces_b).max())
