@@ -325,11 +325,13 @@ def _where_the_time_goes(results: dict) -> list[str]:
     return [
         "",
         "Where the time goes at N = 1000 (wall): inverse kinematics "
-        f"{_ms(d['kinematics_s'])} ms (Drake's point position, Jacobian and bias "
-        f"acceleration per grid point), m*, b* {_ms(d['dynamics_s'])} ms (two "
-        f"`CalcInverseDynamics` per grid point), switching points {_ms(p['bdg_s'])} "
+        f"{_ms(d['kinematics_s'])} ms (per grid point Drake's point position, "
+        "Jacobian and mass matrix at q, then its bias acceleration and "
+        "`CalcInverseDynamics` at (q, q', 0)), m*, b* "
+        f"{_ms(d['dynamics_s'])} ms (M q' and M q'' + ID(q, q', 0), in NumPy, "
+        f"then the rows), switching points {_ms(p['bdg_s'])} "
         "ms (the Limit Curve over all pairs of interval limits, two forward and "
-        "two backward sweeps).",
+        "two backward sweeps, runs of one binding row as linear recurrences).",
     ] + _convex_time(p)
 
 
