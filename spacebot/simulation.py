@@ -828,16 +828,17 @@ def Simulate(plan: Plan, variant: str = "nominal",
              options: Optional[SimulationOptions] = None, system=None) -> SimulationResult:
     """Simulates plan in the full nonlinear model; returns the logs and metrics.
 
-    options default to `VariantOptions(variant)`; in the jets-off modes
-    (free, wheels) at an accuracy of at most 1e-9: nothing holds the base
-    there, and its motion and the zero momentum are the integration's
-    (measured on the free reference plan at 1e-6: the momentum 1.1e-8 of the
-    arm's, the final base attitude 6e-10 rad apart between the plan and the
-    same plan twice as slow; at 1e-9: 9.9e-11 and 1.3e-12).
+    options default to `VariantOptions(variant)`; in free mode at an
+    accuracy of at most 1e-9: nothing holds the base there, and its motion
+    and the zero momentum are the integration's (measured on the free
+    reference plan at 1e-6: the momentum 1.1e-8 of the arm's, the final base
+    attitude 6e-10 rad apart between the plan and the same plan twice as
+    slow; at 1e-9: 9.9e-11 and 1.3e-12).  In wheels mode the wheels hold the
+    attitude and 1e-6 keeps it (and the wheels' limits) to the tests' bounds.
     """
     if options is None:
         options = VariantOptions(variant)
-        if plan.problem is not None and plan.problem.dynamics.mode != "held":
+        if plan.problem is not None and plan.problem.dynamics.mode == "free":
             options = dataclasses.replace(options, accuracy=min(options.accuracy, 1e-9))
     elif variant not in VARIANTS:
         raise ConfigError(

@@ -390,18 +390,18 @@ def test_check_a_saved_plan_of_an_inertial_path(tmp_path, capsys):
 
 def test_compare_with_a_margin(capsys):
     """compare --margin R: every mode planned with (1 - R) of its limits.
-    Where only force rows bind (held: jets; free: motors; torque-bound
-    wheels), the time is T0 / sqrt(1 - R) to the planner's 1e-9."""
+    Where only force rows bind (held: jets; free: motors), the time is
+    T0 / sqrt(1 - R) to the planner's 1e-9."""
     from spacebot import cli
 
     R = 0.19
     args = ["compare", str(TASKS / "reference_wheels.yaml"), "--grid-points", "200",
-            "--modes", "held,free,wheels", "--json"]
+            "--modes", "held,free", "--json"]
     assert cli.main(args) == 0
     plain = json.loads(capsys.readouterr().out)
     assert cli.main(args + ["--margin", str(R)]) == 0
     margined = json.loads(capsys.readouterr().out)
     assert plain["margin"] == 0.0 and margined["margin"] == R
-    for mode in ("held", "free", "wheels"):
+    for mode in ("held", "free"):  # wheels: test_margin_on_wheels_is_smaller_...
         assert margined["results"][mode]["time_s"] == pytest.approx(
             plain["results"][mode]["time_s"] / np.sqrt(1 - R), rel=1e-9)

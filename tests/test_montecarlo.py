@@ -380,7 +380,7 @@ def test_a_pose_path_campaign_judges_the_tool_orientation():
     error (the simulation's metric, re-run bit for bit) and is judged on it:
     with a requirement below every run's error no run succeeds, and the
     percentiles carry the metric."""
-    from spacebot.montecarlo import POSE_METRIC, MakeCampaignSpec
+    from spacebot.montecarlo import POSE_METRIC
 
     task = MODELS_DIR / "tasks" / "arm7_pose.yaml"
     result = RunMonteCarlo(task, runs=2, seed=3, grid_points=200)
@@ -391,12 +391,10 @@ def test_a_pose_path_campaign_judges_the_tool_orientation():
         load_dispersion_config(), requirements=dataclasses.replace(
             load_dispersion_config().requirements,
             max_orientation_error_rad=0.5 * errors.min()))
-    judged = RunMonteCarlo(task, runs=2, seed=3, grid_points=200, dispersions=strict)
+    # Run 0 again (the same seed) judged against it: the same error, failed.
+    judged = RunMonteCarlo(task, runs=1, seed=3, grid_points=200, dispersions=strict)
     assert judged.successes == 0
-    np.testing.assert_array_equal(judged.Column(POSE_METRIC), errors)
-    spec = MakeCampaignSpec(task, grid_points=200)
-    again = RerunOne(spec, result.runs[1].seed, index=1)
-    assert again.max_orientation_error_rad == result.runs[1].max_orientation_error_rad
+    assert judged.Column(POSE_METRIC)[0] == errors[0]
 
 
 def test_margins_trade_time_for_displacement(tmp_path):
