@@ -106,8 +106,9 @@ def _simulate(args):
     overrides = {}
     if args.variant == "pwm":
         overrides["pwm_hz"] = DEFAULT_PWM_HZ if args.pwm_hz is None else args.pwm_hz
-    options = VariantOptions(args.variant, **overrides)  # checks --pwm-hz first
+    VariantOptions(args.variant, **overrides)  # checks --pwm-hz before planning
     problem = _load(args, args.task)
+    options = VariantOptions(args.variant, problem.mode, **overrides)
     plan = PlanPath(problem, args.method)
     result = Simulate(plan, args.variant, options)
     summary = result.Summary()
@@ -254,13 +255,20 @@ def _check(args):
     return summary if args.json else result.status
 
 
+def ArgumentType(check):
+    """An argparse type from a spacebot check that raises ConfigError."""
+    def parse(text):
+        try:
+            return check(text)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return parse
+
+
 def _margin(text):
     from spacebot.margins import CheckMargin
 
-    try:
-        return CheckMargin(text)
-    except ConfigError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+    return ArgumentType(CheckMargin)(text)
 
 
 def _add_margin(parser):

@@ -228,13 +228,22 @@ class SimulationOptions:
                 raise ConfigError(f"simulation option {key} must be >= 0, got {value!r}")
 
 
-def VariantOptions(variant: str, **overrides) -> SimulationOptions:
-    """The options of a named variant (`simulate --variant`).
+def VariantOptions(variant: str, mode: str = "held", **overrides) -> SimulationOptions:
+    """The options of a named variant (`simulate --variant`) for a plan of
+    mode (`spacebot.modes`).
 
     nominal: feedforward alone.  model-error: seeded random +-3 % errors on
     every body's mass and inertia, with PD attitude control.  jets-off: no jet
     feedforward, no control.  jets-short: the plan asks 20 % more jet force
     than the simulated jets give.
+
+    In free mode the accuracy is at most 1e-9 (unless overridden): nothing
+    holds the base there, and its motion and the zero momentum are the
+    integration's (measured on the free reference plan at 1e-6: the momentum
+    1.1e-8 of the arm's, the final base attitude 6e-10 rad apart between the
+    plan and the same plan twice as slow; at 1e-9: 9.9e-11 and 1.3e-12).  In
+    wheels mode the wheels hold the attitude and 1e-6 keeps it (and the
+    wheels' limits) to the tests' bounds.
     """
     presets = {
         # Error control at 1e-6: stepping at the grid times keeps the nominal
@@ -251,7 +260,10 @@ def VariantOptions(variant: str, **overrides) -> SimulationOptions:
         raise ConfigError(
             f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}"
         )
-    options = SimulationOptions(**{**presets[variant], **overrides})
+    preset = dict(presets[variant])
+    if mode == "free":
+        preset["accuracy"] = min(preset.get("accuracy", 1e-9), 1e-9)
+    options = SimulationOptions(**{**preset, **overrides})
     options.check()
     return options
 
@@ -828,18 +840,11 @@ def Simulate(plan: Plan, variant: str = "nominal",
              options: Optional[SimulationOptions] = None, system=None) -> SimulationResult:
     """Simulates plan in the full nonlinear model; returns the logs and metrics.
 
-    options default to `VariantOptions(variant)`; in free mode at an
-    accuracy of at most 1e-9: nothing holds the base there, and its motion
-    and the zero momentum are the integration's (measured on the free
-    reference plan at 1e-6: the momentum 1.1e-8 of the arm's, the final base
-    attitude 6e-10 rad apart between the plan and the same plan twice as
-    slow; at 1e-9: 9.9e-11 and 1.3e-12).  In wheels mode the wheels hold the
-    attitude and 1e-6 keeps it (and the wheels' limits) to the tests' bounds.
+    options default to `VariantOptions(variant, mode)` for the plan's mode.
     """
     if options is None:
-        options = VariantOptions(variant)
-        if plan.problem is not None and plan.problem.dynamics.mode == "free":
-            options = dataclasses.replace(options, accuracy=min(options.accuracy, 1e-9))
+        mode = "held" if plan.problem is None else plan.problem.dynamics.mode
+        options = VariantOptions(variant, mode)
     elif variant not in VARIANTS:
         raise ConfigError(
             f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}"

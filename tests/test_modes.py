@@ -405,3 +405,16 @@ def test_compare_with_a_margin(capsys):
     for mode in ("held", "free"):  # wheels: test_margin_on_wheels_is_smaller_...
         assert margined["results"][mode]["time_s"] == pytest.approx(
             plain["results"][mode]["time_s"] / np.sqrt(1 - R), rel=1e-9)
+
+
+def test_free_mode_variants_integrate_at_1e_9():
+    """Every entry to the simulation (Simulate's default, the command line's
+    VariantOptions) integrates a free-mode plan at 1e-9, the others as
+    their preset; an explicit accuracy is kept."""
+    from spacebot.simulation import VariantOptions
+
+    for variant in ("nominal", "jets-off", "pwm"):
+        assert VariantOptions(variant, "free").accuracy == 1e-9
+    assert VariantOptions("nominal").accuracy == 1e-6
+    assert VariantOptions("nominal", "wheels").accuracy == 1e-6
+    assert VariantOptions("nominal", "free", accuracy=1e-7).accuracy == 1e-7
