@@ -140,28 +140,19 @@ class _PoseKinematics(ArmKinematics):
             J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)[:, cols]
         return X[:, :3, 3], X[:, :3, :3], J
 
-    def biases(self, q: np.ndarray, v: np.ndarray, plant_terms: bool = False):
-        """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na);
-        with plant_terms also the mass matrix M(q) (N, nv, nv) and the inverse
-        dynamics at vdot = 0 (N, nv) at the same states (the base at the
-        identity pose, at rest), for `spacebot.dynamics.CalcPathDynamics`."""
+    def biases(self, q: np.ndarray, v: np.ndarray):
+        """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na),
+        and at the same states (the base at the identity pose, at rest) the
+        mass matrix M(q) (N, nv, nv) and the inverse dynamics at vdot = 0
+        (N, nv), for `spacebot.dynamics.CalcPathDynamics`."""
         plant, context, x = self.plant, self.context, self.x
         N, nv = len(q), plant.num_velocities()
-        out = np.empty((N, 6))
-        origin = np.zeros(3)
+        out, M, tau = np.empty((N, 6)), np.empty((N, nv, nv)), np.empty((N, nv))
+        origin, zero, forces = np.zeros(3), np.zeros(nv), MultibodyForces(plant)
         wrt = JacobianWrtVariable.kV
         frame_W, frame_E, q_at, v_at = self.frame_W, self.frame_E, self.q_at, self.v_at
         SetState = plant.SetPositionsAndVelocities
         Bias = plant.CalcBiasSpatialAcceleration
-        if not plant_terms:
-            for k in range(N):
-                x[q_at] = q[k]
-                x[v_at] = v[k]
-                SetState(context, x)
-                out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
-            return out
-        M, tau = np.empty((N, nv, nv)), np.empty((N, nv))
-        zero, forces = np.zeros(nv), MultibodyForces(plant)
         MassMatrix, InverseDynamics = plant.CalcMassMatrix, plant.CalcInverseDynamics
         for k in range(N):
             x[q_at] = q[k]
@@ -344,10 +335,10 @@ def _check_conditioning(s, A, tol, A_inv=None):
             f"value of the arm's Jacobian {sigma[i]:.3g} < tolerance {tol:g}")
 
 
-def _rates(kin, targets, s, q, J, r, psi, tol, plant_terms: bool = False):
+def _rates(kin, targets, s, q, J, r, psi, tol):
     """q' and q'' (N, na) from [J; e_r^T] with x', x'' (and psi', psi''), after
-    checking [J; e_r^T] for singularities (`_check_conditioning`); with
-    plant_terms also M(q) and ID(q, q', 0) (`_PoseKinematics.biases`)."""
+    checking [J; e_r^T] for singularities (`_check_conditioning`), and M(q)
+    and ID(q, q', 0) (`_PoseKinematics.biases`)."""
     dx, ddx = targets[2], targets[3]
     A = _augmented(J, r)
     try:
@@ -358,12 +349,12 @@ def _rates(kin, targets, s, q, J, r, psi, tol, plant_terms: bool = False):
     if r is not None:
         dx = np.hstack([dx, psi.derivative(1)(s)[:, None]])
     dq = np.einsum("nij,nj->ni", A_inv, dx)
-    biases = kin.biases(q, dq, plant_terms)
-    ddx = ddx - (biases[0] if plant_terms else biases)
+    bias, M, tau = kin.biases(q, dq)
+    ddx = ddx - bias
     if r is not None:
         ddx = np.hstack([ddx, psi.derivative(2)(s)[:, None]])
     ddq = np.einsum("nij,nj->ni", A_inv, ddx)
-    return (dq, ddq, *biases[1:]) if plant_terms else (dq, ddq)
+    return dq, ddq, M, tau
 
 
 def _task_rate(kin, dx, q, objective, q_nom):
@@ -424,7 +415,7 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
         q[k + 1] = q[k] + h * k2
     q, _, J = _newton(kin, targets, s, q, None, tol)
     if na == 6:
-        dq, ddq = _rates(kin, targets, s, q, J, None, None, tol)
+        dq, ddq, _, _ = _rates(kin, targets, s, q, J, None, None, tol)
         return ArmTrack(s, q, dq, ddq)
     null[-1] = rate(q[-1], 2 * len(s) - 2)[1]
     # The joint that carries the largest share of the self-motion all along.
@@ -432,7 +423,7 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
     # Quintic (C4): q''' stays continuous, so second differences of q(S)
     # converge at second order across the knots too.
     psi = make_interp_spline(s, q[:, r], k=5)
-    dq, ddq = _rates(kin, targets, s, q, J, r, psi, tol)
+    dq, ddq, _, _ = _rates(kin, targets, s, q, J, r, psi, tol)
     return ArmTrack(s, q, dq, ddq, redundant_joint=r, psi=psi, objective=objective)
 
 
@@ -504,7 +495,7 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
             f"beyond its limits [{lower[j]:.6g}, {upper[j]:.6g}] rad")
     # The check in _rates: [J; e_r^T] is singular wherever J is (and where
     # the joint r stops moving the self-motion).
-    dq, ddq, M, tau = _rates(kin, targets, s, q, J, r, track.psi, tol, plant_terms=True)
+    dq, ddq, M, tau = _rates(kin, targets, s, q, J, r, track.psi, tol)
     return PathKinematics(s, q, dq, ddq, p, M, tau, robot.plant)
 
 

@@ -1,4 +1,4 @@
-"""Figures of the modes: the side-by-side comparison and a Meshcat-free
+"""Figures of the modes: the side-by-side comparison and a static-file
 animation of the spacecraft and arm (matplotlib, GIF through Pillow)."""
 
 from __future__ import annotations

@@ -155,7 +155,8 @@ def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Seq
     tilts = np.abs(_truncated(rng, d.jet_misalignment_rad, nj))
     thrust = 1.0 + _truncated(rng, d.jet_thrust_fraction, nj)
     fails = rng.uniform() < d.failed_jet_probability
-    working = [j for j, n in enumerate(jet_names) if n not in set(planned_failed)]
+    known = set(planned_failed)
+    working = [j for j, n in enumerate(jet_names) if n not in known]
     failed = working[int(rng.integers(len(working)))] if fails and working else -1
     period = 1.0 / d.control_rate_hz
     delay = period * math.floor(rng.uniform(0.0, d.sensor_delay_max_s) / period + 0.5)

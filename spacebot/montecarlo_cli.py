@@ -8,21 +8,12 @@ import logging
 import os
 import sys
 
+from spacebot.cli import ArgumentType
 from spacebot.errors import ConfigError
 
 _logger = logging.getLogger("spacebot")
 # Runs a worker process does before fresh ones replace the pool.
 RECYCLE_RUNS = 200
-
-
-def _type(check):
-    """An argparse type from a spacebot check raising ConfigError."""
-    def parse(text):
-        try:
-            return check(text)
-        except ConfigError as e:
-            raise argparse.ArgumentTypeError(str(e)) from None
-    return parse
 
 
 def _int(text):
@@ -160,26 +151,27 @@ def AddMonteCarloParser(sub, add_margin) -> argparse.ArgumentParser:
     mc = sub.add_parser("montecarlo", help="a Monte Carlo dispersion campaign of a plan "
                         "in closed-loop simulation")
     mc.add_argument("task", help="task YAML file")
-    mc.add_argument("--runs", type=_type(_runs), default=None,
+    mc.add_argument("--runs", type=ArgumentType(_runs), default=None,
                     help="number of runs (required unless --rerun)")
-    mc.add_argument("--seed", type=_type(_seed), required=True,
+    mc.add_argument("--seed", type=ArgumentType(_seed), required=True,
                     help="campaign seed; run i draws from a seed of (seed, i)")
     add_margin(mc)
     mc.add_argument("--dispersions", default=None, metavar="FILE",
                     help="dispersion YAML (default models/dispersions.yaml)")
-    mc.add_argument("--workers", type=_type(_at_least("--workers", 1)), default=None,
+    mc.add_argument("--workers", type=ArgumentType(_at_least("--workers", 1)), default=None,
                     metavar="K",
                     help="processes (default: one per CPU; 1 runs here)")
-    mc.add_argument("--confidence", type=_type(_confidence), default=DEFAULT_CONFIDENCE,
+    mc.add_argument("--confidence", type=ArgumentType(_confidence),
+                    default=DEFAULT_CONFIDENCE,
                     help="confidence of the success bound and the percentiles, in (0, 1)")
-    mc.add_argument("--grid-points", type=_type(_at_least("--grid-points", 2)),
+    mc.add_argument("--grid-points", type=ArgumentType(_at_least("--grid-points", 2)),
                     default=1000,
                     help="grid points along the path")
     mc.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
                     help="plan as if these jets gave no force")
     mc.add_argument("--out", default=None, metavar="DIR",
                     help="write runs.csv and summary.json there (atomically)")
-    mc.add_argument("--rerun", type=_type(_seed), default=None, metavar="SEED",
+    mc.add_argument("--rerun", type=ArgumentType(_seed), default=None, metavar="SEED",
                     help="re-run the one run of this run seed (a worst_seed) and print it")
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     mc.add_argument("--json", action="store_true", help="print one JSON object")
@@ -188,3 +180,35 @@ def AddMonteCarloParser(sub, add_margin) -> argparse.ArgumentParser:
 
 
 __all__ = ["AddMonteCarloParser", "ProgressBar"]
+
+
+def TradeChartMain(argv=None) -> int:
+    """python -m spacebot.montecarlo_cli OUT SUMMARY.json...: the trade chart
+    (`spacebot.montecarlo_plots.PlotMarginTrade`) of saved campaigns (their
+    summary.json, e.g. `make campaign`'s) as OUT.png and OUT.svg; prints
+    their paths."""
+    import json
+
+    from spacebot.montecarlo_plots import PlotMarginTrade
+    from spacebot.plotting import SaveFigure
+
+    parser = argparse.ArgumentParser(prog="python -m spacebot.montecarlo_cli",
+                                     description=TradeChartMain.__doc__.splitlines()[0])
+    parser.add_argument("out", help="figure stem: OUT.png and OUT.svg")
+    parser.add_argument("summaries", nargs="+", help="campaigns' summary.json files")
+    args = parser.parse_args(argv)
+    summaries = []
+    for name in args.summaries:
+        try:
+            with open(name) as f:
+                summaries.append(json.load(f))
+        except (OSError, ValueError) as e:
+            parser.error(f"{name}: {e}")
+    fig, _ = PlotMarginTrade(summaries)
+    for path in SaveFigure(fig, args.out):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(TradeChartMain())

@@ -121,34 +121,4 @@ def PlotMetricHistograms(result: MonteCarloResult, axes=None, bins: int = 20
     return fig, np.ravel(axes)
 
 
-def main(argv=None) -> int:
-    """python -m spacebot.montecarlo_plots OUT SUMMARY.json...: the trade
-    chart of saved campaigns (their summary.json, e.g. `make campaign`'s) as
-    OUT.png and OUT.svg."""
-    import argparse
-    import json
-
-    from spacebot.plotting import SaveFigure
-
-    parser = argparse.ArgumentParser(prog="python -m spacebot.montecarlo_plots",
-                                     description=main.__doc__.splitlines()[0])
-    parser.add_argument("out", help="figure stem: OUT.png and OUT.svg")
-    parser.add_argument("summaries", nargs="+", help="campaigns' summary.json files")
-    args = parser.parse_args(argv)
-    summaries = []
-    for name in args.summaries:
-        try:
-            with open(name) as f:
-                summaries.append(json.load(f))
-        except (OSError, ValueError) as e:
-            parser.error(f"{name}: {e}")
-    fig, _ = PlotMarginTrade(summaries)
-    for path in SaveFigure(fig, args.out):
-        print(path)
-    return 0
-
-
 __all__ = ["MarginTrade", "PlotMarginTrade", "PlotMetricHistograms"]
-
-if __name__ == "__main__":
-    raise SystemExit(main())

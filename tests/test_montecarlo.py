@@ -411,8 +411,8 @@ def test_margins_trade_time_for_displacement(tmp_path):
     assert results[2].Column("saturation_time_s").max() < 0.1
     # The trade chart of the saved campaigns' summary.json files is the
     # chart of the results.
+    from spacebot.montecarlo_cli import TradeChartMain as plot_main
     from spacebot.montecarlo_plots import MarginTrade
-    from spacebot.montecarlo_plots import main as plot_main
 
     files = [r.Save(tmp_path / f"m{i}")[1] for i, r in enumerate(results)]
     saved = [json.loads(f.read_text()) for f in files]
