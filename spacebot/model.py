@@ -338,15 +338,15 @@ def paper_angles_from_rotation(R_NB: np.ndarray) -> np.ndarray:
     Convention (the paper gives no sequence; this one is spacebot's choice):
     body-fixed rotations about Y_B by phi1, then Z_B by phi2, then X_B by phi3, i.e.
     R_NB = Ry(phi1) Rz(phi2) Rx(phi3).  To first order phi_i is the small
-    rotation about the named axis.
+    rotation about the named axis.  A stack R_NB (..., 3, 3) gives (..., 3).
     """
     R = np.asarray(R_NB)
     # Ry(a) Rz(b) Rx(c): R[1,0] = sin b; R[1,1] = cos b cos c; R[1,2] = -cos b sin c;
     # R[0,0] = cos a cos b; R[2,0] = -sin a cos b.
-    phi2 = np.arcsin(np.clip(R[1, 0], -1.0, 1.0))
-    phi1 = np.arctan2(-R[2, 0], R[0, 0])
-    phi3 = np.arctan2(-R[1, 2], R[1, 1])
-    return np.array([phi1, phi2, phi3])
+    phi2 = np.arcsin(np.clip(R[..., 1, 0], -1.0, 1.0))
+    phi1 = np.arctan2(-R[..., 2, 0], R[..., 0, 0])
+    phi3 = np.arctan2(-R[..., 1, 2], R[..., 1, 1])
+    return np.stack([phi1, phi2, phi3], axis=-1)
 
 
 def rotation_from_paper_angles(phi: np.ndarray) -> np.ndarray:

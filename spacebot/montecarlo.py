@@ -209,8 +209,7 @@ def _saturation_time(result) -> float:
     demand = result.jet_feedforward + result.jet_feedback
     over = (demand > result.jet_upper_N * _SATURATED + 1e-12) | (
         demand < result.jet_lower_N * _SATURATED - 1e-12)
-    period = result.options.log_period_s
-    return float(np.count_nonzero(np.any(over, axis=1)) * period)
+    return float(result.sample_durations_s[np.any(over, axis=1)].sum())
 
 
 def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:

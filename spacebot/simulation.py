@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import time
 from typing import Optional
 
@@ -44,19 +43,19 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant, Propeller, PropellerInfo
 from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     Demultiplexer,
     Gain,
-    LogVectorOutput,
     MatrixGain,
     Saturation,
     TrajectorySource,
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from spacebot.base_hold import ATTITUDE_LAWS, AddBaseHold, MakeSampledBaseHold
 from spacebot.dynamics import model_signature
 from spacebot.errors import ConfigError
 from spacebot.kinematics import SolvePathKinematics
@@ -64,12 +63,7 @@ from spacebot.limits import MOTOR
 from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
 from spacebot.paths import PolylinePath
 from spacebot.planning.plan import Plan
-from spacebot.pwm import AdvanceThroughSwitches
-from spacebot.simulation_jets import (
-    AddImpulseIntegrator,
-    AddPulseWidthModulation,
-    FeedbackAllocation,
-)
+from spacebot.simulation_jets import AddImpulseIntegrator, AddPulseWidthModulation
 from spacebot.simulation_modes import (
     AddWheelDrive,
     CheckModeOptions,
@@ -78,6 +72,7 @@ from spacebot.simulation_modes import (
     PlanMode,
 )
 from spacebot.simulation_result import SimulationResult
+from spacebot.simulation_stepping import LogAtStops, StepThroughPlan, StopSchedule
 
 _logger = logging.getLogger(__name__)
 
@@ -98,8 +93,11 @@ class SimulationOptions:
 
     # Feed the plan's jet forces forward (False: jets-off).
     jet_feedforward: bool = True
-    # PD control of the base pose through the jets.
+    # PD control of the base pose through the jets, and its law when
+    # continuous (`spacebot.base_hold`): "linear", the rigid-body PD
+    # linearised about the held pose (Drake's C++ systems), or "rigid-body".
     attitude_control: bool = False
+    attitude_law: str = "linear"
     # Bandwidth [rad/s] and damping ratio of the base PD loop; gains follow from
     # the simulated base's mass and inertia (Kp = I w^2, Kd = 2 zeta I w).
     attitude_bandwidth_rad_s: float = 4.0
@@ -135,9 +133,12 @@ class SimulationOptions:
     pwm_carry_forward: bool = True
     # Time simulated after the plan ends, arm at rest [s].
     hold_s: float = 0.5
-    # Integrator accuracy (Drake's error-controlled RK3) and log period [s].
+    # Integrator accuracy (Drake's error-controlled RK3).
     accuracy: float = 1e-9
-    log_period_s: float = 2e-3
+    # The logs are taken at every grid time of the plan and at least every
+    # log_period_s [s] (None: every `simulation_stepping.LOG_GAP_S` where the
+    # grid times are further apart, and in the hold).
+    log_period_s: Optional[float] = None
     # Dispersions of one run of a Monte Carlo campaign (`spacebot.montecarlo`).
     # Per body name, fractions on its mass alone and on its rotational inertia
     # alone (added to body_errors), and the offset of its centre of mass in
@@ -178,8 +179,15 @@ class SimulationOptions:
         for key in ("jet_capability_scale", "jet_force_scale", "accuracy",
                     "log_period_s"):
             value = getattr(self, key)
+            if key == "log_period_s" and value is None:
+                continue
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"simulation option {key} must be > 0, got {value!r}")
+        if self.attitude_law not in ATTITUDE_LAWS:
+            raise ConfigError(
+                f"simulation option attitude_law must be one of "
+                f"{', '.join(ATTITUDE_LAWS)}, got {self.attitude_law!r}"
+            )
         if self.motor_limits not in MOTOR_LIMITS:
             raise ConfigError(
                 f"simulation option motor_limits must be one of "
@@ -266,236 +274,6 @@ def VariantOptions(variant: str, mode: str = "held", **overrides) -> SimulationO
     options = SimulationOptions(**{**preset, **overrides})
     options.check()
     return options
-
-
-class BaseHoldController(LeafSystem):
-    """PD on the base pose: wrench about the base centre of mass -> jet commands.
-
-    Input ``state`` (plant state); output ``jet_commands`` (nj) [N].
-    The error is taken against the base's initial pose X_WB0.
-
-    The base's pose and velocity are read straight from its floating joint's
-    state (quaternion wxyz and p_WBo; w_WB_W and v_WBo_W), in NumPy: no plant
-    context is touched in the loop (`CalcBaseHoldWrench` is the same law
-    through the plant, for the cross-check).
-    """
-
-    def __init__(self, robot: SpaceRobot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0,
-                 jets=None):
-        super().__init__()
-        self._robot = robot
-        self._gains = (np.asarray(kp_rot), np.asarray(kd_rot), kp_pos, kd_pos)
-        self._R_WB0 = X_WB0.rotation()
-        self._R_B0W = X_WB0.rotation().inverse().matrix()
-        self._p_WBcm0 = X_WB0.multiply(robot.p_BBcm_B)
-        nq = robot.plant.num_positions()
-        self._q_at = robot.base_q_start
-        self._v_at = nq + robot.base_v_start
-        self._allocate = FeedbackAllocation(robot.jets if jets is None else jets)
-        # Floats for `_fast_wrench`.
-        self._c_B = tuple(float(c) for c in robot.p_BBcm_B)
-        self._p0 = tuple(float(c) for c in self._p_WBcm0)
-        self._kp_rot = tuple(float(k) for k in np.broadcast_to(self._gains[0], 3))
-        self._kd_rot = tuple(float(k) for k in np.broadcast_to(self._gains[1], 3))
-        self._rotated = not np.array_equal(self._R_B0W, np.eye(3))
-        nx = robot.plant.num_multibody_states()
-        self._state = self.DeclareVectorInputPort("state", nx)
-        self._DeclareOutput()
-
-    def _DeclareOutput(self):
-        self.DeclareVectorOutputPort("jet_commands", self._robot.num_jets, self._calc)
-
-    def _calc(self, context, output):
-        output.SetFromVector(self._allocate(self._fast_wrench(self._state.Eval(context))))
-
-    def _fast_wrench(self, x) -> np.ndarray:
-        """`_wrench` of `_measure`(x) (6,), in float arithmetic: the callback
-        runs at every integrator stage, and NumPy's per-call cost on
-        3-vectors was most of it (the same numbers to rounding; the
-        cross-check is `CalcBaseHoldWrench`)."""
-        i, j = self._q_at, self._v_at
-        qw, qx, qy, qz, px, py, pz = x[i : i + 7].tolist()
-        wx, wy, wz, vx, vy, vz = x[j : j + 6].tolist()
-        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw, qx, qy, qz = qw * n, qx * n, qy * n, qz * n
-        r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), \
-            2 * (qx * qz + qw * qy)
-        r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), \
-            2 * (qy * qz - qw * qx)
-        r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), \
-            1 - 2 * (qx * qx + qy * qy)
-        R = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
-        cx, cy, cz = self._c_B
-        # p_BoBcm_W = R c; v_WBcm = v + w x p_BoBcm_W.
-        bx = r00 * cx + r01 * cy + r02 * cz
-        by = r10 * cx + r11 * cy + r12 * cz
-        bz = r20 * cx + r21 * cy + r22 * cz
-        ux, uy, uz = vx + wy * bz - wz * by, vy + wz * bx - wx * bz, vz + wx * by - wy * bx
-        if self._rotated:
-            tx, ty, tz = _rotation_vector(np.array(R) @ self._R_B0W).tolist()
-        else:
-            # _rotation_vector(R) in floats, for the small angles of a held base.
-            k0, k1, k2 = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
-            sin = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
-            cos = 0.5 * (r00 + r11 + r22 - 1.0)
-            if sin > 1e-6 or cos > 0:
-                angle = math.atan2(sin, cos)
-                f = angle / sin if sin > 1e-12 else 1.0 + angle * angle / 6.0
-                tx, ty, tz = f * k0, f * k1, f * k2
-            else:
-                tx, ty, tz = _rotation_vector(np.array(R)).tolist()
-        kr0, kr1, kr2 = self._kp_rot
-        kd0, kd1, kd2 = self._kd_rot
-        kp, kd = self._gains[2], self._gains[3]
-        ex, ey, ez = px + bx - self._p0[0], py + by - self._p0[1], pz + bz - self._p0[2]
-        fx, fy, fz = -kp * ex - kd * ux, -kp * ey - kd * uy, -kp * ez - kd * uz
-        # M_B = -kp_rot (R^T theta) - kd_rot (R^T w);  F_B = R^T f.
-        return np.array([
-            -kr0 * (r00 * tx + r10 * ty + r20 * tz) - kd0 * (r00 * wx + r10 * wy
-                                                             + r20 * wz),
-            -kr1 * (r01 * tx + r11 * ty + r21 * tz) - kd1 * (r01 * wx + r11 * wy
-                                                             + r21 * wz),
-            -kr2 * (r02 * tx + r12 * ty + r22 * tz) - kd2 * (r02 * wx + r12 * wy
-                                                             + r22 * wz),
-            r00 * fx + r10 * fy + r20 * fz,
-            r01 * fx + r11 * fy + r21 * fz,
-            r02 * fx + r12 * fy + r22 * fz,
-        ])
-
-    def _measure(self, x):
-        """(R_WB, theta_W, w_W, p_WBcm, v_WBcm) of plant state x, in float
-        arithmetic (a callback at every integrator stage: NumPy's per-call
-        cost on 3-vectors is most of it)."""
-        i, j = self._q_at, self._v_at
-        R_WB = _rotation_from_quaternion(x[i : i + 4])
-        p_WBo, w_W, v_WBo = x[i + 4 : i + 7], x[j : j + 3], x[j + 3 : j + 6]
-        p_BoBcm_W = R_WB @ self._robot.p_BBcm_B
-        theta_W = _rotation_vector(R_WB @ self._R_B0W)
-        v_WBcm = v_WBo + _cross(w_W, p_BoBcm_W)
-        return R_WB, theta_W, w_W, p_WBo + p_BoBcm_W, v_WBcm
-
-    def _wrench(self, R_WB, theta_W, w_W, p_WBcm, v_WBcm):
-        kp_rot, kd_rot, kp_pos, kd_pos = self._gains
-        R_BW = R_WB.T
-        M_B = -kp_rot * (R_BW @ theta_W) - kd_rot * (R_BW @ w_W)
-        F_B = R_BW @ (-kp_pos * (p_WBcm - self._p_WBcm0) - kd_pos * v_WBcm)
-        return np.concatenate([M_B, F_B])
-
-    def CalcBaseHoldWrench(self, x: np.ndarray) -> np.ndarray:
-        """The same wrench [M; F] about Bcm in B (6,) at plant state x, through
-        the plant's kinematics and Drake's AngleAxis (slow; for tests)."""
-        robot, plant = self._robot, self._robot.plant
-        context = plant.CreateDefaultContext()
-        plant.SetPositionsAndVelocities(context, x)
-        X_WB = plant.EvalBodyPoseInWorld(context, robot.base_body)
-        V_WB = plant.EvalBodySpatialVelocityInWorld(context, robot.base_body)
-        R_WB = X_WB.rotation()
-        error = (R_WB.multiply(self._R_WB0.inverse())).ToAngleAxis()
-        v_WBcm = V_WB.Shift(R_WB.multiply(robot.p_BBcm_B)).translational()
-        return self._wrench(
-            R_WB.matrix(), error.axis() * error.angle(), V_WB.rotational(),
-            X_WB.multiply(robot.p_BBcm_B), v_WBcm,
-        )
-
-
-class SampledBaseHoldController(BaseHoldController):
-    """The base hold of `BaseHoldController` as a flight computer runs it:
-    every period [s] it measures the base's attitude error, position, angular
-    rate and velocity (12 numbers), adds seeded Gaussian noise of standard
-    deviations noise (12,), and commands the wrench of the measurement taken
-    delay_steps periods before, held until the next period (a zero-order
-    hold).  The attitude it uses to express the wrench in B is the measured
-    one, exp(theta) R_WB0.  Noise sample k belongs to the period starting at
-    k period, so a run is the same whatever the integrator does.
-    """
-
-    def __init__(self, robot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0, jets=None, *,
-                 period: float, delay_steps: int = 0, noise=np.zeros(12),
-                 duration: float = 0.0, seed: int = 0):
-        self._period = float(period)
-        self._delay_steps = int(delay_steps)
-        self._nj = robot.num_jets
-        ticks = int(math.ceil(duration / period)) + 2
-        sigma = np.asarray(noise, dtype=float)
-        self._noise = (np.random.default_rng(seed + 2).normal(size=(ticks, 12)) * sigma
-                       if np.any(sigma) else np.zeros((ticks, 12)))
-        super().__init__(robot, kp_rot, kd_rot, kp_pos, kd_pos, X_WB0, jets)
-
-    def _DeclareOutput(self):
-        size = self._nj + 12 * self._delay_steps
-        self._xd = self.DeclareDiscreteState(np.zeros(size))
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        self.DeclareVectorOutputPort("jet_commands", self._nj, self._held,
-                                     prerequisites_of_calc={self.xd_ticket()})
-
-    def _held(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._xd).value()[: self._nj])
-
-    def _update(self, context, discrete_state):
-        _, theta_W, w_W, p_WBcm, v_WBcm = self._measure(self._state.Eval(context))
-        tick = min(int(round(context.get_time() / self._period)), len(self._noise) - 1)
-        measured = np.concatenate([theta_W, p_WBcm - self._p_WBcm0, w_W, v_WBcm])
-        measured += self._noise[tick]
-        old = context.get_discrete_state(self._xd).value()
-        fifo = np.concatenate([old[self._nj :], measured])
-        used, fifo = fifo[:12], fifo[12:]
-        theta, p, w, v = used[:3], used[3:6], used[6:9], used[9:]
-        R_WB = _rotation_from_vector(theta) @ self._R_WB0.matrix()
-        forces = self._allocate(self._wrench(R_WB, theta, w, p + self._p_WBcm0, v))
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(
-            np.concatenate([forces, fifo]))
-
-
-def _rotation_from_vector(theta: np.ndarray) -> np.ndarray:
-    """R (3x3) of the rotation vector theta (3,) [rad] (Rodrigues' formula;
-    the inverse of `_rotation_vector`)."""
-    x, y, z = theta.tolist()
-    angle = math.sqrt(x * x + y * y + z * z)
-    if angle == 0.0:
-        return np.eye(3)
-    x, y, z = x / angle, y / angle, z / angle
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors (np.cross costs ~10x more at this size)."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def _rotation_from_quaternion(wxyz: np.ndarray) -> np.ndarray:
-    """R (3x3) of a quaternion [w, x, y, z] (normalized here)."""
-    w, x, y, z = wxyz.tolist()
-    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w * n, x * n, y * n, z * n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def _rotation_vector(R: np.ndarray) -> np.ndarray:
-    """The axis times the angle (3,) [rad] of a rotation R (3x3), angle in
-    [0, pi): from the skew part, exact to rounding for the small errors of
-    a held base, and through the symmetric part near pi."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-    k0, k1, k2 = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
-    s = math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
-    c = 0.5 * (r00 + r11 + r22 - 1.0)
-    angle = math.atan2(s, c)
-    if s > 1e-6 or c > 0:
-        # angle / sin(angle), with its series near zero.
-        factor = angle / s if s > 1e-12 else 1.0 + angle * angle / 6.0
-        return np.array([factor * k0, factor * k1, factor * k2])
-    skew = np.array([k0, k1, k2])
-    # Near pi: the axis from the largest column of R + I.
-    B = R + np.eye(3)
-    axis = B[:, int(np.argmax(np.diag(B)))]
-    axis = axis if axis @ skew >= 0 else -axis
-    return angle * axis / np.linalg.norm(axis)
 
 
 def _apply_errors(robot: SpaceRobot, context, options: SimulationOptions):
@@ -621,11 +399,13 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         mass = plant.CalcTotalMass(context)
         gains = (robot, I_base * w**2, 2 * zeta * I_base * w, mass * w**2,
                  2 * zeta * mass * w, RigidTransform(), plan.problem.dynamics.jets)
-        controller = builder.AddSystem(
-            BaseHoldController(*gains) if options.control_period_s is None
-            else _SampledController(gains, plan, options))
-        builder.Connect(plant.get_state_output_port(), controller.get_input_port())
-        jet_fb = controller.get_output_port()
+        if options.control_period_s is None:
+            jet_fb = AddBaseHold(builder, plant, gains, options.attitude_law)
+        else:
+            controller = builder.AddSystem(
+                MakeSampledBaseHold(gains, options, plan.duration + options.hold_s))
+            builder.Connect(plant.get_state_output_port(), controller.get_input_port())
+            jet_fb = controller.get_output_port()
     else:
         jet_fb = builder.AddSystem(ConstantVectorSource(np.zeros(nj))).get_output_port()
     total = builder.AddSystem(Adder(2, nj))
@@ -667,14 +447,13 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     to_actuators = builder.AddSystem(MatrixGain(actuation))
     builder.Connect(motor_sat.get_output_port(), to_actuators.get_input_port())
     builder.Connect(to_actuators.get_output_port(), plant.get_actuation_input_port())
-    period = options.log_period_s
-    out.logs = {
-        "state": LogVectorOutput(plant.get_state_output_port(), builder, period),
-        "jet_ff": LogVectorOutput(jet_ff, builder, period),
-        "jet_fb": LogVectorOutput(jet_fb, builder, period),
-        "jet_applied": LogVectorOutput(applied, builder, period),
-        "tau": LogVectorOutput(motor_sat.get_output_port(), builder, period),
-        "tau_demand": LogVectorOutput(tau_port, builder, period),
+    out.logs = {  # taken where the simulator stops (`StepThroughPlan`)
+        "state": LogAtStops(plant.get_state_output_port(), builder),
+        "jet_ff": LogAtStops(jet_ff, builder),
+        "jet_fb": LogAtStops(jet_fb, builder),
+        "jet_applied": LogAtStops(applied, builder),
+        "tau": LogAtStops(motor_sat.get_output_port(), builder),
+        "tau_demand": LogAtStops(tau_port, builder),
     }
     AddWheelDrive(builder, plan, robot, options, out.logs)  # wheels mode only
     out.feedforward = feedforward_trajectory  # what the source plays
@@ -686,15 +465,6 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     out.jet_capability = np.maximum(np.abs(cap_lo), np.abs(cap_hi))
     out.motor_capability = tau_lim
     return out
-
-
-def _SampledController(gains, plan: Plan, options: SimulationOptions):
-    period = options.control_period_s
-    noise = np.repeat([options.attitude_noise_rad, options.position_noise_m,
-                       options.rate_noise_rad_s, options.velocity_noise_m_s], 3)
-    return SampledBaseHoldController(
-        *gains, period=period, delay_steps=int(round(options.sensor_delay_s / period)),
-        noise=noise, duration=plan.duration + options.hold_s, seed=options.seed)
 
 
 def _motor_limits(robot: SpaceRobot, plan: Plan, options: SimulationOptions):
@@ -817,23 +587,35 @@ def _sample_feedforward(plan: Plan, feedforward, jet_feedforward: bool):
     return t, T, qdot, at_grid
 
 
-def _stop_times(t: np.ndarray, end: float) -> np.ndarray:
-    """Where the simulator stops: just before and at every grid time t (N,)
-    after the first, then at end.
+def _logged_poses(plant, robot: SpaceRobot, context, x: np.ndarray):
+    """At the logged states x (M, nx): the base's R_WB (M, 3, 3) and p_WBo
+    (M, 3) [m], the end effector's p_WE (M, 3) [m] and the system's momentum
+    (M, 6) [L about its centre of mass; p] in W (the plant's calls; the
+    arithmetic on them is vectorised by the caller)."""
+    M = len(x)
+    R_WB, p_WBo = np.empty((M, 3, 3)), np.empty((M, 3))
+    p_WE, momentum = np.empty((M, 3)), np.empty((M, 6))
+    origin, W, E, base = np.zeros(3), plant.world_frame(), robot.end_effector_frame, \
+        robot.base_body
+    for k in range(M):
+        plant.SetPositionsAndVelocities(context, x[k])
+        X_WB = plant.EvalBodyPoseInWorld(context, base)
+        R_WB[k], p_WBo[k] = X_WB.rotation().matrix(), X_WB.translation()
+        p_WE[k] = plant.CalcPointsPositions(context, E, origin, W)[:, 0]
+        h = plant.CalcSpatialMomentumInWorldAboutPoint(
+            context, plant.CalcCenterOfMassPositionInWorld(context))
+        momentum[k] = h.get_coeffs()
+    return R_WB, p_WBo, p_WE, momentum
 
-    The feedforward T*(t) jumps at the grid times (S'' does), and a Runge-Kutta
-    step evaluates its input at both of its ends.  A step that ends exactly at
-    a jump would see the next interval's value there (a piecewise polynomial
-    takes the right segment at a break), one that straddles it would see
-    both: either costs O(step x jump) of error, which error control can only
-    shrink with many small steps.  Stopping at t_k - delta, then at t_k, keeps
-    every step on one interval's smooth cubic, except a step of delta
-    (1e-6 of the shortest interval) whose error is O(delta x jump).
-    """
-    breaks = np.asarray(t, dtype=float)[1:]
-    delta = 1e-6 * float(np.min(np.diff(t)))
-    stops = np.column_stack([breaks - delta, breaks]).ravel()
-    return np.concatenate([stops[stops > 0], [end]]) if end > breaks[-1] else stops
+
+def _rotation_angles(R: np.ndarray) -> np.ndarray:
+    """The rotation angle (M,) [rad] in [0, pi] of rotations R (M, 3, 3):
+    atan2 of the skew part's norm (sin) and (trace - 1) / 2 (cos), exact to
+    rounding for the small rotations of a held base."""
+    k = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0],
+                        R[:, 1, 0] - R[:, 0, 1]], axis=-1)
+    cos = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
+    return np.arctan2(np.linalg.norm(k, axis=1), cos)
 
 
 def Simulate(plan: Plan, variant: str = "nominal",
@@ -869,12 +651,9 @@ def Simulate(plan: Plan, variant: str = "nominal",
         context.SetAccuracy(options.accuracy)  # the modulator's switch-offs
     simulator.Initialize()
     end = plan.duration + options.hold_s
+    schedule = StopSchedule.Make(plan.t, end, options.log_period_s)
     started = time.perf_counter()
-    for stop in _stop_times(plan.t, end):
-        if built.modulator is None:
-            simulator.AdvanceTo(stop)
-        else:
-            AdvanceThroughSwitches(simulator, built.modulator, stop)
+    StepThroughPlan(simulator, built.diagram, schedule, built.modulator)
     wall = time.perf_counter() - started
     logs = {k: v.FindLog(context) for k, v in built.logs.items()}
     impulse = np.array(built.impulse.GetMyContextFromRoot(context)
@@ -883,30 +662,17 @@ def Simulate(plan: Plan, variant: str = "nominal",
     x = logs["state"].data().T
     ctx = plant.CreateDefaultContext()
     _apply_errors(robot, ctx, options)
-    base_p, angles, rotation, p_BE, momentum, p_W = [], [], [], [], [], []
-    for xi in x:
-        plant.SetPositionsAndVelocities(ctx, xi)
-        X_WB = plant.EvalBodyPoseInWorld(ctx, robot.base_body)
-        base_p.append(X_WB.multiply(robot.p_BBcm_B))
-        R = X_WB.rotation()
-        angles.append(paper_angles_from_rotation(R.matrix()))
-        rotation.append(R.ToAngleAxis().angle())
-        p_WE = plant.CalcPointsPositions(ctx, robot.end_effector_frame, np.zeros(3),
-                                         plant.world_frame())[:, 0]
-        p_BE.append(X_WB.inverse().multiply(p_WE))
-        p_W.append(p_WE)
-        p_WScm = plant.CalcCenterOfMassPositionInWorld(ctx)
-        h = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, p_WScm)
-        momentum.append(np.concatenate([h.rotational(), h.translational()]))
-    base_p = np.array(base_p)
-    p_BE = np.array(p_BE)
+    R_WB, p_WBo, p_W, momentum = _logged_poses(plant, robot, ctx, x)
+    base_p = p_WBo + R_WB @ robot.p_BBcm_B
+    p_BE = np.einsum("mji,mj->mi", R_WB, p_W - p_WBo)  # R_WB^T (p_WE - p_WBo)
+    angles, rotation = paper_angles_from_rotation(R_WB), _rotation_angles(R_WB)
     result = SimulationResult(
         variant=variant,
         options=options,
         t=t,
         base_position=base_p - base_p[0],
-        base_angles=np.array(angles),
-        base_rotation=np.array(rotation),
+        base_angles=angles,
+        base_rotation=rotation,
         q=x[:, robot.arm_q_indices],
         qdot=x[:, plant.num_positions() + robot.arm_v_indices],
         p_BE=p_BE,
@@ -927,13 +693,13 @@ def Simulate(plan: Plan, variant: str = "nominal",
         feedforward_qdot=ff_qdot,
         feedforward_at_grid=ff_at_grid,
         actuator_names=list(robot.limit_names),
-        momentum=np.array(momentum),
+        momentum=momentum,
         jet_impulse_Ns=impulse,
         jet_isp_s=np.array(plan.problem.dynamics.jets.isp_s, dtype=float),
         plan_duration_s=plan.duration,
         wall_time_s=wall,
     )
-    result = ModeResult(result, plan, robot, logs, x, np.array(p_W))
+    result = ModeResult(result, plan, robot, logs, x, p_W)
     _logger.info(
         "%s: base %.3g m, %.3g rad, path error %.3g m, real-time factor %.1f",
         variant, result.max_base_displacement_m, result.max_base_rotation_rad,

@@ -36,6 +36,16 @@ class FeedbackAllocation:
             self._two = np.flatnonzero(two_way)
             self._columns = np.hstack([A, -A[:, two_way]])
 
+    @property
+    def linear_map(self):
+        """The allocation as a matrix (nj, 6) when it is one (two-way working
+        jets: the pseudo-inverse, zero rows for failed jets), else None."""
+        if self._pinv is None:
+            return None
+        out = np.zeros((self._nj, self._pinv.shape[1]))
+        out[self._act] = self._pinv
+        return out
+
     def __call__(self, wrench: np.ndarray) -> np.ndarray:
         out = np.zeros(self._nj)
         if self._pinv is not None:

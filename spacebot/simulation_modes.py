@@ -16,11 +16,12 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.errors import ConfigError
 from spacebot.modes import HELD, WHEELS
+from spacebot.simulation_stepping import LogAtStops
 from spacebot.wheels import WHEEL
 
 
@@ -112,8 +113,7 @@ def AddWheelDrive(builder, plan, robot, options, logs: dict) -> None:
     builder.Connect(plant.get_state_output_port(), drive.GetInputPort("state"))
     instance = plant.GetModelInstanceByName("reaction_wheels")
     builder.Connect(drive.get_output_port(), plant.get_actuation_input_port(instance))
-    logs["wheel_torque"] = LogVectorOutput(drive.get_output_port(), builder,
-                                           options.log_period_s)
+    logs["wheel_torque"] = LogAtStops(drive.get_output_port(), builder)
 
 
 def InitialVelocities(plan, robot, v0: np.ndarray) -> np.ndarray:

@@ -114,6 +114,14 @@ class SimulationResult:
     orientation_error: np.ndarray = None
 
     @property
+    def sample_durations_s(self) -> np.ndarray:
+        """The time (M,) [s] each log sample stands for: half the gaps to its
+        neighbours (the logs are taken where the simulator stops, at the grid
+        times: not equally spaced)."""
+        gaps = np.diff(self.t)
+        return 0.5 * (np.append(gaps, 0.0) + np.insert(gaps, 0, 0.0))
+
+    @property
     def max_orientation_error_rad(self):
         """The largest `orientation_error` [rad] (None for a position path)."""
         if self.orientation_error is None:

@@ -10,6 +10,7 @@ import pytest
 from scipy import stats
 
 from spacebot import cli
+from spacebot.base_hold import BaseHoldController, SampledBaseHoldController
 from spacebot.errors import ConfigError
 from spacebot.jobs import MakeProcessPool
 from spacebot.model import MakeSpaceRobot
@@ -31,8 +32,6 @@ from spacebot.schema import (
     load_task_config,
 )
 from spacebot.simulation import (
-    BaseHoldController,
-    SampledBaseHoldController,
     Simulate,
     SimulationOptions,
     VariantOptions,

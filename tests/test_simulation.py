@@ -4,8 +4,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from spacebot.base_hold import BaseHoldController
 from spacebot.errors import ConfigError
 from spacebot.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg
@@ -19,7 +20,6 @@ from spacebot.schema import (
     load_system_config,
 )
 from spacebot.simulation import (
-    BaseHoldController,
     MakeSimulationDiagram,
     Simulate,
     SimulationOptions,
@@ -290,3 +290,16 @@ def test_an_excess_inside_an_interval_is_reported(nominal):
     assert peak.source == "feedforward inside an interval"
     assert bumped.PeakDemand("jets", "grid") == nominal.PeakDemand("jets", "grid")
     assert bumped.Summary()["max_jet_demand_over_capability"] == pytest.approx(1.001)
+
+
+def test_logged_rotation_angles_are_drakes():
+    """The vectorised rotation angle of the logs equals Drake's AngleAxis
+    angle, from 1e-10 rad to near pi (absolute 1e-15 below 1e-3 rad)."""
+    from spacebot.simulation import _rotation_angles
+
+    rng = np.random.default_rng(11)
+    rotations = [RotationMatrix(RollPitchYaw(*(scale * rng.normal(size=3))))
+                 for scale in (1e-10, 1e-6, 1e-3, 0.3, 1.5) for _ in range(20)]
+    ours = _rotation_angles(np.array([R.matrix() for R in rotations]))
+    drake = np.array([R.ToAngleAxis().angle() for R in rotations])
+    np.testing.assert_allclose(ours, drake, rtol=1e-12, atol=1e-15)
