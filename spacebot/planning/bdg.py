@@ -540,8 +540,11 @@ class _Integrator:
 
 class _Runs:
     """When to try a run of steps at once (`_Integrator._forward_run`): runs
-    grow from 16 steps to 1024 while they succeed; after a run of none, the
-    next 8 steps are taken one by one."""
+    grow from 16 steps to 1024 while they succeed; after a run of fewer than
+    `_SHORT` steps, the next 8 are taken one by one.  (A run costs about as
+    much as 15 single steps whatever its length: near a switching point the
+    binding row changes every step or two, measured on the reference task,
+    where runs of one step each took 4 ms of a 30 ms plan.)"""
 
     def __init__(self):
         self.size, self.wait = 16, 0
@@ -555,8 +558,11 @@ class _Runs:
     def record(self, n: int):
         if n == self.size:
             self.size = min(2 * self.size, 1024)
-        elif n == 0:
+        elif n < _SHORT:
             self.size, self.wait = 16, 8
+
+
+_SHORT = 4
 
 
 def _LinearRecurrence(a: np.ndarray, c: np.ndarray, x0: float) -> np.ndarray:

@@ -148,7 +148,7 @@ def _smallest_in(time: _TimeOf, lo: float, hi: float, rtol: float) -> float:
     The minimum time falls monotonically and continuously as the limit grows
     (it is infinite where the limit cannot hold the arm up on the path), so
     the crossing is bracketed: bisection (geometric) until the time at lo is
-    finite, then Brent's method (scipy's brentq) on time - required, and the
+    finite, then Brent's method (scipy's brentq) on (required / time)^2 - 1, and the
     answer is moved to the side that meets the time.  Written here because
     the answer must meet the time, not only lie near the root.
     """
@@ -158,8 +158,22 @@ def _smallest_in(time: _TimeOf, lo: float, hi: float, rtol: float) -> float:
         lo, hi = (lo, mid) if time.Meets(mid) else (mid, hi)
     if hi - lo <= rtol * hi or time(hi) == required:
         return hi
-    root = brentq(lambda limit: time(limit) - required, lo, hi,
+    # On (required / time)^2 - 1, not time - required: where one kind binds
+    # the time is c / sqrt(limit) (S'' scales with the limit), so this is
+    # linear in the limit and Brent's secant steps land on the root at once
+    # (measured: `size` on the two shipped tasks plans 78 -> 65 times).
+    root = brentq(lambda limit: (required / time(limit)) ** 2 - 1.0, lo, hi,
                   xtol=1e-300, rtol=rtol / 4)
+    # Brent's last bracket is among the planner's answers remembered: a limit
+    # that meets the time within rtol above one that misses it is the answer,
+    # without planning again (65 -> 63).
+    meets = [v for v, t in time.values.items() if t <= required]
+    misses = [v for v, t in time.values.items() if t > required]
+    if meets and misses:
+        below = max(misses)
+        above = min((v for v in meets if v > below), default=math.inf)
+        if above - below <= rtol * above:
+            return above
     for candidate in (root, root * (1 + rtol / 4), root * (1 + rtol / 2)):
         if candidate < hi and time.Meets(candidate):
             return candidate
@@ -170,21 +184,34 @@ def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict,
              rtol: float = ROOT_RTOL) -> float:
     """The smallest `kind` limit (others as fixed) with which the
     switching-point planner meets the task's time, found near the cone
-    program's value: bracketed by relative steps of 1e-6 (quadrupling) on
-    either side, then `_smallest_in` to rtol.  The cone program's own
-    tolerance leaves its value up to ~1e-6 off the switching points' answer
-    (either way); near the floor time, where the time is flat in the limit,
-    the bracket grows until it holds the crossing."""
+    program's value.
+
+    The cone program's own tolerance leaves its value off the switching
+    points' answer (either way; measured up to 5e-5 relative where the other
+    kind binds too), so the bracket is centred on the one-kind estimate
+    value (T(value) / T_required)^2 (the time is c / sqrt(limit) where this
+    kind alone binds), twice as wide as the estimate's correction (at least
+    1e-6), widened 4x until it holds the crossing, then `_smallest_in` to
+    rtol (with `sweeps._PolishedMax`: `size` on the two shipped tasks plans
+    63 -> 46 times).  Near the floor time, where the time is flat in the
+    limit, the bracket grows until it holds the crossing."""
     if not (math.isfinite(value) and value > 0):
         return BisectTask(task, kind, fixed, rtol)
     time = _TimeOf(task, kind, fixed)
-    hi, step = value, 1e-6
-    while not time.Meets(hi):
-        if step > 1:  # far from the cone program's value: search afresh
-            return BisectTask(task, kind, fixed, rtol)
-        hi, step = value * (1 + step), step * 4
+    t_value = time(value)
+    estimate = value * (t_value / task.required_time_s) ** 2 if math.isfinite(
+        t_value) else value
+    width = max(1e-6, 2.0 * abs(estimate / value - 1.0))
+    if width > 0.5:  # far from the cone program's value: search afresh
+        return BisectTask(task, kind, fixed, rtol)
     floor = ReferenceLimit(task.problem, kind) / _MAX_GROWTH
-    lo, step = hi * (1 - 1e-6), 1e-6
+    hi, step = estimate * (1 + width), width
+    while not time.Meets(hi):
+        if step > 1:
+            return BisectTask(task, kind, fixed, rtol)
+        step *= 4
+        hi = estimate * (1 + step)
+    lo, step = min(estimate * (1 - width), hi * (1 - 1e-6)), width
     while time.Meets(lo):
         if lo < floor:
             return lo
