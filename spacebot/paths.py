@@ -249,6 +249,8 @@ class SplinePath(Path):
         lengths = self._quad(self._u[:-1], self._u[1:])
         self._s = np.concatenate([[0.0], np.cumsum(lengths)])
         self.length = float(self._s[-1])
+        # du/dS at the sub-interval boundaries: `ParameterAt`'s first guess.
+        self._du_ds = 1.0 / np.maximum(self._speed(self._u), 1e-300)
 
     @property
     def spline(self) -> CubicSpline:
@@ -270,7 +272,14 @@ class SplinePath(Path):
         s = np.asarray(s, dtype=float)
         i = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._u) - 2)
         u0, s0 = self._u[i], self._s[i]
-        u = u0 + (s - s0) / np.maximum(self._speed(u0), 1e-300)
+        # First guess: the cubic Hermite interpolant of u(S) through the
+        # boundaries (values and du/dS), O(h^4) off, so that Newton's method
+        # takes one or two steps, not five (every path evaluation does this).
+        h = self._s[i + 1] - s0
+        r = (s - s0) / np.where(h > 0, h, 1.0)
+        r2, r3 = r * r, r * r * r
+        u = ((2 * r3 - 3 * r2 + 1) * u0 + (r3 - 2 * r2 + r) * h * self._du_ds[i]
+             + (3 * r2 - 2 * r3) * self._u[i + 1] + (r3 - r2) * h * self._du_ds[i + 1])
         for _ in range(30):
             f = s0 + self._quad(u0, u) - s
             step = f / self._speed(u)

@@ -63,7 +63,11 @@ from spacebot.limits import MOTOR
 from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
 from spacebot.paths import PolylinePath
 from spacebot.planning.plan import Plan
-from spacebot.simulation_jets import AddImpulseIntegrator, AddPulseWidthModulation
+from spacebot.simulation_jets import (
+    AddImpulseIntegrator,
+    AddPulseWidthModulation,
+    JetImpulse,
+)
 from spacebot.simulation_modes import (
     AddWheelDrive,
     CheckModeOptions,
@@ -406,11 +410,13 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
                 MakeSampledBaseHold(gains, options, plan.duration + options.hold_s))
             builder.Connect(plant.get_state_output_port(), controller.get_input_port())
             jet_fb = controller.get_output_port()
-    else:
+        total = builder.AddSystem(Adder(2, nj))
+        builder.Connect(jet_ff, total.get_input_port(0))
+        builder.Connect(jet_fb, total.get_input_port(1))
+        demand = total.get_output_port()
+    else:  # no feedback: a zero source for its log, nothing to add
         jet_fb = builder.AddSystem(ConstantVectorSource(np.zeros(nj))).get_output_port()
-    total = builder.AddSystem(Adder(2, nj))
-    builder.Connect(jet_ff, total.get_input_port(0))
-    builder.Connect(jet_fb, total.get_input_port(1))
+        demand = jet_ff
     # The jets saturate at the limits they were planned with (a failed jet:
     # at zero; a one-way jet: at [0, max]); a plan with a control margin used
     # (1 - margin) of them.
@@ -419,7 +425,7 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     cap_lo = planned_jets.lower * (options.jet_capability_scale * full)
     cap_hi = planned_jets.upper * (options.jet_capability_scale * full)
     jet_sat = builder.AddSystem(Saturation(cap_lo, cap_hi))
-    builder.Connect(total.get_output_port(), jet_sat.get_input_port())
+    builder.Connect(demand, jet_sat.get_input_port())
     applied = jet_sat.get_output_port()
     out = _Diagram()
     out.modulator = None
@@ -656,8 +662,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
     StepThroughPlan(simulator, built.diagram, schedule, built.modulator)
     wall = time.perf_counter() - started
     logs = {k: v.FindLog(context) for k, v in built.logs.items()}
-    impulse = np.array(built.impulse.GetMyContextFromRoot(context)
-                       .get_continuous_state_vector().CopyToVector())
+    impulse = JetImpulse(built.impulse, context)
     t = logs["state"].sample_times()
     x = logs["state"].data().T
     ctx = plant.CreateDefaultContext()

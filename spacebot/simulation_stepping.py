@@ -69,15 +69,15 @@ class StopSchedule:
         knots = np.append(t, end) if end > t[-1] else t
         gaps = np.diff(knots)
         pieces = np.maximum(1, np.ceil(gaps / log_period * (1 - 1e-12)).astype(int))
-        times, at_grid = [], []
-        for k, (start, gap, n) in enumerate(zip(knots[:-1], gaps, pieces)):
-            inner = start + gap * np.arange(1, n) / n
-            times.append(np.append(inner, knots[k + 1]))  # the knot exactly
-            grid = np.zeros(n, dtype=bool)
-            grid[-1] = k + 1 < len(t)  # the end of the hold is not a grid time
-            at_grid.append(grid)
-        times = np.concatenate(times)
-        return cls(times, np.concatenate(at_grid), delta)
+        # Gap k gives pieces[k] stops: start_k + gap_k j / pieces[k], j = 1..,
+        # the last one the next knot exactly.
+        gap_of = np.repeat(np.arange(len(gaps)), pieces)
+        j = np.arange(len(gap_of)) - np.repeat(np.cumsum(pieces) - pieces, pieces) + 1
+        times = knots[gap_of] + gaps[gap_of] * j / pieces[gap_of]
+        last = j == pieces[gap_of]
+        times[last] = knots[1:]
+        at_grid = last & (gap_of + 1 < len(t))  # the end of the hold is no grid time
+        return cls(times, at_grid, delta)
 
 
 def StepThroughPlan(simulator, diagram, schedule: StopSchedule, modulator=None) -> None:

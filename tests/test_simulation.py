@@ -303,3 +303,18 @@ def test_logged_rotation_angles_are_drakes():
     ours = _rotation_angles(np.array([R.matrix() for R in rotations]))
     drake = np.array([R.ToAngleAxis().angle() for R in rotations])
     np.testing.assert_allclose(ours, drake, rtol=1e-12, atol=1e-15)
+
+
+def test_stop_schedule_stops_at_every_grid_time_and_within_the_log_period():
+    from spacebot.simulation_stepping import StopSchedule
+
+    rng = np.random.default_rng(5)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(1e-4, 3e-2, size=200))])
+    end = t[-1] + 0.5
+    schedule = StopSchedule.Make(t, end, 0.01)
+    # The grid times exactly, flagged; the end, not flagged; gaps within 0.01.
+    np.testing.assert_array_equal(schedule.times[schedule.at_grid], t[1:])
+    assert schedule.times[-1] == end and not schedule.at_grid[-1]
+    gaps = np.diff(np.concatenate([[0.0], schedule.times]))
+    assert gaps.min() > 0 and gaps.max() <= 0.01 * (1 + 1e-12)
+    assert schedule.delta == pytest.approx(1e-6 * np.diff(t).min())

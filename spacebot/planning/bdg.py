@@ -389,22 +389,30 @@ class _Integrator:
         stop = min(k + size, self.N - 1)
         ks = np.arange(k, stop)
         x0 = y_k * y_k
-        vals = self.up0[ks] + self.up2[ks] * x0
-        rows = np.argmin(vals, axis=1)
+        up0, up2 = self.up0[ks], self.up2[ks]
+        rows = np.argmin(up0 + up2 * x0, axis=1)
         two_ds = self.two_ds[ks]
-        a = 1.0 + two_ds * self.up2[ks, rows]
-        c = two_ds * self.up0[ks, rows]
-        x_next = _LinearRecurrence(a, c, x0)
-        x_at = np.concatenate([[x0], x_next[:-1]])
-        vals = self.up0[ks] + self.up2[ks] * x_at[:, None]
-        least = vals.min(axis=1)
-        guessed = vals[np.arange(ks.size), rows]
-        y_next = np.sqrt(np.maximum(x_next, 0.0))
-        bad = (_Inexact(a, c, x_at, x_next)
-               | (guessed > least + 4 * np.finfo(float).eps * np.abs(least))
-               | ~np.isfinite(x_next) | (x_next < 0) | (y_next > self.ym[ks + 1]))
-        if stop_below_curve:
-            bad |= y_next > self.ym[ks + 1] * (1 + _CURVE_SLACK)
+        pick = np.arange(ks.size)
+        ym_next = self.ym[ks + 1]
+        eps4 = 4 * np.finfo(float).eps
+        for round_ in range(_ROW_ROUNDS):
+            a = 1.0 + two_ds * up2[pick, rows]
+            c = two_ds * up0[pick, rows]
+            x_next = _LinearRecurrence(a, c, x0)
+            x_at = np.concatenate([[x0], x_next[:-1]])
+            vals = up0 + up2 * x_at[:, None]
+            least_rows = np.argmin(vals, axis=1)
+            least = vals[pick, least_rows]
+            wrong_row = vals[pick, rows] > least + eps4 * np.abs(least)
+            y_next = np.sqrt(np.maximum(x_next, 0.0))
+            bad = (_Inexact(a, c, x_at, x_next) | ~np.isfinite(x_next) | (x_next < 0)
+                   | (y_next > ym_next))
+            if stop_below_curve:
+                bad |= y_next > ym_next * (1 + _CURVE_SLACK)
+            if _Reguess(rows, least_rows, wrong_row, bad, round_):
+                continue
+            bad |= wrong_row
+            break
         n = int(np.argmax(bad)) if bad.any() else ks.size
         y[k + 1:k + 1 + n] = y_next[:n]
         return n
@@ -455,19 +463,26 @@ class _Integrator:
         off, slope = self.bw_offset[ks], self.bw_slope[ks]
         rows = np.argmin((x_top - off) / slope, axis=1)
         pick = np.arange(ks.size)
-        a = 1.0 / slope[pick, rows]
-        c = -off[pick, rows] * a
-        x = _LinearRecurrence(a, c, x_top)
-        x_above = np.concatenate([[x_top], x[:-1]])
-        vals = (x_above[:, None] - off) / slope
-        least = vals.min(axis=1)
         ym = self.ym[ks]
         finite_ym = np.isfinite(ym)
-        root = np.sqrt(np.maximum(x, 0.0))
-        bad = (~self.bw_affine[ks] | _Inexact(a, c, x_above, x)
-               | (vals[pick, rows] > least + 4 * np.finfo(float).eps * np.abs(least))
-               | ((self.g_top[ks] <= x_above * (1 + _CURVE_SLACK)) & finite_ym)
-               | ~np.isfinite(x) | (x < 0) | (finite_ym & (root >= ym)))
+        eps4 = 4 * np.finfo(float).eps
+        for round_ in range(_ROW_ROUNDS):
+            a = 1.0 / slope[pick, rows]
+            c = -off[pick, rows] * a
+            x = _LinearRecurrence(a, c, x_top)
+            x_above = np.concatenate([[x_top], x[:-1]])
+            vals = (x_above[:, None] - off) / slope
+            least_rows = np.argmin(vals, axis=1)
+            least = vals[pick, least_rows]
+            wrong_row = vals[pick, rows] > least + eps4 * np.abs(least)
+            root = np.sqrt(np.maximum(x, 0.0))
+            bad = (~self.bw_affine[ks] | _Inexact(a, c, x_above, x)
+                   | ((self.g_top[ks] <= x_above * (1 + _CURVE_SLACK)) & finite_ym)
+                   | ~np.isfinite(x) | (x < 0) | (finite_ym & (root >= ym)))
+            if _Reguess(rows, least_rows, wrong_row, bad, round_):
+                continue
+            bad |= wrong_row
+            break
         n = int(np.argmax(bad)) if bad.any() else ks.size
         y[ks[:n]] = root[:n]
         return n
@@ -563,6 +578,24 @@ class _Runs:
 
 
 _SHORT = 4
+# Guesses of a run's rows: at its start, then, where the run would be cut
+# because another row is least, from there on the rows least at the x the
+# last guess gave (on the 16-jet layout the least facet changes every few
+# steps: runs of the reference task there 409 -> 162).
+_ROW_ROUNDS = 3
+
+
+def _Reguess(rows, least_rows, wrong_row, bad, round_) -> bool:
+    """Whether to plan the run again with rows past its first wrong row
+    replaced (in place) by least_rows: when the run is cut by a wrong row
+    before anything else would cut it, and rounds remain."""
+    if round_ == _ROW_ROUNDS - 1 or not wrong_row.any():
+        return False
+    m = int(np.argmax(wrong_row))
+    if bad[: m + 1].any():
+        return False  # cut first (or there) for another reason
+    rows[m:] = least_rows[m:]
+    return True
 
 
 def _LinearRecurrence(a: np.ndarray, c: np.ndarray, x0: float) -> np.ndarray:
