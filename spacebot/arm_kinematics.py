@@ -163,13 +163,22 @@ class _PoseKinematics(ArmKinematics):
             tau[k] = InverseDynamics(context, zero, forces)
         return out, M, tau
 
-    def reaction_map(self, q_arm: np.ndarray) -> np.ndarray:
-        """G (nj, na): joint rates (per unit S) -> the jet forces holding the base
-        against the arm's acceleration q' S'' (the m rows' base part)."""
+    def jacobian_at(self, q_arm: np.ndarray, reaction: bool = False):
+        """J (6, na) at one posture q_arm (na,) and, with reaction, there the
+        reaction map G (nj, na): joint rates (per unit S) -> the jet forces
+        holding the base against the arm's acceleration q' S'' (the m rows'
+        base part), from the same context (one SetPositions: the track's
+        midpoint rule asks for both at 256 single postures)."""
         self.q_full[self.q_at] = q_arm
-        self.plant.SetPositions(self.context, self.q_full)
-        M = self.plant.CalcMassMatrix(self.context)
-        return self.jets_of_base @ M[self.base, self.cols]
+        plant, context = self.plant, self.context
+        plant.SetPositions(context, self.q_full)
+        J = plant.CalcJacobianSpatialVelocity(
+            context, JacobianWrtVariable.kV, self.frame_E, np.zeros(3), self.frame_W,
+            self.frame_W)[:, self.cols]
+        if not reaction:
+            return J, None
+        M = plant.CalcMassMatrix(context)
+        return J, self.jets_of_base @ M[self.base, self.cols]
 
 
 def _task_targets(path: PosePath, s: np.ndarray):
@@ -361,14 +370,12 @@ def _task_rate(kin, dx, q, objective, q_nom):
     """q' (na,) at one point of task rate dx (6,): J^-1 dx on a 6-joint arm;
     J^+ dx + n alpha on a 7-joint one (objective "posture" or "reaction", see
     the module docstring), with its null vector n (na,) (zeros on 6 joints)."""
-    _, _, J = kin.poses_and_jacobians(q[None, :])
-    J = J[0]
+    J, G = kin.jacobian_at(q, reaction=objective == "reaction")
     if objective is None:
         return np.linalg.solve(J, dx), np.zeros(len(q))
     a = J.T @ np.linalg.solve(J @ J.T, dx)
     n = NullVector(J)
     if objective == "reaction":
-        G = kin.reaction_map(q)
         Gn, Ga = G @ n, G @ a
         alpha = -(Gn @ Ga) / (Gn @ Gn + REACTION_REGULARISATION * np.sum(G * G))
     else:

@@ -47,6 +47,10 @@ CONE = 2e-6
 # tolerance; measured 4.7e-6 (line task) when b* began to come from the IK's
 # M(q) and ID(q, q', 0) (M q'' + c: 1e-16 changes).
 CONE_PEAK = 1e-5
+# The lightest design (test_sizing_numbers_are_unchanged): its mass, and its
+# point on the flat bottom of the mass along the frontier.
+LIGHTEST_MASS = 1e-7
+LIGHTEST_POINT = 1e-4
 # The convex planner's linear program solves to 1e-10 (LP_OPTIONS): rounding
 # changes of its inputs move its peaks by ~1e-12 (measured 1.4e-12).
 LINEAR = 1e-9
@@ -121,13 +125,21 @@ def test_sizing_numbers_are_unchanged(problems):
     assert report["min_jet_force_N"] == pytest.approx(pinned["min_jet_force_N"], rel=SAME)
     assert report["min_motor_torque_Nm"] == pytest.approx(
         pinned["min_motor_torque_Nm"], rel=SAME)
+    # The lightest design's mass is flat along the frontier at its minimum,
+    # so the cone program fixes the design's point only to about the square
+    # root of its tolerance: measured, a 1e-16 change of the reference path's
+    # inverse kinematics (its arc length inverted from a Hermite first guess)
+    # moved the motor limit by 2.0e-5 and the mass by 1.3e-8.  The mass is the
+    # pin; the point (and the line task's time there) within LIGHTEST_POINT.
+    assert report["lightest"]["actuator_mass_kg"] == pytest.approx(
+        pinned["lightest_actuator_mass_kg"], rel=LIGHTEST_MASS)
     assert report["lightest"]["jet_force_N"] == pytest.approx(
-        pinned["lightest_jet_force_N"], rel=CONE)
+        pinned["lightest_jet_force_N"], rel=LIGHTEST_POINT)
     assert report["lightest"]["motor_torque_Nm"] == pytest.approx(
-        pinned["lightest_motor_torque_Nm"], rel=CONE)
+        pinned["lightest_motor_torque_Nm"], rel=LIGHTEST_POINT)
     for task in report["tasks"]:
         for key, value in pinned["tasks"][task["task"]].items():
-            rel = CONE if key == "time_at_lightest_s" else SAME
+            rel = LIGHTEST_POINT if key == "time_at_lightest_s" else SAME
             assert task[key] == pytest.approx(value, rel=rel), (task["task"], key)
 
 
