@@ -58,7 +58,7 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
             out.append(Target(
                 "faster than toppra end to end (same problem, N = 1000)",
                 f"{row['speedup_vs_toppra']:.1f}x faster "
-                f"({1e3 * row['spacebot_s']:.1f} vs "
+                f"({1e3 * _beside(row):.1f} vs "
                 f"{1e3 * row['toppra_interpolation_s']:.1f} ms wall; "
                 f"{row['speedup_vs_toppra_cpu']:.1f}x in CPU time)",
                 row["speedup_vs_toppra"] > 1.0 and row["speedup_vs_toppra_cpu"] > 1.0,
@@ -76,7 +76,7 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
             continue
         out.append(Target(
             f"end to end >= {targets.toppra_speedup:g}x faster than toppra (N = {n})",
-            f"{row['speedup_vs_toppra']:.2f}x ({1e3 * row['spacebot_s']:.1f} vs "
+            f"{row['speedup_vs_toppra']:.2f}x ({1e3 * _beside(row):.1f} vs "
             f"{1e3 * row['toppra_interpolation_s']:.1f} ms wall; "
             f"{row['speedup_vs_toppra_cpu']:.2f}x in CPU time)",
             row["speedup_vs_toppra"] >= targets.toppra_speedup,
@@ -491,3 +491,9 @@ def Markdown(results: dict) -> str:
         lines += Table(section.columns, results.get(section.key, []))
         lines += section.after(results)
     return "\n".join(lines) + "\n"
+
+
+def _beside(row: dict) -> float:
+    """spacebot's end-to-end time [s] taken in turn with toppra's (interpolation)
+    in row, the one its speed-up divides (older results: its own timing)."""
+    return row.get("spacebot_beside_interpolation_s", row["spacebot_s"])

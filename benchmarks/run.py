@@ -82,6 +82,31 @@ def timed(fn, repeats: int) -> tuple[Timing, list[float], object]:
     return out, walls, result
 
 
+def timed_pair(fn_a, fn_b, repeats: int) -> tuple[Timing, Timing, object, object]:
+    """`timed` of two calls taken in turn (a, b, a, b, ...; each warmed up
+    once): both see the same moments of a shared machine, whose speed here
+    varies by up to 2x within minutes, so their ratio is the machine's noise
+    divided out.  Returns (Timing a, Timing b, last result a, last result b)."""
+    result_a, result_b = fn_a(), fn_b()
+    runs = {"a": ([], []), "b": ([], [])}
+    for _ in range(repeats):
+        for key, fn in (("a", fn_a), ("b", fn_b)):
+            started, started_cpu = time.perf_counter(), time.process_time()
+            result = fn()
+            runs[key][0].append(time.perf_counter() - started)
+            runs[key][1].append(time.process_time() - started_cpu)
+            if key == "a":
+                result_a = result
+            else:
+                result_b = result
+    out = []
+    for key in ("a", "b"):
+        timing = Timing(statistics.median(runs[key][0]))
+        timing.cpu = statistics.median(runs[key][1])
+        out.append(timing)
+    return out[0], out[1], result_a, result_b
+
+
 def timed_parts(plan, repeats: int) -> tuple[Timing, dict, object]:
     """`timed` of a convex plan, with the medians [s] of where its time went
     (its diagnostics): build (limit curve, pruning, program), prune, solve
@@ -225,13 +250,19 @@ def BenchEndToEnd(task: TaskCase, suite: Suite) -> list[dict]:
         if N <= suite.toppra_max_n and peers.toppra_available():
             repeats = max(1, suite.repeats // 2) if N > 1000 else suite.repeats
             for scheme in TOPPRA_SCHEMES:
-                t_peer, _, (T, _) = timed(
+                # spacebot and toppra in turn, so that the speed-up compares
+                # the same moments of the machine (the spacebot column stays
+                # the timing above).
+                t_pair, t_peer, _, (T, _) = timed_pair(
+                    lambda: PlanBdg(task.MakeProblem(N), hold_inside_intervals=False),
                     lambda: peers.SolveToppraLibrary(
                         task.robot, task.path, N, lower, upper, task.elbow_sign,
                         discretization=scheme,
                     ),
                     repeats,
                 )
+                row[f"spacebot_beside_{scheme}_s"] = float(t_pair)
+                row[f"spacebot_beside_{scheme}_cpu_s"] = t_pair.cpu
                 row.update(timing_row(f"toppra_{scheme}", t_peer))
                 row[f"toppra_{scheme}_time_s"] = T
                 row[f"toppra_{scheme}_vs_spacebot"] = T / plan.duration - 1.0
@@ -241,10 +272,12 @@ def BenchEndToEnd(task: TaskCase, suite: Suite) -> list[dict]:
             )
             row["toppra_spline_path_time_s"] = T
             row["toppra_spline_path_vs_spacebot"] = T / plan.duration - 1.0
-            row["speedup_vs_toppra"] = row["toppra_interpolation_s"] / t_ours
+            # Against the spacebot runs taken in turn with toppra's.
+            row["speedup_vs_toppra"] = (row["toppra_interpolation_s"]
+                                        / row["spacebot_beside_interpolation_s"])
             # toppra's CPU time over spacebot's (the speed-up, load-independent).
             row["speedup_vs_toppra_cpu"] = (row["toppra_interpolation_cpu_s"]
-                                            / row["spacebot_cpu_s"])
+                                            / row["spacebot_beside_interpolation_cpu_s"])
         rows.append(row)
         _logger.info("end to end N=%d: %.4f s", N, t_ours)
     return rows

@@ -5,7 +5,7 @@ controllers, build):
 
     plan T*(t) ──► jet feedforward ──►(+)──► Saturation ──► Propeller jets ──► plant
                                       ▲
-    plant state ──► BaseHoldController (PD on base pose, through the allocation)
+    plant state ──► base hold (PD on base pose, through the allocation: `base_hold`)
     plan T*(t) ──► joint torques (+ optional joint PD) ──► Saturation ──► plant
 
 The simulated actuators are the planned ones: the jets saturate at the plan's
