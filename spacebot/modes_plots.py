@@ -22,7 +22,9 @@ def ArmPointsOverTime(robot, result, frames: int = 30) -> tuple[np.ndarray, np.n
     the end effector."""
     plant = robot.plant
     context = plant.CreateDefaultContext()
-    index = np.linspace(0, len(result.t) - 1, frames).round().astype(int)
+    # The samples nearest evenly spaced times (the logs are not evenly spaced).
+    times = np.linspace(result.t[0], result.t[-1], frames)
+    index = np.clip(np.searchsorted(result.t, times), 0, len(result.t) - 1)
     from pydrake.math import RigidTransform, RotationMatrix
 
     out = []

@@ -450,9 +450,14 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     motor_sat = builder.AddSystem(Saturation(-tau_lim, tau_lim))
     builder.Connect(tau_port, motor_sat.get_input_port())
     actuation = _actuation_matrix(robot)
-    to_actuators = builder.AddSystem(MatrixGain(actuation))
-    builder.Connect(motor_sat.get_output_port(), to_actuators.get_input_port())
-    builder.Connect(to_actuators.get_output_port(), plant.get_actuation_input_port())
+    if actuation.shape[0] == actuation.shape[1] and np.array_equal(
+            actuation, np.eye(len(actuation))):
+        # The joints' order is the actuators': no system to evaluate.
+        builder.Connect(motor_sat.get_output_port(), plant.get_actuation_input_port())
+    else:
+        to_actuators = builder.AddSystem(MatrixGain(actuation))
+        builder.Connect(motor_sat.get_output_port(), to_actuators.get_input_port())
+        builder.Connect(to_actuators.get_output_port(), plant.get_actuation_input_port())
     out.logs = {  # taken where the simulator stops (`StepThroughPlan`)
         "state": LogAtStops(plant.get_state_output_port(), builder),
         "jet_ff": LogAtStops(jet_ff, builder),
