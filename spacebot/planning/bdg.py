@@ -381,9 +381,11 @@ class _Integrator:
         on the shipped tasks), each step is the affine map
         x_{i+1} = (1 + 2 ds c2) x_i + 2 ds c0 of that row, so the run is a
         linear recurrence, solved at once (`_LinearRecurrence`).  The rows are
-        guessed at x_k, the run is cut where another row turns out least at
-        the recurrence's x, and where a step would stop, meet or be capped by
-        the Limit Curve: those steps the scalar loop takes.  The x differ from
+        guessed at x_k; where another row turns out least at the recurrence's
+        x first, they are guessed again from there at that x (`_Reguess`, up
+        to `_ROW_ROUNDS` times); the run is cut where a row is still wrong,
+        and where a step would stop, meet or be capped by the Limit Curve:
+        those steps the scalar loop takes.  The x differ from
         step-by-step ones by rounding only (a few ulps over a run).
         """
         stop = min(k + size, self.N - 1)
