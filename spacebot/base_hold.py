@@ -12,8 +12,10 @@ velocity in W, allocated to the jets (`FeedbackAllocation`).
 
 `AddBaseHold` adds the continuous form: this law linearised about the held
 pose X_WB0, wrench = D (x - x0) with D its exact Jacobian there
-(`LinearBaseHoldGain`), in Drake's C++ systems (a MatrixGain, and for
-two-way jets the pseudo-inverse as another).  The base of a held plan moves
+(`LinearBaseHoldGain`), in one Drake `AffineSystem` (C++), the jets'
+pseudo-inverse folded into it when every working jet is two-way; with
+one-way jets the allocation (non-negative least squares) stays a small
+Python system at every integrator stage.  The base of a held plan moves
 by millimetres and milliradians, where the linear law is the rigid-body one
 to first order in the base's rotation (the two wrenches differ by 1e-3 of
 themselves at 1 mrad).  In Python, the rigid-body law cost 60 us an
@@ -77,9 +79,9 @@ class BaseHoldController(LeafSystem):
 
     def _fast_wrench(self, x) -> np.ndarray:
         """`_wrench` of `_measure`(x) (6,), in float arithmetic: the callback
-        runs at every integrator stage, and NumPy's per-call cost on
-        3-vectors was most of it (the same numbers to rounding; the
-        cross-check is `CalcBaseHoldWrench`)."""
+        runs at every integrator stage (attitude_law "rigid-body"), and
+        NumPy's per-call cost on 3-vectors was most of it (the same numbers
+        to rounding; the cross-check is `CalcBaseHoldWrench`)."""
         i, j = self._q_at, self._v_at
         qw, qx, qy, qz, px, py, pz = x[i : i + 7].tolist()
         wx, wy, wz, vx, vy, vz = x[j : j + 6].tolist()
@@ -131,8 +133,8 @@ class BaseHoldController(LeafSystem):
 
     def _measure(self, x):
         """(R_WB, theta_W, w_W, p_WBcm, v_WBcm) of plant state x, in float
-        arithmetic (a callback at every integrator stage: NumPy's per-call
-        cost on 3-vectors is most of it)."""
+        arithmetic (with the rigid-body law, a callback at every integrator
+        stage: NumPy's per-call cost on 3-vectors is most of it)."""
         i, j = self._q_at, self._v_at
         R_WB = _rotation_from_quaternion(x[i : i + 4])
         p_WBo, w_W, v_WBo = x[i + 4 : i + 7], x[j : j + 3], x[j + 3 : j + 6]

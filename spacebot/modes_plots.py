@@ -17,12 +17,13 @@ from spacebot.model import rotation_from_paper_angles
 
 def ArmPointsOverTime(robot, result, frames: int = 30) -> tuple[np.ndarray, np.ndarray]:
     """The base's corner outline and the arm's points in W over a simulation,
-    at `frames` evenly spaced samples: (t (F,) [s], points (F, P, 3) [m]):
-    the base centre of mass, then each arm joint's child frame origin, then
-    the end effector."""
+    at the samples at or after `frames` evenly spaced times: (t (F,) [s],
+    points (F, P, 3) [m]): the base centre of mass, then each arm joint's
+    child frame origin, then the end effector."""
     plant = robot.plant
     context = plant.CreateDefaultContext()
-    # The samples nearest evenly spaced times (the logs are not evenly spaced).
+    # The first samples at or after evenly spaced times (the logs are not
+    # evenly spaced).
     times = np.linspace(result.t[0], result.t[-1], frames)
     index = np.clip(np.searchsorted(result.t, times), 0, len(result.t) - 1)
     from pydrake.math import RigidTransform, RotationMatrix

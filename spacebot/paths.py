@@ -280,6 +280,8 @@ class SplinePath(Path):
         r2, r3 = r * r, r * r * r
         u = ((2 * r3 - 3 * r2 + 1) * u0 + (r3 - 2 * r2 + r) * h * self._du_ds[i]
              + (3 * r2 - 2 * r3) * self._u[i + 1] + (r3 - r2) * h * self._du_ds[i + 1])
+        # A zero speed at a boundary (a cusp): the first-order guess, as before.
+        u = np.where(np.isfinite(u), u, u0 + (s - s0) * self._du_ds[i])
         for _ in range(30):
             f = s0 + self._quad(u0, u) - s
             step = f / self._speed(u)

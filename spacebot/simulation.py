@@ -99,7 +99,8 @@ class SimulationOptions:
     jet_feedforward: bool = True
     # PD control of the base pose through the jets, and its law when
     # continuous (`spacebot.base_hold`): "linear", the rigid-body PD
-    # linearised about the held pose (Drake's C++ systems), or "rigid-body".
+    # linearised about the held pose (a Drake AffineSystem; with one-way jets
+    # the allocation stays in Python), or "rigid-body".
     attitude_control: bool = False
     attitude_law: str = "linear"
     # Bandwidth [rad/s] and damping ratio of the base PD loop; gains follow from

@@ -66,6 +66,9 @@ class StopSchedule:
         log_period = LOG_GAP_S if log_period is None else log_period
         t = np.asarray(t, dtype=float)
         delta = 1e-6 * float(np.min(np.diff(t)))
+        # Stops in between stay before t_k - delta (a period below 4 delta
+        # would put one past it).
+        log_period = max(log_period, 4.0 * delta)
         knots = np.append(t, end) if end > t[-1] else t
         gaps = np.diff(knots)
         pieces = np.maximum(1, np.ceil(gaps / log_period * (1 - 1e-12)).astype(int))

@@ -53,7 +53,8 @@ def test_linear_law_departs_at_second_order(robot):
 def test_model_error_laws_agree():
     """The model-error variant with either law: the held base's metrics agree
     to 1e-4 (measured 1e-6: its rotation is 0.2 mrad, where the laws differ at
-    second order), and the linear one is the faster (its controller is C++)."""
+    second order); their real-time factors are printed (the linear one's
+    controller is C++)."""
     plan = PlanBdg(LoadTask(REFERENCE_TASK_URL, 1000))
     linear = Simulate(plan, "model-error")
     rigid = Simulate(plan, "model-error", VariantOptions("model-error",

@@ -67,7 +67,7 @@ def test_min_propellant_feedforward_holds_every_jet_the_pseudo_inverse_does_not(
 
 
 def test_nominal_simulation_holds_the_base_and_counts_the_propellant(plan16):
-    # Logged every 0.2 ms: the minimum-propellant forces switch between jets
+    # Logged at least every 0.2 ms: the minimum-propellant forces switch between jets
     # within milliseconds.
     result = Simulate(plan16, "nominal", VariantOptions("nominal", log_period_s=2e-4))
     assert result.max_base_displacement_m <= 1e-6
