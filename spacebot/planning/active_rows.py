@@ -80,9 +80,11 @@ def _NearFacetUse(W: np.ndarray, facets, among: np.ndarray):
     normals = facets.normals[among]
     upper, lower = facets.upper[among], facets.lower[among]
     value = W.astype(np.float32) @ normals.T.astype(np.float32)
-    use = np.maximum(value * (1.0 / upper).astype(np.float32),
-                     value * (1.0 / lower).astype(np.float32))
-    i, j = np.nonzero(use > 0.999)
+    # use > 0.999 is value > 0.999 upper or value < 0.999 lower (upper > 0 >
+    # lower): two comparisons instead of two products and their maximum.
+    near = value > (0.999 * upper).astype(np.float32)
+    near |= value < (0.999 * lower).astype(np.float32)
+    i, j = np.nonzero(near)
     exact = np.einsum("mk,mk->m", W[i], normals[j])
     return i, j, np.maximum(exact / upper[j], exact / lower[j])
 
