@@ -77,9 +77,14 @@ def timed(fn, repeats: int) -> tuple[Timing, list[float], object]:
         result = fn()
         walls.append(time.perf_counter() - started)
         cpus.append(time.process_time() - started_cpu)
+    return _median_timing(walls, cpus), walls, result
+
+
+def _median_timing(walls: list[float], cpus: list[float]) -> Timing:
+    """The `Timing` of the medians of walls and cpus [s]."""
     out = Timing(statistics.median(walls))
     out.cpu = statistics.median(cpus)
-    return out, walls, result
+    return out
 
 
 def timed_pair(fn_a, fn_b, repeats: int) -> tuple[Timing, Timing, object, object]:
@@ -99,12 +104,8 @@ def timed_pair(fn_a, fn_b, repeats: int) -> tuple[Timing, Timing, object, object
                 result_a = result
             else:
                 result_b = result
-    out = []
-    for key in ("a", "b"):
-        timing = Timing(statistics.median(runs[key][0]))
-        timing.cpu = statistics.median(runs[key][1])
-        out.append(timing)
-    return out[0], out[1], result_a, result_b
+    return (_median_timing(*runs["a"]), _median_timing(*runs["b"]), result_a,
+            result_b)
 
 
 def timed_parts(plan, repeats: int) -> tuple[Timing, dict, object]:

@@ -318,11 +318,11 @@ class _AllocateWrench(LeafSystem):
     """Input ``wrench`` [M; F] (6) -> output ``jet_commands`` (nj) [N] by
     `FeedbackAllocation` (non-negative least squares for one-way jets)."""
 
-    def __init__(self, jets):
+    def __init__(self, allocation: FeedbackAllocation, num_jets: int):
         super().__init__()
-        self._allocate = FeedbackAllocation(jets)
+        self._allocate = allocation
         self._wrench = self.DeclareVectorInputPort("wrench", 6)
-        self.DeclareVectorOutputPort("jet_commands", jets.num_jets, self._calc)
+        self.DeclareVectorOutputPort("jet_commands", num_jets, self._calc)
 
     def _calc(self, context, output):
         output.SetFromVector(self._allocate(self._wrench.Eval(context)))
@@ -351,7 +351,7 @@ def AddBaseHold(builder, plant, gains: tuple, law: str = "linear"):
     builder.Connect(plant.get_state_output_port(), affine.get_input_port())
     if linear is not None:
         return affine.get_output_port()
-    allocate = builder.AddSystem(_AllocateWrench(jets))
+    allocate = builder.AddSystem(_AllocateWrench(allocation, jets.num_jets))
     builder.Connect(affine.get_output_port(), allocate.get_input_port())
     return allocate.get_output_port()
 

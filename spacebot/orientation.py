@@ -78,11 +78,7 @@ def RotationVector(R: np.ndarray) -> np.ndarray:
     pi - 1e-6 (the inverse of Rodrigues' formula, with the series of
     theta / (2 sin theta) near zero); near pi from the symmetric part."""
     R = np.asarray(R, dtype=float)
-    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                     R[..., 1, 0] - R[..., 0, 1]], -1)
-    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    sin = 0.5 * np.linalg.norm(skew, axis=-1)
-    theta = np.arctan2(sin, cos)
+    skew, sin, theta = _skew_sin_angle(R)
     with np.errstate(divide="ignore", invalid="ignore"):
         factor = np.where(theta < 1e-4, 0.5 + theta**2 / 12.0, theta / (2.0 * sin))
     r = skew * factor[..., None]
@@ -91,6 +87,22 @@ def RotationVector(R: np.ndarray) -> np.ndarray:
         for k in np.flatnonzero(near_pi.ravel()):
             r.reshape(-1, 3)[k] = _near_pi(R.reshape(-1, 3, 3)[k])
     return r
+
+
+def RotationAngle(R: np.ndarray) -> np.ndarray:
+    """The rotation angles (N,) [rad] in [0, pi] of rotation matrices R
+    (N, 3, 3): atan2 of the skew part's norm (sin) and (trace - 1) / 2 (cos),
+    exact to rounding for small angles too (the norm of `RotationVector`)."""
+    return _skew_sin_angle(np.asarray(R, dtype=float))[2]
+
+
+def _skew_sin_angle(R):
+    """(R - R^T)'s vector (..., 3), sin and the angle (...) of rotations R."""
+    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                     R[..., 1, 0] - R[..., 0, 1]], -1)
+    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    sin = 0.5 * np.linalg.norm(skew, axis=-1)
+    return skew, sin, np.arctan2(sin, cos)
 
 
 def _near_pi(R):

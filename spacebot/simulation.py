@@ -61,6 +61,7 @@ from spacebot.errors import ConfigError
 from spacebot.kinematics import SolvePathKinematics
 from spacebot.limits import MOTOR
 from spacebot.model import AddSpaceRobot, SpaceRobot, paper_angles_from_rotation
+from spacebot.orientation import RotationAngle
 from spacebot.paths import PolylinePath
 from spacebot.planning.plan import Plan
 from spacebot.simulation_jets import (
@@ -620,16 +621,6 @@ def _logged_poses(plant, robot: SpaceRobot, context, x: np.ndarray):
     return R_WB, p_WBo, p_WE, momentum
 
 
-def _rotation_angles(R: np.ndarray) -> np.ndarray:
-    """The rotation angle (M,) [rad] in [0, pi] of rotations R (M, 3, 3):
-    atan2 of the skew part's norm (sin) and (trace - 1) / 2 (cos), exact to
-    rounding for the small rotations of a held base."""
-    k = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0],
-                        R[:, 1, 0] - R[:, 0, 1]], axis=-1)
-    cos = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
-    return np.arctan2(np.linalg.norm(k, axis=1), cos)
-
-
 def Simulate(plan: Plan, variant: str = "nominal",
              options: Optional[SimulationOptions] = None, system=None) -> SimulationResult:
     """Simulates plan in the full nonlinear model; returns the logs and metrics.
@@ -676,7 +667,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
     R_WB, p_WBo, p_W, momentum = _logged_poses(plant, robot, ctx, x)
     base_p = p_WBo + R_WB @ robot.p_BBcm_B
     p_BE = np.einsum("mji,mj->mi", R_WB, p_W - p_WBo)  # R_WB^T (p_WE - p_WBo)
-    angles, rotation = paper_angles_from_rotation(R_WB), _rotation_angles(R_WB)
+    angles, rotation = paper_angles_from_rotation(R_WB), RotationAngle(R_WB)
     result = SimulationResult(
         variant=variant,
         options=options,

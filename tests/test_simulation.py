@@ -293,14 +293,15 @@ def test_an_excess_inside_an_interval_is_reported(nominal):
 
 
 def test_logged_rotation_angles_are_drakes():
-    """The vectorised rotation angle of the logs equals Drake's AngleAxis
-    angle, from 1e-10 rad to near pi (absolute 1e-15 below 1e-3 rad)."""
-    from spacebot.simulation import _rotation_angles
+    """The vectorised rotation angle of the logs (`RotationAngle`) equals
+    Drake's AngleAxis angle, from 1e-10 rad to near pi (absolute 1e-15 below
+    1e-3 rad)."""
+    from spacebot.orientation import RotationAngle
 
     rng = np.random.default_rng(11)
     rotations = [RotationMatrix(RollPitchYaw(*(scale * rng.normal(size=3))))
                  for scale in (1e-10, 1e-6, 1e-3, 0.3, 1.5) for _ in range(20)]
-    ours = _rotation_angles(np.array([R.matrix() for R in rotations]))
+    ours = RotationAngle(np.array([R.matrix() for R in rotations]))
     drake = np.array([R.ToAngleAxis().angle() for R in rotations])
     np.testing.assert_allclose(ours, drake, rtol=1e-12, atol=1e-15)
 

@@ -181,7 +181,7 @@ def _smallest_in(time: _TimeOf, lo: float, hi: float, rtol: float) -> float:
 
 
 def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict,
-             rtol: float = ROOT_RTOL) -> float:
+             rtol: float = ROOT_RTOL, time: Optional[_TimeOf] = None) -> float:
     """The smallest `kind` limit (others as fixed) with which the
     switching-point planner meets the task's time, found near the cone
     program's value.
@@ -192,12 +192,13 @@ def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict,
     value (T(value) / T_required)^2 (the time is c / sqrt(limit) where this
     kind alone binds), twice as wide as the estimate's correction (at least
     1e-6), widened 4x until it holds the crossing, then `_smallest_in` to
-    rtol (with `sweeps._PolishedMax`: `size` on the two shipped tasks plans
-    63 -> 46 times).  Near the floor time, where the time is flat in the
-    limit, the bracket grows until it holds the crossing."""
+    rtol (with `PolishedMax`: `size` on the two shipped tasks plans 63 -> 46
+    times).  Near the floor time, where the time is flat in the limit, the
+    bracket grows until it holds the crossing.  time: the task's remembered
+    minimum times of this kind with fixed (a `_TimeOf`; default a new one)."""
     if not (math.isfinite(value) and value > 0):
         return BisectTask(task, kind, fixed, rtol)
-    time = _TimeOf(task, kind, fixed)
+    time = _TimeOf(task, kind, fixed) if time is None else time
     t_value = time(value)
     estimate = value * (t_value / task.required_time_s) ** 2 if math.isfinite(
         t_value) else value
@@ -218,6 +219,25 @@ def PolishUp(task: SizingTask, kind: str, value: float, fixed: dict,
         step = min(step * 4, 0.5)
         hi, lo = lo, lo * (1 - step)
     return _smallest_in(time, lo, hi, rtol)
+
+
+def PolishedMax(tasks: Sequence[SizingTask], kind: str, value: float,
+                fixed: dict) -> float:
+    """max over tasks of `PolishUp`(task, kind, value, fixed), polishing
+    only the tasks that miss their time at the largest polished so far: the
+    task slowest at value first, then each other task is checked once at
+    that limit (a task meeting its time there has its own smallest limit at
+    or below it).  Each task's planned times are remembered across the
+    check and its polish.  On the two shipped tasks: 6 planner calls for the
+    line task's polish become 1."""
+    times = [_TimeOf(task, kind, fixed) for task in tasks]
+    slowest = [t(value) / t.task.required_time_s for t in times]
+    order = np.argsort(slowest)[::-1]
+    best = PolishUp(tasks[order[0]], kind, value, fixed, time=times[order[0]])
+    for i in order[1:]:
+        if not times[i].Meets(best):
+            best = max(best, PolishUp(tasks[i], kind, value, fixed, time=times[i]))
+    return best
 
 
 # --------------------------------------------------------------------------

@@ -29,7 +29,13 @@ from spacebot.sizing.limits import (
     SizingTask,
     TaskList,
 )
-from spacebot.sizing.solve import LimitSizing, PolishUp, SizeLimit, SizeTask, SolveSizing
+from spacebot.sizing.solve import (
+    LimitSizing,
+    PolishedMax,
+    SizeLimit,
+    SizeTask,
+    SolveSizing,
+)
 
 
 @dataclasses.dataclass
@@ -113,24 +119,6 @@ class Design:
         return summary
 
 
-def _PolishedMax(tasks, kind: str, value: float, fixed: dict) -> float:
-    """max over tasks of `PolishUp`(task, kind, value, fixed), polishing
-    only the tasks that miss their time at the largest polished so far: the
-    task slowest at value first, then each other task is checked once at
-    that limit (a task meeting its time there has its own smallest limit at
-    or below it).  On the two shipped tasks: 6 planner calls for the line
-    task's polish become 1."""
-    times = [MinimumTime(t.problem, **{**fixed, kind: value}) / t.required_time_s
-             for t in tasks]
-    order = np.argsort(times)[::-1]
-    best = PolishUp(tasks[order[0]], kind, value, fixed)
-    for i in order[1:]:
-        task = tasks[i]
-        if MinimumTime(task.problem, **{**fixed, kind: best}) > task.required_time_s:
-            best = max(best, PolishUp(task, kind, value, fixed))
-    return best
-
-
 def LightestDesign(
     tasks: Sequence[SizingTask],
     mass_model: Optional[MassModelConfig] = None,
@@ -161,7 +149,7 @@ def LightestDesign(
         # above its tolerance (~1e-8), so that the jet polish below never sits
         # on the motor floor's asymptote.
         motor = values[MOTOR] * (1 + 1e-7)
-        jet = _PolishedMax(tasks, JET, values[JET], {MOTOR: motor})
+        jet = PolishedMax(tasks, JET, values[JET], {MOTOR: motor})
     else:
         frontier = CalcFrontier(tasks, 24, method=chosen, executor=executor,
                                 progress=progress)
