@@ -8,8 +8,11 @@ scaling every limit by lambda scales x = S'^2 by lambda, so the time by
 """
 
 import concurrent.futures
+import dataclasses
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +33,9 @@ from spacebot.schema import (
     load_task_config,
     resolve_url,
 )
+
+sys.path.insert(0, str(Path(__file__).parent))
+import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks)
 
 N = 200  # sizing runs many plans; 200 points keep each under 0.03 s
 LINE_TASK = "package://spacebot/tasks/line.yaml"
@@ -168,6 +174,101 @@ def test_lightest_design_is_the_lightest_on_the_frontier(two_tasks):
     less = _times(two_tasks, jet_force_N=0.99 * design.jet_force_N,
                   motor_torque_Nm=design.motor_torque_Nm)
     assert np.any(less > _required(two_tasks))
+
+
+def _lighter_nowhere_near(tasks, design, model, step=1e-3):
+    """The design's mass is no more than on the frontier 0.1 % either side
+    along it: the smallest jet limit on the rays tau = r F, r = the design's
+    ratio times (1 -+ step), from the scaling law T(cF, c tau) = T / sqrt(c)
+    and two plans per task."""
+    ratio = design.motor_torque_Nm / design.jet_force_N
+    for r in (ratio * (1 - step), ratio * (1 + step)):
+        jet = max(7.0 * (sizing.MinimumTime(t.problem, 7.0, 7.0 * r)
+                         / t.required_time_s) ** 2 for t in tasks)
+        mass = float(sizing.ActuatorMass(tasks, model, jet, r * jet))
+        assert design.actuator_mass_kg <= mass
+
+
+def _kink_tasks(reference, line, two_tasks, model):
+    """The two tasks with the line's time 0.1 % below its time at the
+    reference's own lightest design: both bind at the pair's lightest (1 %
+    below, the line alone would)."""
+    alone = sizing.LightestDesign(two_tasks[:1], model)
+    at = sizing.MinimumTime(line, alone.jet_force_N, alone.motor_torque_Nm)
+    return sizing.MakeSizingTasks([reference, line],
+                                  [two_tasks[0].required_time_s, 0.999 * at])
+
+
+def test_lightest_design_on_rays_against_the_cone_program(reference, line, two_tasks):
+    """The ray search (what auto picks here) and the cone program over both
+    limits find the same lightest design; the rays' is never heavier, and
+    no design along the frontier next to it is lighter.  Measured: the
+    rays' mass 3.2e-8 below the cone program's polished design on the
+    shipped tasks at N = 1000 (whose point is off by 2.8e-5), and 4.0e-5
+    below it where two tasks bind (a kink of the frontier; here, N = 200):
+    the polish moves the jet limit only, at the cone program's motor limit,
+    which there is off the lightest by its tolerance to first order."""
+    model = load_mass_model()
+    kink = _kink_tasks(reference, line, two_tasks, model)
+    for tasks in (two_tasks, kink):
+        rays = sizing.LightestDesign(tasks, model)
+        cone = sizing.LightestDesign(tasks, model, method="convex")
+        assert (rays.method, cone.method) == ("rays", "convex")
+        assert rays.actuator_mass_kg <= cone.actuator_mass_kg * (1 + 1e-10)
+        assert rays.actuator_mass_kg >= cone.actuator_mass_kg * (1 - 1e-4)
+        assert np.all(np.array(rays.task_times_s) <= _required(tasks))
+        assert rays.task_times_s == pytest.approx(_times(
+            tasks, jet_force_N=rays.jet_force_N, motor_torque_Nm=rays.motor_torque_Nm
+        ).tolist(), rel=1e-15)
+        _lighter_nowhere_near(tasks, rays, model)
+    # At the kink both tasks meet their times exactly.
+    assert np.array(rays.task_times_s) / _required(kink) == pytest.approx(1.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("seed", [3, 21])
+def test_lightest_design_on_rays_on_random_tasks(robot, seed):
+    """Seeded random tasks of tests/test_campaign.py (the first two that
+    plan), each required 1.25 times its optimum: rays against the cone
+    program as above."""
+    context = robot.plant.CreateDefaultContext()
+    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
+    reach = float(np.linalg.norm(
+        robot.end_effector_frame.CalcPoseInWorld(context).translation() - shoulder))
+    problems = []
+    for s in range(seed, seed + 40):
+        try:
+            problem = LoadTask(campaign.RandomTask(s, shoulder, reach), N, robot)
+            problems.append((problem, PlanPath(problem, hold_inside_intervals=False)))
+        except (ConfigError, InfeasibleError):
+            continue
+        if len(problems) == 2:
+            break
+    tasks = sizing.MakeSizingTasks([p for p, _ in problems],
+                                   [1.25 * plan.duration for _, plan in problems])
+    model = load_mass_model()
+    rays = sizing.LightestDesign(tasks, model)
+    cone = sizing.LightestDesign(tasks, model, method="convex")
+    assert (rays.method, cone.method) == ("rays", "convex")
+    assert cone.actuator_mass_kg * (1 - 5e-5) <= rays.actuator_mass_kg <= (
+        cone.actuator_mass_kg * (1 + 1e-10))
+    assert np.all(np.array(rays.task_times_s) <= _required(tasks))
+    _lighter_nowhere_near(tasks, rays, model)
+
+
+def test_the_cone_program_sizes_where_time_does_not_scale(reference, robot):
+    """A tip speed bound (first order in S') or a moving start breaks the
+    scaling law: the lightest design is the cone program's."""
+    config = load_task_config(REFERENCE_TASK_URL)
+    for changed in (dataclasses.replace(config, max_tip_speed_m_s=0.5),
+                    dataclasses.replace(config, start_speed=0.05)):
+        problem = LoadTask(changed, N, robot)
+        tasks = sizing.MakeSizingTasks([problem], 1.2 * PlanPath(
+            problem, hold_inside_intervals=False).duration)
+        assert not sizing.Homogeneous(tasks)
+        design = sizing.LightestDesign(tasks)
+        assert design.method == "convex"
+        assert np.all(np.array(design.task_times_s) <= _required(tasks))
+    assert sizing.Homogeneous(sizing.MakeSizingTasks([reference], 3.0))
 
 
 def test_sweeps_are_reproducible_across_executors(two_tasks):

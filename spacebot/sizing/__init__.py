@@ -12,7 +12,9 @@ a set of tasks in a specified time.  For tasks i with required times T_i:
 
 The package: `limits` (tasks, limits, minimum and floor times), `solve` (the
 cone program with limits as decision variables, and the bisection on the
-switching-point planner), `sweeps` (frontier, lightest design, design chart).
+switching-point planner), `rays` (the lightest design as a search over the
+ratio of the limits, where the time scales as 1 / sqrt(limits)), `sweeps`
+(frontier, lightest design, design chart).
 Sweeps and per-task sizing run their jobs through `spacebot.jobs.RunJobs`:
 ``executor=None`` runs them here, in turn; pass a `concurrent.futures.Executor`
 (`spacebot.jobs.MakeProcessPool`, a Dask client's ``get_executor()``) to run
@@ -32,6 +34,7 @@ from spacebot.sizing.limits import (
     ReferenceLimit,
     SizingTask,
 )
+from spacebot.sizing.rays import Homogeneous
 from spacebot.sizing.solve import LimitSizing, SizeLimit
 from spacebot.sizing.sweeps import (
     CalcDesignChart,
@@ -55,6 +58,7 @@ __all__ = [
     "DesignChart",
     "FloorTime",
     "Frontier",
+    "Homogeneous",
     "JET",
     "KINDS",
     "LightestDesign",

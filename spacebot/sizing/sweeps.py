@@ -25,10 +25,12 @@ from spacebot.sizing.limits import (
     ActuatorMass,
     ChooseMethod,
     CountActuators,
+    FloorTime,
     MinimumTime,
     SizingTask,
     TaskList,
 )
+from spacebot.sizing.rays import Homogeneous, LightestOnRays
 from spacebot.sizing.solve import (
     LimitSizing,
     PolishedMax,
@@ -128,27 +130,46 @@ def LightestDesign(
 ) -> Design:
     """The lightest (F, tau) with which every task meets its time.
 
-    Convex: one SOCP over all tasks, minimising the actuator mass with both
-    limits as decision variables.  Bisection: the lightest point of the
-    frontier (24 points), kept as the design's frontier.
+    Rays (what "auto" picks where the time scales as 1 / sqrt(limits),
+    `spacebot.sizing.rays`): the lightest design over the ratio of motor to
+    jet limit, on the switching-point planner.  Convex (what "auto" picks
+    elsewhere, and "convex"): one SOCP over all tasks, minimising the
+    actuator mass with both limits as decision variables, then the jet limit
+    polished onto the switching points.  Bisection: the lightest point of
+    the frontier (24 points), kept as the design's frontier.
     mass_model: None loads the documented defaults (`models/sizing_mass_model.yaml`).
-    method: as for `SizeLimit`.  executor, progress: for the frontier's
-    jobs, as in `CalcFrontier`.
+    method: as for `SizeLimit`; the design's method says which ran ("rays",
+    "convex" or "bisection").  executor, progress: for the frontier's jobs,
+    as in `CalcFrontier`.
     """
     tasks = TaskList(tasks)
     mass_model = load_mass_model() if mass_model is None else mass_model
     check_mass_model(mass_model)
     chosen = ChooseMethod(tasks, method, auto="convex")
     nj, na = CountActuators(tasks)
-    frontier = None
-    if chosen == "convex":
-        weights = {JET: nj * mass_model.jet_kg_per_N,
-                   MOTOR: na * mass_model.motor_kg_per_Nm}
+    weights = {JET: nj * mass_model.jet_kg_per_N, MOTOR: na * mass_model.motor_kg_per_Nm}
+    frontier, found = None, None
+    if method == "auto" and chosen == "convex" and Homogeneous(tasks):
+        found = LightestOnRays(tasks, weights)
+    if found is not None:
+        chosen = "rays"
+        jet, motor, times = found
+    elif chosen == "convex":
         values = SolveSizing(tasks, weights, {})
         # The motor limit as the cone program gives it, plus a margin well
         # above its tolerance (~1e-8), so that the jet polish below never sits
         # on the motor floor's asymptote.
         motor = values[MOTOR] * (1 + 1e-7)
+        # Its tolerance may also leave the motor limit below a task's floor
+        # on the switching points (jets unlimited; measured 5.9e-5 below on a
+        # seeded random task whose lightest design sits near that
+        # asymptote), where no jet limit does: raise it 1e-6 above the floor.
+        for task in tasks:
+            for _ in range(4):
+                floor = FloorTime(task, JET, {MOTOR: motor})
+                if floor < task.required_time_s:
+                    break
+                motor *= (floor / task.required_time_s) ** 2 * (1 + 1e-6)
         jet = PolishedMax(tasks, JET, values[JET], {MOTOR: motor})
     else:
         frontier = CalcFrontier(tasks, 24, method=chosen, executor=executor,
@@ -158,7 +179,8 @@ def LightestDesign(
         best = int(np.argmin(masses))
         motor = float(frontier.motor_torque_Nm[best])
         jet = float(frontier.jet_force_N[best])
-    times = [MinimumTime(t.problem, jet, motor) for t in tasks]
+    if found is None:
+        times = [MinimumTime(t.problem, jet, motor) for t in tasks]
     return Design(jet, motor, float(ActuatorMass(tasks, mass_model, jet, motor)),
                   mass_model, chosen, times,
                   frontier=frontier if chosen == "bisection" else None)
