@@ -77,7 +77,12 @@ from spacebot.simulation_modes import (
     PlanMode,
 )
 from spacebot.simulation_result import SimulationResult
-from spacebot.simulation_stepping import LogAtStops, StepThroughPlan, StopSchedule
+from spacebot.simulation_stepping import (
+    IntervalPieces,
+    LogAtStops,
+    StepThroughPlan,
+    StopSchedule,
+)
 
 _logger = logging.getLogger(__name__)
 
@@ -468,8 +473,10 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
         "tau": LogAtStops(motor_sat.get_output_port(), builder),
         "tau_demand": LogAtStops(tau_port, builder),
     }
-    AddWheelDrive(builder, plan, robot, options, out.logs)  # wheels mode only
     out.feedforward = feedforward_trajectory  # what the source plays
+    # The sources whose values jump at the grid times (`StepThroughPlan`).
+    out.sources = [(feedforward, feedforward_trajectory)] + AddWheelDrive(
+        builder, plan, robot, options, out.logs)  # wheels mode only
     out.impulse = impulse
     out.diagram = builder.Build()
     out.robot = robot
@@ -656,7 +663,9 @@ def Simulate(plan: Plan, variant: str = "nominal",
     end = plan.duration + options.hold_s
     schedule = StopSchedule.Make(plan.t, end, options.log_period_s)
     started = time.perf_counter()
-    StepThroughPlan(simulator, built.diagram, schedule, built.modulator)
+    sources = [(source, IntervalPieces(trajectory, plan.t))
+               for source, trajectory in built.sources]
+    StepThroughPlan(simulator, built.diagram, schedule, built.modulator, sources)
     wall = time.perf_counter() - started
     logs = {k: v.FindLog(context) for k, v in built.logs.items()}
     impulse = JetImpulse(built.impulse, context)

@@ -100,20 +100,22 @@ class WheelDrive(LeafSystem):
         output.SetFromVector(np.where(full, 0.0, tau))
 
 
-def AddWheelDrive(builder, plan, robot, options, logs: dict) -> None:
+def AddWheelDrive(builder, plan, robot, options, logs: dict) -> list:
     """In wheels mode: the wheel feedforward, its `WheelDrive` and the logs
-    "wheel_torque" into the plant's wheels' actuation (a no-op otherwise)."""
+    "wheel_torque" into the plant's wheels' actuation (a no-op otherwise).
+    Returns the (TrajectorySource, trajectory) it plays ([] if none)."""
     if PlanMode(plan) != WHEELS:
-        return
+        return []
     plant = robot.plant
-    source = builder.AddSystem(TrajectorySource(
-        WheelFeedforwardTrajectory(plan, options.hold_s)))
+    trajectory = WheelFeedforwardTrajectory(plan, options.hold_s)
+    source = builder.AddSystem(TrajectorySource(trajectory))
     drive = builder.AddSystem(WheelDrive(robot))
     builder.Connect(source.get_output_port(), drive.GetInputPort("command"))
     builder.Connect(plant.get_state_output_port(), drive.GetInputPort("state"))
     instance = plant.GetModelInstanceByName("reaction_wheels")
     builder.Connect(drive.get_output_port(), plant.get_actuation_input_port(instance))
     logs["wheel_torque"] = LogAtStops(drive.get_output_port(), builder)
+    return [(source, trajectory)]
 
 
 def InitialVelocities(plan, robot, v0: np.ndarray) -> np.ndarray:

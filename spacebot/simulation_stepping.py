@@ -2,27 +2,33 @@
 
 The feedforward T*(t) jumps at the plan's grid times (S'' does), and a
 Runge-Kutta step evaluates its input at both of its ends.  A step that ends
-exactly at a jump sees the next interval's value there (a piecewise
+exactly at a jump would see the next interval's value there (a piecewise
 polynomial takes the right segment at a break), one that straddles it sees
 both: either costs O(step x jump) of error, which error control can only
-shrink with many small steps.  So the simulator stops at t_k - delta, then at
-t_k, for every grid time t_k (delta = 1e-6 of the shortest interval): every
-step lies on one interval's smooth cubic, except a step of delta whose error
-is O(delta x jump).  (Crossing delta by one explicit Euler step instead saves
-two derivative evaluations, but the simulator then needs an Initialize, which
-costs as much: measured 123 us against 160 us for the step.)
+shrink with many small steps.  So the simulator stops at every grid time
+t_k, and each source whose values jump there plays one interval at a time
+(`IntervalPieces`, through `TrajectorySource.UpdateTrajectory` at the
+stop): every step lies on one interval's own smooth cubic, its end value
+included.  (Before, the simulator also stopped at t_k - delta and crossed
+the jump in a step of delta: one more step per interval, whose error was
+O(delta x jump).)
 
 The logs are forced, not periodic: a periodic log event ends an integrator
 step at every log time, so the loggers publish where the simulator stops
-anyway -- at the start, at every grid time t_k and just before it, at
-t_k - delta (the commands jump there: both their values are logged), and,
-where the stops would be further apart than the log period (a coarse grid,
-the hold after the plan), at equally spaced times in between.
+anyway -- at the start, at every grid time t_k, with the commands' values
+before the jump logged at t_k - delta (delta = 1e-6 of the shortest
+interval; the state there is the state at t_k, off by O(delta)), and, where
+the stops would be further apart than the log period (a coarse grid, the
+hold after the plan), at equally spaced times in between.
 
 Measured on the reference plan (N = 1000, 2.986 s simulated, accuracy 1e-6):
 3503 integrator steps and 10 539 derivative evaluations with a log event
-every 2 ms; 2154 steps and 6543 evaluations with the logs at the stops (2059
-samples); the nominal base stays within 1e-9 m and 2e-9 rad either way.
+every 2 ms; 2150 steps and 6489 evaluations with the logs at the stops and
+the delta step; 1151 steps and 3492 evaluations one interval at a time
+(integration 169 -> 115 ms nominal, 193 -> 133 ms with the PD base hold,
+interleaved in one process).  The nominal base stays within 1e-9 m and
+2e-9 rad each way; the PD variant's metrics move by 1e-7 relative (the
+integrator's accuracy is 1e-6).
 """
 
 from __future__ import annotations
@@ -83,13 +89,30 @@ class StopSchedule:
         return cls(times, at_grid, delta)
 
 
-def StepThroughPlan(simulator, diagram, schedule: StopSchedule, modulator=None) -> None:
+def IntervalPieces(trajectory, t: np.ndarray) -> list:
+    """trajectory (a PiecewisePolynomial whose breaks include the grid times
+    t (N,)) cut at the grid times: N pieces, piece k its segments from t_k
+    to t_{k+1} (the last one, from t_{N-1} to its end; None if it ends
+    there)."""
+    breaks = np.asarray(trajectory.get_segment_times())
+    scale = max(1.0, float(np.max(np.abs(breaks))))
+    starts = np.searchsorted(breaks, np.asarray(t) - 1e-12 * scale)
+    if not np.allclose(breaks[starts], t, rtol=0, atol=1e-9 * scale):
+        raise AssertionError("the feedforward's breaks miss a grid time")
+    ends = np.append(starts[1:], len(breaks) - 1)
+    return [trajectory.slice(int(a), int(b - a)) if b > a else None
+            for a, b in zip(starts, ends)]
+
+
+def StepThroughPlan(simulator, diagram, schedule: StopSchedule, modulator=None,
+                    sources=()) -> None:
     """Advances simulator along schedule from its context's time, forcing a
-    publish (the logs) at the start, at every stop and just before every grid
-    time.
+    publish (the logs) at the start, at every stop and, with the values
+    before the jump, at every grid time.
 
     modulator: the diagram's pulse-width modulator(s), whose switch times it
-    stops at (`AdvanceThroughSwitches`), or None.
+    stops at (`AdvanceThroughSwitches`), or None.  sources: (TrajectorySource,
+    `IntervalPieces` of its trajectory) pairs, played one interval at a time.
     """
     context = simulator.get_mutable_context()
 
@@ -99,10 +122,21 @@ def StepThroughPlan(simulator, diagram, schedule: StopSchedule, modulator=None) 
         else:
             AdvanceThroughSwitches(simulator, modulator, stop)
 
+    def play(k):
+        for source, pieces in sources:
+            if k < len(pieces) and pieces[k] is not None:
+                source.UpdateTrajectory(pieces[k])
+        context.SetTime(context.get_time())  # the sources' outputs are stale
+
+    k = 0
+    play(k)
     diagram.ForcedPublish(context)
     for stop, grid in zip(schedule.times.tolist(), schedule.at_grid.tolist()):
-        if grid:  # the interval's own cubic up to t_k - delta, then the jump
-            advance(stop - schedule.delta)
-            diagram.ForcedPublish(context)  # the commands' values before it
         advance(stop)
+        if grid:
+            context.SetTime(stop - schedule.delta)
+            diagram.ForcedPublish(context)  # the commands' values before it
+            context.SetTime(stop)
+            k += 1
+            play(k)
         diagram.ForcedPublish(context)

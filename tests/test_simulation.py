@@ -53,8 +53,9 @@ def test_nominal_feedforward_holds_the_base(nominal):
 
 
 def test_stepping_at_the_grid_times_keeps_loose_accuracy_exact(plan, nominal):
-    """The simulator stops just before and at every grid time, where T*(t)
-    jumps, so no Runge-Kutta step sees the jump: with the error control 1e4
+    """The simulator stops at every grid time, where T*(t) jumps, and plays
+    the feedforward one interval at a time, so no Runge-Kutta step sees the
+    jump: with the error control 1e4
     times looser the nominal base still moves < 1e-8 m (stepping through the
     jumps, accuracy 1e-5 gave 1.2e-6 m; 1e-9 gave 1.8e-9 m)."""
     loose = Simulate(plan, "nominal", VariantOptions("nominal", accuracy=1e-5))
@@ -319,3 +320,33 @@ def test_stop_schedule_stops_at_every_grid_time_and_within_the_log_period():
     gaps = np.diff(np.concatenate([[0.0], schedule.times]))
     assert gaps.min() > 0 and gaps.max() <= 0.01 * (1 + 1e-12)
     assert schedule.delta == pytest.approx(1e-6 * np.diff(t).min())
+
+
+def test_interval_pieces_play_each_intervals_own_cubic(plan):
+    """Cut at the grid times, the feedforward's pieces are its values inside
+    each interval, and at the interval's end they take the interval's own
+    cubic (the left limit), not the next one's: the jump at t_k is the
+    right value less piece k-1's end value."""
+    from spacebot.simulation_stepping import IntervalPieces
+
+    trajectory = plan.FeedforwardTrajectory(hold_s=0.5)
+    pieces = IntervalPieces(trajectory, plan.t)
+    assert len(pieces) == len(plan.t)
+    rng = np.random.default_rng(3)
+    for k in rng.choice(len(plan.t) - 1, size=40, replace=False):
+        a, b = plan.t[k], plan.t[k + 1]
+        assert (pieces[k].start_time(), pieces[k].end_time()) == pytest.approx((a, b))
+        inside = a + (b - a) * rng.uniform(0.01, 0.99)
+        np.testing.assert_allclose(pieces[k].value(inside), trajectory.value(inside),
+                                   rtol=1e-14, atol=1e-12)
+        left = pieces[k].value(b)
+        before = trajectory.value(b - 1e-9 * (b - a))
+        np.testing.assert_allclose(left, before, rtol=1e-6, atol=1e-9)
+    # The hold: the last piece, zeros to the end.
+    assert pieces[-1].end_time() == pytest.approx(plan.t[-1] + 0.5)
+    assert np.all(pieces[-1].value(plan.t[-1] + 0.25) == 0)
+    # At the grid times the jumps are real: the pieces keep them apart.
+    jumps = [np.abs(pieces[k + 1].value(t) - pieces[k].value(t)).max()
+             for k, t in enumerate(plan.t[1:-1])]
+    assert max(jumps) > 1e-3
+    assert IntervalPieces(plan.FeedforwardTrajectory(), plan.t)[-1] is None
