@@ -49,7 +49,7 @@ from typing import Optional
 import numpy as np
 from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 from scipy.interpolate import BSpline, make_interp_spline
 
@@ -148,19 +148,21 @@ class _PoseKinematics(ArmKinematics):
         plant, context, x = self.plant, self.context, self.x
         N, nv = len(q), plant.num_velocities()
         out, M, tau = np.empty((N, 6)), np.empty((N, nv, nv)), np.empty((N, nv))
-        origin, zero, forces = np.zeros(3), np.zeros(nv), MultibodyForces(plant)
+        origin = np.zeros(3)
         wrt = JacobianWrtVariable.kV
         frame_W, frame_E, q_at, v_at = self.frame_W, self.frame_E, self.q_at, self.v_at
         SetState = plant.SetPositionsAndVelocities
         Bias = plant.CalcBiasSpatialAcceleration
-        MassMatrix, InverseDynamics = plant.CalcMassMatrix, plant.CalcInverseDynamics
+        # With no applied forces the inverse dynamics at vdot = 0 is Drake's
+        # bias term C(q, v) v: the same numbers, a cheaper call.
+        MassMatrix, BiasTerm = plant.CalcMassMatrix, plant.CalcBiasTerm
         for k in range(N):
             x[q_at] = q[k]
             x[v_at] = v[k]
             SetState(context, x)
             out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
             M[k] = MassMatrix(context)
-            tau[k] = InverseDynamics(context, zero, forces)
+            tau[k] = BiasTerm(context)
         return out, M, tau
 
     def jacobian_at(self, q_arm: np.ndarray, reaction: bool = False):

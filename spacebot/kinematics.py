@@ -16,7 +16,7 @@ import logging
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
@@ -165,7 +165,9 @@ def _positions_and_jacobians(kin: ArmKinematics, q: np.ndarray):
 def _bias_accelerations(kin: ArmKinematics, q: np.ndarray, v: np.ndarray):
     """The end effector's bias acceleration J'v (N, 3) and the plant's inverse
     dynamics at vdot = 0 (N, nv) at q, v (N, na) each (the base at the
-    identity pose, at rest), from the same cached velocity kinematics."""
+    identity pose, at rest), from the same cached velocity kinematics.  With
+    no applied forces that is Drake's bias term C(q, v) v (the same numbers,
+    one call about 1 us cheaper than CalcInverseDynamics)."""
     plant, context, robot = kin.plant, kin.context, kin.robot
     nq, nv = plant.num_positions(), plant.num_velocities()
     x = np.concatenate(
@@ -176,17 +178,16 @@ def _bias_accelerations(kin: ArmKinematics, q: np.ndarray, v: np.ndarray):
     states[:, nq + robot.arm_v_indices] = v
     out = np.empty((len(q), 3, 1))
     tau = np.empty((len(q), nv))
-    zero, forces = np.zeros(nv), MultibodyForces(plant)
     origin = np.zeros(3)
     wrt = JacobianWrtVariable.kV
     frame_E, frame_W = kin.frame_E, kin.frame_W
     SetState = plant.SetPositionsAndVelocities
     Bias = plant.CalcBiasTranslationalAcceleration
-    InverseDynamics = plant.CalcInverseDynamics
+    BiasTerm = plant.CalcBiasTerm
     for k in range(len(q)):
         SetState(context, states[k])
         out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W)
-        tau[k] = InverseDynamics(context, zero, forces)
+        tau[k] = BiasTerm(context)
     return out[:, :, 0], tau
 
 

@@ -237,10 +237,15 @@ def CalcLimitCurve(
     else:  # no speed terms: in x = y^2, one square root per grid point
         best_pair, x_pair = _best_pairs_affine(c)
         y_pair = np.sqrt(x_pair)
-    # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0.
-    sing_lo = _first_positive_root(c.lo, c.lo_slope, -c.b)
-    sing_hi = _first_positive_root(-c.hi, -c.hi_slope, c.b)
-    sing = np.where(c.singular, np.minimum(sing_lo, sing_hi), np.inf)
+    # Singular limits: lo + lo' y - b y^2 <= 0 and b y^2 - hi - hi' y <= 0
+    # (the roots are elementwise: taken at the singular entries only, which
+    # most paths have none of).
+    sing = np.full((N, K), np.inf)
+    if c.singular.any():
+        at = c.singular
+        sing[at] = np.minimum(
+            _first_positive_root(c.lo[at], c.lo_slope[at], -c.b[at]),
+            _first_positive_root(-c.hi[at], -c.hi_slope[at], c.b[at]))
     best_sing = np.argmin(sing, axis=1)
     y_sing = sing[np.arange(N), best_sing]
     sdot = np.minimum(y_pair, y_sing)
