@@ -128,7 +128,9 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 f"{row['variant']} simulation >= {factor:g}x real time (integration; "
                 "whole Simulate call beside it)",
                 f"{row['real_time_factor']:.1f}x (integration), "
-                f"{row['real_time_factor_whole_call']:.1f}x (whole call)",
+                f"{row['real_time_factor_whole_call']:.1f}x (whole call); the "
+                f"fastest repeat {row.get('real_time_factor_best', np.nan):.1f}x, "
+                f"{row.get('derivative_evaluations', 0)} derivative evaluations",
                 row["real_time_factor"] >= factor,
             ))
     for row in results.get("sizing", []):
@@ -289,6 +291,9 @@ SIMULATION_COLUMNS = [
     Ms("whole call", "simulate_call_s"),
     Ratio("real-time factor", "real_time_factor"),
     Ratio("whole call", "real_time_factor_whole_call"),
+    Ratio("fastest repeat", "real_time_factor_best"),
+    Value("steps", "integrator_steps", "d"),
+    Value("derivative evals", "derivative_evaluations", "d"),
     Value("base [m]", "max_base_displacement_m", ".2e"),
     Value("rotation [rad]", "max_base_rotation_rad", ".2e"),
     Value("path error [m]", "max_path_error_m", ".2e"),

@@ -317,6 +317,27 @@ def BenchDrakeToppra(task: TaskCase, case: JointCase, suite: Suite) -> list[dict
     return rows
 
 
+def SimulationTimings(results: list, totals: list[float]) -> dict:
+    """The timing keys of a simulation row from repeated `Simulate` results
+    and their whole-call times [s]: medians (integration_s, simulate_call_s,
+    the real-time factors), the fastest repeat (integration_min_s,
+    real_time_factor_best) and the integrator's work, the same in every
+    repeat (integrator_steps, derivative_evaluations): what the machine's
+    load does not change."""
+    r = results[-1]
+    simulated = float(r.t[-1])
+    row = {"simulated_s": simulated,
+           "integration_s": statistics.median(x.wall_time_s for x in results),
+           "simulate_call_s": statistics.median(totals),
+           "integration_min_s": min(x.wall_time_s for x in results),
+           "integrator_steps": r.integrator_steps,
+           "derivative_evaluations": r.derivative_evaluations}
+    row["real_time_factor"] = simulated / row["integration_s"]
+    row["real_time_factor_whole_call"] = simulated / row["simulate_call_s"]
+    row["real_time_factor_best"] = simulated / row["integration_min_s"]
+    return row
+
+
 def BenchSimulation(task: TaskCase, suite: Suite,
                     bounds: SimulationBounds = SimulationBounds()) -> list[dict]:
     """Real-time factors of the N = 1000 plan's simulations, with the bounds."""
@@ -333,16 +354,8 @@ def BenchSimulation(task: TaskCase, suite: Suite,
             results.append(Simulate(plan, variant, options))
             totals.append(time.perf_counter() - started)
         r = results[-1]
-        simulated = float(r.t[-1])
-        row = {
-            "variant": variant,
-            "accuracy": accuracy,
-            "simulated_s": simulated,
-            "integration_s": statistics.median(x.wall_time_s for x in results),
-            "simulate_call_s": statistics.median(totals),
-        }
-        row["real_time_factor"] = simulated / row["integration_s"]
-        row["real_time_factor_whole_call"] = simulated / row["simulate_call_s"]
+        row = {"variant": variant, "accuracy": accuracy,
+               **SimulationTimings(results, totals)}
         for key, _ in bounds.items():
             row[key] = getattr(r, key)
         row["meets_bounds"] = bool(
@@ -401,11 +414,7 @@ def BenchCampaignRun(plan, suite: Suite, bounds: SimulationBounds) -> dict:
         totals.append(time.perf_counter() - started)
     r = results[-1]
     row = {"variant": "montecarlo-run", "accuracy": options.accuracy,
-           "simulated_s": float(r.t[-1]),
-           "integration_s": statistics.median(x.wall_time_s for x in results),
-           "simulate_call_s": statistics.median(totals)}
-    row["real_time_factor"] = row["simulated_s"] / row["integration_s"]
-    row["real_time_factor_whole_call"] = row["simulated_s"] / row["simulate_call_s"]
+           **SimulationTimings(results, totals)}
     for key, _ in bounds.items():
         row[key] = getattr(r, key)
     row["meets_bounds"] = False  # dispersed: the bounds are the nominal plan's

@@ -709,6 +709,8 @@ def Simulate(plan: Plan, variant: str = "nominal",
         jet_isp_s=np.array(plan.problem.dynamics.jets.isp_s, dtype=float),
         plan_duration_s=plan.duration,
         wall_time_s=wall,
+        integrator_steps=int(integrator.get_num_steps_taken()),
+        derivative_evaluations=int(integrator.get_num_derivative_evaluations()),
     )
     result = ModeResult(result, plan, robot, logs, x, p_W)
     _logger.info(

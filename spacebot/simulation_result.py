@@ -100,6 +100,10 @@ class SimulationResult:
     plan_duration_s: float
     wall_time_s: float
     jet_impulse_Ns: np.ndarray = None
+    # The integrator's work: steps taken and derivative evaluations (what the
+    # wall time costs, independent of the machine's load).
+    integrator_steps: int = 0
+    derivative_evaluations: int = 0
     jet_isp_s: np.ndarray = None
     # The actuation mode (`spacebot.modes`); in wheels mode the wheels'
     # applied torques and stored momentum (M, nw) [N m, N m s] and their
@@ -241,6 +245,8 @@ class SimulationResult:
             "simulated_time_s": float(self.t[-1]),
             "plan_duration_s": self.plan_duration_s,
             "real_time_factor": self.real_time_factor,
+            "integrator_steps": self.integrator_steps,
+            "derivative_evaluations": self.derivative_evaluations,
             **self.Propellant(),
             "mode": self.mode,
             **({} if self.wheel_momentum_Nms is None else {

@@ -63,6 +63,14 @@ def test_stepping_at_the_grid_times_keeps_loose_accuracy_exact(plan, nominal):
     assert loose.max_base_rotation_rad <= 1e-8
     assert loose.max_path_error_m <= 1e-7
     assert nominal.max_base_displacement_m <= 1e-8
+    # One Runge-Kutta step per interval, and no more: a step across a jump
+    # (or a second step before each, as the simulator once took) would show
+    # as about twice the steps (measured 1151 for 999 intervals and the 0.5 s
+    # hold at 10 ms, 3492 derivative evaluations; 2150 with a delta step).
+    intervals = len(plan.t) - 1 + 50
+    assert intervals - 50 <= nominal.integrator_steps <= 1.25 * intervals
+    assert nominal.derivative_evaluations >= 3 * nominal.integrator_steps
+    assert nominal.Summary()["integrator_steps"] == nominal.integrator_steps
 
 
 def test_base_hold_controller_matches_plant_kinematics():
