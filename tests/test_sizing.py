@@ -19,7 +19,7 @@ import pytest
 
 from spacebot import sizing
 from spacebot.cli import main
-from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.errors import ConfigError, InfeasibleError, SpacebotError
 from spacebot.model import MakeSpaceRobot
 from spacebot.paths import MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
@@ -239,7 +239,7 @@ def test_lightest_design_on_rays_on_random_tasks(robot, seed):
         try:
             problem = LoadTask(campaign.RandomTask(s, shoulder, reach), N, robot)
             problems.append((problem, PlanPath(problem, hold_inside_intervals=False)))
-        except (ConfigError, InfeasibleError):
+        except SpacebotError:  # out of reach, singular: refused, not sized
             continue
         if len(problems) == 2:
             break
