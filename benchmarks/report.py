@@ -332,7 +332,7 @@ def _where_the_time_goes(results: dict) -> list[str]:
         "Where the time goes at N = 1000 (wall): inverse kinematics "
         f"{_ms(d['kinematics_s'])} ms (per grid point Drake's point position, "
         "Jacobian and mass matrix at q, then its bias acceleration and "
-        "`CalcInverseDynamics` at (q, q', 0)), m*, b* "
+        "bias term C(q, q') q' = ID(q, q', 0), `CalcBiasTerm`), m*, b* "
         f"{_ms(d['dynamics_s'])} ms (M q' and M q'' + ID(q, q', 0), in NumPy, "
         f"then the rows), switching points {_ms(p['bdg_s'])} "
         "ms (the Limit Curve over all pairs of interval limits, two forward and "
