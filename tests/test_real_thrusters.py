@@ -153,3 +153,29 @@ def test_dropping_the_jets_drops_their_facet_check(rcs16):
     with_jets = PlanBdg(problem, hold_inside_intervals=False).duration
     floor = sizing.MinimumTime(problem, jet_force_N=float("inf"))
     assert floor < with_jets * 0.9
+
+
+def test_block_screening_finds_every_near_facet(plan16):
+    """The facet check screens blocks of consecutive wrenches by a ball
+    around their centre: on the plan's own wrenches, on wrenches twice as
+    large and on scattered ones (no block is small), it returns exactly the
+    (sample, facet) pairs and uses that trying every pair in double
+    precision does."""
+    from spacebot.planning.active_rows import _NearFacetUse
+
+    dyn = plan16.problem.dynamics
+    facets = dyn.jets.Facets()
+    a = plan16.sddot[:, None]
+    W = (dyn.forces_m[:-1, :6] * a + dyn.forces_b[:-1, :6] * plan16.sdot[:-1, None] ** 2)
+    rng = np.random.default_rng(8)
+    scattered = rng.permutation(W, axis=0) * rng.uniform(0.5, 2.0, size=(len(W), 1))
+    among = np.arange(facets.num_rows)
+    for wrenches in (W, 2.0 * W, scattered, W[:37]):  # (37: a part block)
+        value = wrenches @ facets.normals.T
+        use = np.maximum(value / facets.upper, value / facets.lower)
+        i, j = np.nonzero(use > 0.999)
+        got_i, got_j, got_use = _NearFacetUse(wrenches, facets, among)
+        np.testing.assert_array_equal(got_i, i)
+        np.testing.assert_array_equal(got_j, j)
+        np.testing.assert_allclose(got_use, use[i, j], rtol=1e-14)
+        assert i.size > 0 or len(wrenches) == 37

@@ -71,22 +71,48 @@ def SolveOnActiveRows(problem: PathProblem, solve: Callable[[PathProblem], Plan]
         "points")
 
 
+# Consecutive samples screened together by `_NearFacetUse` (measured on the
+# 16-jet plan's 1998 wrenches x 1035 facets: 8 -> 4.5 ms, 16 -> 4.0, 32 -> 6.4,
+# against 14-21 ms for every pair in single precision).
+_SCREEN_BLOCK = 16
+
+
 def _NearFacetUse(W: np.ndarray, facets, among: np.ndarray):
-    """The (sample, facet) pairs (i (P,), j (P,) into `among`) where the
-    demand over capability of the facets `among` at the wrenches W (M, 6)
-    may exceed 0.999, with that use exactly (P,): screened in single
-    precision (its rounding, ~1e-7, is far below the 1e-3 margin), then in
-    double on the side of its value (upper > 0 > lower: `JetSet.CheckHolds`)."""
+    """The (sample, facet) pairs (i (P,), j (P,) into `among`, in row-major
+    order) where the demand over capability of the facets `among` at the
+    wrenches W (M, 6) may exceed 0.999, with that use exactly (P,), on the
+    side of its value (upper > 0 > lower: `JetSet.CheckHolds`).
+
+    The samples follow the path, so consecutive ones lie close: in a block
+    of `_SCREEN_BLOCK` with centre c and radius r, n . W <= n . c + |n| r, so
+    only the facets a block's ball can bring within 0.999 of a limit are
+    tried on its samples (an exact bound: the same pairs as trying all).
+    """
     normals = facets.normals[among]
     upper, lower = facets.upper[among], facets.lower[among]
-    value = W.astype(np.float32) @ normals.T.astype(np.float32)
+    M, B = len(W), _SCREEN_BLOCK
+    blocks = -(-M // B)
+    padded = np.concatenate([W, np.repeat(W[-1:], blocks * B - M, axis=0)])
+    padded = padded.reshape(blocks, B, 6)
+    centres = padded.mean(axis=1)
+    # (1 + 1e-9): the radius rounded up, far below the 1e-3 margin.
+    radii = np.sqrt(((padded - centres[:, None, :]) ** 2).sum(axis=2)).max(axis=1)
+    reach = (radii * (1 + 1e-9))[:, None] * np.sqrt((normals ** 2).sum(axis=1))[None, :]
+    centre_value = centres @ normals.T
     # use > 0.999 is value > 0.999 upper or value < 0.999 lower (upper > 0 >
     # lower): two comparisons instead of two products and their maximum.
-    near = value > (0.999 * upper).astype(np.float32)
-    near |= value < (0.999 * lower).astype(np.float32)
-    i, j = np.nonzero(near)
-    exact = np.einsum("mk,mk->m", W[i], normals[j])
-    return i, j, np.maximum(exact / upper[j], exact / lower[j])
+    block, j = np.nonzero((centre_value + reach > 0.999 * upper)
+                          | (centre_value - reach < 0.999 * lower))
+    i = (block[:, None] * B + np.arange(B)).ravel()
+    j = np.repeat(j, B)
+    inside = i < M
+    i, j = i[inside], j[inside]
+    value = np.einsum("mk,mk->m", W[i], normals[j])
+    near = (value > 0.999 * upper[j]) | (value < 0.999 * lower[j])
+    i, j, value = i[near], j[near], value[near]
+    order = np.lexsort((j, i))
+    i, j, value = i[order], j[order], value[order]
+    return i, j, np.maximum(value / upper[j], value / lower[j])
 
 
 def _BrokenFacets(plan: Plan, inside_intervals: bool,
