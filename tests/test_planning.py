@@ -4,11 +4,12 @@ and the conventional plan, cross-checked on one discrete model."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from spacebot.errors import ConfigError, InfeasibleError, UnreachableError
+from spacebot.errors import ConfigError, InfeasibleError, SpacebotError, UnreachableError
 from spacebot.model import MakeSpaceRobot
 from spacebot.paths import ArcPath, LinePath, SplinePath
 from spacebot.planning import (
@@ -333,3 +334,67 @@ def test_runs_of_steps_are_the_steps_one_by_one(robot, name, monkeypatch):
     alone = PlanBdg(problem, hold_inside_intervals=False)
     np.testing.assert_allclose(runs.sdot, alone.sdot, rtol=1e-12, atol=1e-14)
     assert runs.duration == pytest.approx(alone.duration, rel=1e-13)
+
+
+def _integrated_points(monkeypatch, problem, ceilings: bool):
+    """The switching-point plan of problem and how many points its curves
+    integrated, with or without the stops above the lowest curve."""
+    from spacebot.planning import bdg
+
+    counted = []
+    forward, backward = bdg._Integrator.forward, bdg._Integrator.backward
+
+    def counting_forward(self, *args, **kwargs):
+        y = forward(self, *args, **kwargs)
+        counted.append(int(np.sum(~np.isnan(y))))
+        return y
+
+    def counting_backward(self, *args, **kwargs):
+        y, zero = backward(self, *args, **kwargs)
+        counted.append(int(np.sum(~np.isnan(y))))
+        return y, zero
+
+    with monkeypatch.context() as m:
+        m.setattr(bdg._Integrator, "forward", counting_forward)
+        m.setattr(bdg._Integrator, "backward", counting_backward)
+        if not ceilings:
+            m.setattr(bdg._Integrator, "Ceiling", lambda self, curves: (None, None))
+        plan = PlanBdg(problem, hold_inside_intervals=False)
+    return plan, sum(counted)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_curves_stop_above_the_lowest_without_changing_the_plan(monkeypatch, seed):
+    """A curve that rises above the lowest one stops there (`_Integrator.
+    Ceiling`): the plan is the same to the last bit as with every curve
+    integrated to its end, on the reference task and on seeded random tasks
+    of tests/test_campaign.py, and the reference task integrates fewer
+    points (2024 -> 1203 at N = 1000)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    import test_campaign as campaign
+
+    robot = MakeSpaceRobot()
+    if seed == 0:
+        problem = LoadTask(REFERENCE_TASK_URL, 1000, robot)
+    else:
+        context = robot.plant.CreateDefaultContext()
+        shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(
+            context).translation()
+        reach = float(np.linalg.norm(robot.end_effector_frame.CalcPoseInWorld(
+            context).translation() - shoulder))
+        try:
+            problem = LoadTask(campaign.RandomTask(seed, shoulder, reach), 400, robot)
+        except SpacebotError:
+            pytest.skip("the random task is refused (out of reach, singular)")
+    try:
+        full, full_points = _integrated_points(monkeypatch, problem, ceilings=False)
+    except SpacebotError as e:
+        with pytest.raises(type(e)):
+            PlanBdg(problem, hold_inside_intervals=False)
+        return
+    stopped, points = _integrated_points(monkeypatch, problem, ceilings=True)
+    np.testing.assert_array_equal(stopped.sdot, full.sdot)
+    assert stopped.status == full.status
+    assert points <= full_points
+    if seed == 0:
+        assert points < 0.7 * full_points
