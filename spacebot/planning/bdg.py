@@ -164,10 +164,12 @@ class _Integrator:
         and the step map is concave in x, so from F_k in [C_k, X_k] it reaches
         at least the smaller of C_{k+1} and the step from the Limit Curve X_k:
         F_{k+1} >= E_{k+1} wherever the map rises on [0, X_k] or that step
-        lands on or above E_{k+1}.  Where that holds at every interval from k
-        to the end, with E defined there, F never lowers the profile past k
-        and may stop.  Backward, a min-S'' curve above E stays above it where
-        every step map before it rises.  The stops leave every plan the same
+        lands on or above E_{k+1} (where E_{k+1} is not defined, C ended on
+        the Limit Curve at k + 1, and F ends there too if that step passes
+        it).  Where that holds at every interval from k to the end, F never
+        lowers the profile past k and may stop.  Backward, a min-S'' curve
+        above E stays above it (or ends where E's curve ends) wherever every
+        step map before it rises.  The stops leave every plan the same
         to the last bit (the shipped tasks; the 225 random tasks of seeds
         0-259 of tests/test_campaign.py that plan, at N = 1000); points
         integrated 2024 -> 1203 on the reference task (switching points
