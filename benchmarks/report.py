@@ -454,7 +454,8 @@ SIZING_INTRO = (
     "`spacebot size reference.yaml line.yaml --time 3` without the interpreter's "
     "start-up: both path problems at N = 1000, then `SizeTasks` (the smallest jet "
     "limit, the smallest motor limit, each a root search on the switching points "
-    "to 1e-12, and the lightest design, one cone program polished the same way).")
+    "to 1e-12, and the lightest design, a search over the ratio of the two limits "
+    "with one switching-point plan per task and ratio, `spacebot.sizing.rays`).")
 
 SECTIONS = [
     Section("Targets", "targets", TARGET_COLUMNS, after=_where_the_time_goes),
