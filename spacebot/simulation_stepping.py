@@ -56,7 +56,8 @@ def LogAtStops(port, builder):
 @dataclasses.dataclass(frozen=True)
 class StopSchedule:
     """Where the simulator stops and logs: times (M,) [s], increasing, and
-    at_grid (M,): True at a plan grid time (approached by the delta step)."""
+    at_grid (M,): True at a plan grid time (where the sources' next piece
+    starts; the values before it are logged at t_k - delta)."""
 
     times: np.ndarray
     at_grid: np.ndarray
