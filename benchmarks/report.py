@@ -128,9 +128,10 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 f"{row['variant']} simulation >= {factor:g}x real time (integration; "
                 "whole Simulate call beside it)",
                 f"{row['real_time_factor']:.1f}x (integration), "
-                f"{row['real_time_factor_whole_call']:.1f}x (whole call); the "
-                f"fastest repeat {row.get('real_time_factor_best', np.nan):.1f}x, "
-                f"{row.get('derivative_evaluations', 0)} derivative evaluations",
+                f"{row['real_time_factor_whole_call']:.1f}x (whole call)"
+                + (f"; the fastest repeat {row['real_time_factor_best']:.1f}x, "
+                   f"{row['derivative_evaluations']} derivative evaluations"
+                   if "real_time_factor_best" in row else ""),
                 row["real_time_factor"] >= factor,
             ))
     for row in results.get("sizing", []):

@@ -113,7 +113,8 @@ def StepThroughPlan(simulator, diagram, schedule: StopSchedule, modulator=None,
 
     modulator: the diagram's pulse-width modulator(s), whose switch times it
     stops at (`AdvanceThroughSwitches`), or None.  sources: (TrajectorySource,
-    `IntervalPieces` of its trajectory) pairs, played one interval at a time.
+    `IntervalPieces` of its trajectory) pairs, played one interval at a time
+    (the sources keep the last piece played: a diagram is simulated once).
     """
     context = simulator.get_mutable_context()
 
@@ -124,20 +125,25 @@ def StepThroughPlan(simulator, diagram, schedule: StopSchedule, modulator=None,
             AdvanceThroughSwitches(simulator, modulator, stop)
 
     def play(k):
+        """Interval k's pieces into the sources (a change of the systems,
+        which the context's caches do not see: the caller sets the time)."""
         for source, pieces in sources:
             if k < len(pieces) and pieces[k] is not None:
                 source.UpdateTrajectory(pieces[k])
-        context.SetTime(context.get_time())  # the sources' outputs are stale
 
     k = 0
     play(k)
+    context.SetTime(context.get_time())  # the sources' outputs are stale
     diagram.ForcedPublish(context)
     for stop, grid in zip(schedule.times.tolist(), schedule.at_grid.tolist()):
         advance(stop)
         if grid:
-            context.SetTime(stop - schedule.delta)
+            # Back to exactly the simulator's time after (its next AdvanceTo
+            # refuses a context whose time moved).
+            now = context.get_time()
+            context.SetTime(now - schedule.delta)
             diagram.ForcedPublish(context)  # the commands' values before it
-            context.SetTime(stop)
             k += 1
             play(k)
+            context.SetTime(now)  # also marks the sources' outputs stale
         diagram.ForcedPublish(context)

@@ -363,13 +363,18 @@ def _integrated_points(monkeypatch, problem, ceilings: bool):
     return plan, sum(counted)
 
 
-@pytest.mark.parametrize("seed", range(12))
+# Seeds of tests/test_campaign.py whose tasks load at N = 400 (the others
+# leave the reach or cross a singularity); 0: the reference task.
+_CEILING_SEEDS = [0, 2, 3, 4, 6, 9, 11, 12, 14, 16, 17, 20]
+
+
+@pytest.mark.parametrize("seed", _CEILING_SEEDS)
 def test_curves_stop_above_the_lowest_without_changing_the_plan(monkeypatch, seed):
     """A curve that rises above the lowest one stops there (`_Integrator.
     Ceiling`): the plan is the same to the last bit as with every curve
     integrated to its end, on the reference task and on seeded random tasks
-    of tests/test_campaign.py, and the reference task integrates fewer
-    points (2024 -> 1203 at N = 1000)."""
+    of tests/test_campaign.py (or both refuse it alike), and the reference
+    task integrates fewer points (2024 -> 1203 at N = 1000)."""
     sys.path.insert(0, str(Path(__file__).parent))
     import test_campaign as campaign
 
@@ -382,10 +387,7 @@ def test_curves_stop_above_the_lowest_without_changing_the_plan(monkeypatch, see
             context).translation()
         reach = float(np.linalg.norm(robot.end_effector_frame.CalcPoseInWorld(
             context).translation() - shoulder))
-        try:
-            problem = LoadTask(campaign.RandomTask(seed, shoulder, reach), 400, robot)
-        except SpacebotError:
-            pytest.skip("the random task is refused (out of reach, singular)")
+        problem = LoadTask(campaign.RandomTask(seed, shoulder, reach), 400, robot)
     try:
         full, full_points = _integrated_points(monkeypatch, problem, ceilings=False)
     except SpacebotError as e:

@@ -86,7 +86,9 @@ def _NearFacetUse(W: np.ndarray, facets, among: np.ndarray):
     The samples follow the path, so consecutive ones lie close: in a block
     of `_SCREEN_BLOCK` with centre c and radius r, n . W <= n . c + |n| r, so
     only the facets a block's ball can bring within 0.999 of a limit are
-    tried on its samples (an exact bound: the same pairs as trying all).
+    tried on its samples (a bound exact up to rounding at the 0.999 screen,
+    far below the 1 + 1e-9 the caller asks for: the same pairs as trying
+    all, measured).
     """
     normals = facets.normals[among]
     upper, lower = facets.upper[among], facets.lower[among]

@@ -126,7 +126,11 @@ class _Integrator:
                 finite_up, up[..., 0], 0.0), np.inf)
         self.fw_top = np.min(at_top, axis=1)
         tied = at_top <= self.fw_top[:, None] + 1e-12 * np.abs(self.fw_top[:, None])
-        self.fw_rising = np.max(np.where(tied, slope, -np.inf), axis=1) > 0
+        # ... and S'' = 0 allowed at rest (every row's limits hold 0: jets,
+        # motors and wheels without gravity), so the map is >= 0 on [0, X_k]
+        # and a max-S'' curve never ends for want of a step.
+        at_rest = np.min(np.where(finite_up, up[..., 0], np.inf), axis=1) >= 0
+        self.fw_rising = (np.max(np.where(tied, slope, -np.inf), axis=1) > 0) & at_rest
         # The backward step inverts x -> max_i (slope_i x + offset_i), convex:
         # that rises on [0, X_k] iff the slope of the rows greatest at x = 0
         # (the largest of tied ones) is positive (or there is no lower bound).
@@ -135,8 +139,8 @@ class _Integrator:
         at_zero = np.where(finite, two_ds * np.where(finite, lo[..., 0], 0.0), -np.inf)
         top0 = np.max(at_zero, axis=1, keepdims=True)
         tied0 = at_zero >= top0 - 1e-12 * np.abs(top0)
-        self.bw_rising = (np.max(np.where(tied0, lo_slope, -np.inf), axis=1) > 0) | ~(
-            finite.any(axis=1))
+        self.bw_rising = ((np.max(np.where(tied0, lo_slope, -np.inf), axis=1) > 0)
+                          & (top0[:, 0] <= 0)) | ~finite.any(axis=1)
         # y^2 + 2 ds S''_min(y) at the Limit Curve, y = ym_k (-inf: unbounded).
         ym = self.ym[:-1]
         x_m = np.where(np.isfinite(ym), ym * ym, 0.0)
@@ -164,12 +168,14 @@ class _Integrator:
         and the step map is concave in x, so from F_k in [C_k, X_k] it reaches
         at least the smaller of C_{k+1} and the step from the Limit Curve X_k:
         F_{k+1} >= E_{k+1} wherever the map rises on [0, X_k] or that step
-        lands on or above E_{k+1} (where E_{k+1} is not defined, C ended on
-        the Limit Curve at k + 1, and F ends there too if that step passes
-        it).  Where that holds at every interval from k to the end, F never
-        lowers the profile past k and may stop.  Backward, a min-S'' curve
-        above E stays above it (or ends where E's curve ends) wherever every
-        step map before it rises.  The stops leave every plan the same
+        lands on or above E_{k+1} (where E_{k+1} is not defined, C ended at
+        k on the Limit Curve -- with S'' = 0 allowed at rest, checked, no
+        curve ends for want of a step -- and F ends there too if that step
+        passes it).  Where that holds at every interval from k to the end, F
+        never lowers the profile past k and may stop.  Backward, a min-S''
+        curve above E stays above it (or ends where E's curve ends) wherever
+        every step map before it rises and allows S'' <= 0 at rest.  The
+        stops leave every plan the same
         to the last bit (the shipped tasks; the 225 random tasks of seeds
         0-259 of tests/test_campaign.py that plan, at N = 1000); points
         integrated 2024 -> 1203 on the reference task (switching points

@@ -231,7 +231,9 @@ def ChooseMethod(tasks: Sequence[SizingTask], method: str, auto: str = "bisectio
     fastest as a root search on the switching-point planner: measured on the
     two shipped tasks, 0.29 s against 1.4 s for a cone program per task, with
     the same smallest limit to 1e-12.  The lightest design over both kinds
-    (`LightestDesign`) is one cone program (auto="convex").  Raises
+    (`LightestDesign`) asks with auto="convex", then searches the ratio of
+    the limits on the switching points instead where the time scales as
+    1 / sqrt(limits) (`spacebot.sizing.rays`).  Raises
     ConfigError for an unknown method or convex on S'-dependent limits.
     """
     if method not in SIZING_METHODS:

@@ -13,7 +13,11 @@ one switching-point plan per task, and the lightest design is the minimum of
 mass(r) = (w_F + w_tau r) F(r) over r alone.  The (F, tau) that meet the
 times form a convex set (the cone program of `spacebot.sizing.solve` is its
 description), so the mass along its boundary is unimodal in r: Brent's
-bounded minimisation (scipy) on log r finds it.
+bounded minimisation (scipy) on log r finds it.  F(r) comes from the
+switching-point planner, which agrees with the cone program to its
+tolerance; where it reports a plan "possibly not optimal" the search may
+stop at a local minimum (the design still meets every time: each task is
+planned at it).
 
 Measured on the two shipped tasks at N = 1000: 28 switching-point plans
 (about 0.5 s) where the cone program's solve alone took 2.3-2.7 s; the mass
@@ -84,12 +88,13 @@ class _Ray:
         """F(r) [N]: the smallest jet limit on the ray tau = ratio F.
 
         A task is planned on this ray only if it may bind here.  Its times
-        on the rays already planned bound it: for r' >= r, more motor per
-        jet cannot slow it and T(1, r') = sqrt(r / r') T(r' / r, r) >=
-        sqrt(r / r') T(1, r), so T(1, r) max(1, sqrt(r / r')) >= T(1, r')
-        on either side.  Tasks go in order of that bound, and one whose
-        bound is below the largest planned here is skipped (exactly: on the
-        two shipped tasks 48 -> 28 plans, the same design)."""
+        on the rays already planned bound it: with r a planned ratio and r'
+        this one, more motor per jet cannot slow it, so T(1, r') <= T(1, r)
+        for r' >= r; and T(1, r') = sqrt(r / r') T(r / r', r) <= sqrt(r / r')
+        T(1, r) for r' < r (homogeneity, then more jet).  So T(1, r') <=
+        T(1, r) max(1, sqrt(r / r')).  Tasks go in order of that bound, and
+        one whose bound is below the largest planned here is skipped
+        (exactly: on the two shipped tasks 48 -> 28 plans, the same design)."""
         if ratio in self.jet_of:
             return self.jet_of[ratio]
         bounds = [min((t * max(1.0, math.sqrt(r / ratio)) for r, t in known.items()),

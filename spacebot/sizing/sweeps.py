@@ -165,11 +165,20 @@ def LightestDesign(
         # seeded random task whose lightest design sits near that
         # asymptote), where no jet limit does: raise it 1e-6 above the floor.
         for task in tasks:
-            for _ in range(4):
+            for attempt in range(8):
                 floor = FloorTime(task, JET, {MOTOR: motor})
                 if floor < task.required_time_s:
                     break
-                motor *= (floor / task.required_time_s) ** 2 * (1 + 1e-6)
+                # The one-kind scaling of the time, then growing steps where
+                # it does not hold (speed bounds, a moving start).
+                motor *= (floor / task.required_time_s) ** 2 * (1 + 1e-6) * (
+                    1 + 0.01 * (2 ** attempt - 1))
+            else:
+                raise InfeasibleError(
+                    f"task {task.name!r}: the cone program's motor limit "
+                    f"{values[MOTOR]:.6g} N m stays below the least with which the "
+                    "switching points meet its time with unlimited jets; use method "
+                    "'bisection'")
         jet = PolishedMax(tasks, JET, values[JET], {MOTOR: motor})
     else:
         frontier = CalcFrontier(tasks, 24, method=chosen, executor=executor,
