@@ -123,7 +123,8 @@ def LightestOnRays(tasks: Sequence[SizingTask], weights: dict
     """(jet limit [N], motor limit [N m], each task's time there [s]) of the
     least weights[JET] F + weights[MOTOR] tau with which every task meets
     its time, for tasks that are `Homogeneous`; None where a floor is zero
-    or infinite (left to the cone program, which names the problem)."""
+    or infinite, or the times do not scale at the design (left to the cone
+    program, which names the problem)."""
     ray = _Ray(tasks)
     w_jet, w_motor = weights[JET], weights[MOTOR]
     jet_floor, motor_floor = ray.Floor(JET), ray.Floor(MOTOR)
@@ -144,12 +145,12 @@ def LightestOnRays(tasks: Sequence[SizingTask], weights: dict
     ratio = math.exp(found.x)
     jet = ray.SmallestJet(ratio)
     # The scaling law holds to rounding: a task 1e-16 over its time scales
-    # the design up by that much.
+    # the design up by that much.  (Should the planner's times not scale,
+    # the cone program decides.)
     for _ in range(3):
         times = [MinimumTime(t.problem, jet, ratio * jet) for t in ray.tasks]
         over = max(t / task.required_time_s for t, task in zip(times, ray.tasks))
         if over <= 1.0:
             return jet, ratio * jet, times
         jet *= over ** 2 * (1 + 4 * np.finfo(float).eps)
-    raise AssertionError(
-        f"the design on the ray {ratio} stays {over - 1:.3g} over its time")
+    return None
