@@ -395,9 +395,9 @@ def IntervalConstraints(dyn: Rows) -> Rows:
 def model_signature(robot: SpaceRobot) -> str:
     """A short text that identifies the model a plan was made for."""
     plant = robot.plant
-    context = plant.CreateDefaultContext()
+    # The default masses: a default context's, without making one.
     masses = [
-        plant.get_body(i).get_mass(context) for i in plant.GetBodyIndices(
+        plant.get_body(i).default_mass() for i in plant.GetBodyIndices(
             robot.base_body.model_instance()
         )
     ]

@@ -769,10 +769,9 @@ def _plan_on_grid(problem: PathProblem, max_switches: int) -> Plan:
     with np.errstate(invalid="ignore"):
         h = x_m[:-1] + 2.0 * it.ds * astar[:-1] - x_m[1:]
     finite = np.isfinite(h)
-    candidates = [
-        k for k in range(1, N - 1)
-        if finite[k - 1] and finite[k] and h[k - 1] > 0 and h[k] <= 0
-    ]
+    with np.errstate(invalid="ignore"):
+        sign_change = finite[:-1] & finite[1:] & (h[:-1] > 0) & (h[1:] <= 0)
+    candidates = (np.flatnonzero(sign_change) + 1).tolist()
 
     def add_switch(k):
         ahead, behind = it.Ceiling(curves)
