@@ -118,28 +118,26 @@ class _Integrator:
         # value there, the step from the Limit Curve.
         ym_k = self.ym[:-1]
         X = np.where(np.isfinite(ym_k), ym_k * ym_k, np.inf)[:, None]
-        finite_up = np.isfinite(up[..., 0])
-        slope = np.where(finite_up, 1.0 + two_ds * np.where(finite_up, up[..., 2], 0.0),
+        finite_up = np.isfinite(self.up0)
+        slope = np.where(finite_up, 1.0 + two_ds * np.where(finite_up, self.up2, 0.0),
                          np.inf)
         with np.errstate(invalid="ignore", over="ignore"):
-            at_top = np.where(finite_up, slope * X + two_ds * np.where(
-                finite_up, up[..., 0], 0.0), np.inf)
+            at_top = np.where(finite_up, slope * X + two_ds * self.up0, np.inf)
         self.fw_top = np.min(at_top, axis=1)
         tied = at_top <= self.fw_top[:, None] + 1e-12 * np.abs(self.fw_top[:, None])
         # ... and S'' = 0 allowed at rest (every row's limits hold 0: jets,
         # motors and wheels without gravity), so the map is >= 0 on [0, X_k]
         # and a max-S'' curve never ends for want of a step.
-        at_rest = np.min(np.where(finite_up, up[..., 0], np.inf), axis=1) >= 0
+        at_rest = np.min(np.where(finite_up, self.up0, np.inf), axis=1) >= 0
         self.fw_rising = (np.max(np.where(tied, slope, -np.inf), axis=1) > 0) & at_rest
-        # The backward step inverts x -> max_i (slope_i x + offset_i), convex:
-        # that rises on [0, X_k] iff the slope of the rows greatest at x = 0
-        # (the largest of tied ones) is positive (or there is no lower bound).
-        lo_slope = np.where(finite, 1.0 + two_ds * np.where(finite, lo[..., 2], 0.0),
-                            -np.inf)
-        at_zero = np.where(finite, two_ds * np.where(finite, lo[..., 0], 0.0), -np.inf)
-        top0 = np.max(at_zero, axis=1, keepdims=True)
-        tied0 = at_zero >= top0 - 1e-12 * np.abs(top0)
-        self.bw_rising = ((np.max(np.where(tied0, lo_slope, -np.inf), axis=1) > 0)
+        # The backward step inverts x -> max_i (bw_slope_i x + bw_offset_i),
+        # convex: that rises on [0, X_k] iff the slope of the rows greatest at
+        # x = 0 (the largest of tied ones) is positive (or there is no lower
+        # bound).
+        top0 = np.max(self.bw_offset, axis=1, keepdims=True)
+        tied0 = self.bw_offset >= top0 - 1e-12 * np.abs(top0)
+        self.bw_rising = ((np.max(np.where(tied0 & finite, self.bw_slope, -np.inf),
+                                  axis=1) > 0)
                           & (top0[:, 0] <= 0)) | ~finite.any(axis=1)
         # y^2 + 2 ds S''_min(y) at the Limit Curve, y = ym_k (-inf: unbounded).
         ym = self.ym[:-1]
@@ -156,10 +154,11 @@ class _Integrator:
         amin, amax = AccelerationBounds(self.coeffs, np.arange(self.N), ym)
         return np.where(np.isfinite(amax), amax, amin)
 
-    def Ceiling(self, curves) -> tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    def Ceiling(self, lowest) -> tuple[Optional[np.ndarray], Optional[np.ndarray]]:
         """Where a new forward and a new backward curve may stop: (N,) each,
-        just above the lowest of curves where that is safe, else inf; (None,
-        None) with speed terms.
+        just above lowest (N,), the lowest of the curves so far (nan where
+        none is defined), where that is safe, else inf; (None, None) with
+        speed terms.
 
         The planned profile is the lowest of the curves, E.  Let a new
         max-S'' curve F be above E at point k: F_k >= E_k = C_k for a curve
@@ -184,7 +183,6 @@ class _Integrator:
         """
         if self.velocity_dependent:
             return None, None
-        lowest = np.fmin.reduce(np.vstack(curves), axis=0)
         defined = ~np.isnan(lowest)
         ceiling = np.where(defined, lowest * (1 + _CEILING_SLACK), np.inf)
         # Where E_{k+1} is not defined, C ended at k + 1 on the Limit Curve:
@@ -748,20 +746,20 @@ def _plan_on_grid(problem: PathProblem, max_switches: int) -> Plan:
     if not np.all(np.isfinite(ym[:-1]) | np.isinf(ym[:-1])):
         raise InfeasibleError("the Limit Curve is not defined everywhere")
     CheckAdmissible(it.curve, problem.start_speed, problem.end_speed, v_max)
-    curves = []
+    # The lowest of the curves so far (nan where none is defined).
     forward = it.forward(0, problem.start_speed)
     if np.isnan(forward[1]) and problem.start_speed == 0:
         raise InfeasibleError(
             "the path cannot be started: no positive S'' is allowed at S = 0"
         )
-    curves.append(forward)
-    backward, zero_hit = it.backward(N - 1, problem.end_speed, it.Ceiling(curves)[1])
+    lowest = forward
+    backward, zero_hit = it.backward(N - 1, problem.end_speed, it.Ceiling(lowest)[1])
     if zero_hit:
         raise InfeasibleError(
             "the path cannot be traversed: the end state cannot be reached "
             "(deceleration limits)"
         )
-    curves.append(backward)
+    lowest = np.fmin(lowest, backward)
 
     # Discrete switching points: sign change of h from + to -.
     x_m = np.where(np.isfinite(ym), ym**2, np.inf)
@@ -773,19 +771,18 @@ def _plan_on_grid(problem: PathProblem, max_switches: int) -> Plan:
         sign_change = finite[:-1] & finite[1:] & (h[:-1] > 0) & (h[1:] <= 0)
     candidates = (np.flatnonzero(sign_change) + 1).tolist()
 
-    def add_switch(k):
-        ahead, behind = it.Ceiling(curves)
+    def add_switch(k, lowest):
+        ahead, behind = it.Ceiling(lowest)
         f = it.forward(k, ym[k], ceiling=ahead)
         b, _ = it.backward(k, ym[k], behind)
-        curves.append(np.where(np.isnan(f), b, f))
+        return np.fmin(lowest, np.where(np.isnan(f), b, f))
 
     for k in candidates:
-        add_switch(k)
+        lowest = add_switch(k, lowest)
     seeded = 0
     while True:
-        stack = np.vstack(curves)
-        covered = np.any(~np.isnan(stack), axis=0)
-        profile = np.nanmin(np.where(np.isnan(stack), np.inf, stack), axis=0)
+        covered = ~np.isnan(lowest)
+        profile = np.where(covered, lowest, np.inf)
         if covered.all():
             break
         uncovered = np.flatnonzero(~covered)
@@ -795,7 +792,7 @@ def _plan_on_grid(problem: PathProblem, max_switches: int) -> Plan:
                 f"the switching-point search left S = {it.s[k]:.6g} uncovered "
                 "(no finite Limit Curve there)"
             )
-        add_switch(k)
+        lowest = add_switch(k, lowest)
         seeded += 1
     # The lowest of the curves bounds every feasible profile from above.  Where
     # two neighbouring points are joined by no curve (a switching point whose
