@@ -662,9 +662,9 @@ def Simulate(plan: Plan, variant: str = "nominal",
     simulator.Initialize()
     end = plan.duration + options.hold_s
     schedule = StopSchedule.Make(plan.t, end, options.log_period_s)
-    started = time.perf_counter()
     sources = [(source, IntervalPieces(trajectory, plan.t))
                for source, trajectory in built.sources]
+    started = time.perf_counter()
     StepThroughPlan(simulator, built.diagram, schedule, built.modulator, sources)
     wall = time.perf_counter() - started
     logs = {k: v.FindLog(context) for k, v in built.logs.items()}
