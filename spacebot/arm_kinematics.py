@@ -140,14 +140,16 @@ class _PoseKinematics(ArmKinematics):
             J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)[:, cols]
         return X[:, :3, 3], X[:, :3, :3], J
 
-    def biases(self, q: np.ndarray, v: np.ndarray):
+    def biases(self, q: np.ndarray, v: np.ndarray, dynamics: bool = True):
         """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na),
         and at the same states (the base at the identity pose, at rest) the
         mass matrix M(q) (N, nv, nv) and the inverse dynamics at vdot = 0
-        (N, nv), for `spacebot.dynamics.CalcPathDynamics`."""
+        (N, nv), for `spacebot.dynamics.CalcPathDynamics` (with dynamics
+        False: None, None, for the track's knots, which only need J'v)."""
         plant, context, x = self.plant, self.context, self.x
         N, nv = len(q), plant.num_velocities()
-        out, M, tau = np.empty((N, 6)), np.empty((N, nv, nv)), np.empty((N, nv))
+        out = np.empty((N, 6))
+        M, tau = (np.empty((N, nv, nv)), np.empty((N, nv))) if dynamics else (None, None)
         origin = np.zeros(3)
         wrt = JacobianWrtVariable.kV
         frame_W, frame_E, q_at, v_at = self.frame_W, self.frame_E, self.q_at, self.v_at
@@ -161,8 +163,9 @@ class _PoseKinematics(ArmKinematics):
             x[v_at] = v[k]
             SetState(context, x)
             out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
-            M[k] = MassMatrix(context)
-            tau[k] = BiasTerm(context)
+            if dynamics:
+                M[k] = MassMatrix(context)
+                tau[k] = BiasTerm(context)
         return out, M, tau
 
     def jacobian_at(self, q_arm: np.ndarray, reaction: bool = False):
@@ -346,10 +349,11 @@ def _check_conditioning(s, A, tol, A_inv=None):
             f"value of the arm's Jacobian {sigma[i]:.3g} < tolerance {tol:g}")
 
 
-def _rates(kin, targets, s, q, J, r, psi, tol):
+def _rates(kin, targets, s, q, J, r, psi, tol, dynamics: bool = True):
     """q' and q'' (N, na) from [J; e_r^T] with x', x'' (and psi', psi''), after
     checking [J; e_r^T] for singularities (`_check_conditioning`), and M(q)
-    and ID(q, q', 0) (`_PoseKinematics.biases`)."""
+    and ID(q, q', 0) (`_PoseKinematics.biases`; None, None without
+    dynamics)."""
     dx, ddx = targets[2], targets[3]
     A = _augmented(J, r)
     try:
@@ -360,7 +364,7 @@ def _rates(kin, targets, s, q, J, r, psi, tol):
     if r is not None:
         dx = np.hstack([dx, psi.derivative(1)(s)[:, None]])
     dq = np.einsum("nij,nj->ni", A_inv, dx)
-    bias, M, tau = kin.biases(q, dq)
+    bias, M, tau = kin.biases(q, dq, dynamics)
     ddx = ddx - bias
     if r is not None:
         ddx = np.hstack([ddx, psi.derivative(2)(s)[:, None]])
@@ -424,7 +428,7 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
         q[k + 1] = q[k] + h * k2
     q, _, J = _newton(kin, targets, s, q, None, tol)
     if na == 6:
-        dq, ddq, _, _ = _rates(kin, targets, s, q, J, None, None, tol)
+        dq, ddq, _, _ = _rates(kin, targets, s, q, J, None, None, tol, dynamics=False)
         return ArmTrack(s, q, dq, ddq)
     null[-1] = rate(q[-1], 2 * len(s) - 2)[1]
     # The joint that carries the largest share of the self-motion all along.
@@ -432,7 +436,7 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
     # Quintic (C4): q''' stays continuous, so second differences of q(S)
     # converge at second order across the knots too.
     psi = make_interp_spline(s, q[:, r], k=5)
-    dq, ddq, _, _ = _rates(kin, targets, s, q, J, r, psi, tol)
+    dq, ddq, _, _ = _rates(kin, targets, s, q, J, r, psi, tol, dynamics=False)
     return ArmTrack(s, q, dq, ddq, redundant_joint=r, psi=psi, objective=objective)
 
 
