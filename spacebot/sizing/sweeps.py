@@ -121,6 +121,38 @@ class Design:
         return summary
 
 
+def _LightestByCone(tasks: Sequence[SizingTask], weights: dict) -> tuple[float, float]:
+    """(jet limit [N], motor limit [N m]) of the lightest design by one cone
+    program over both limits (weights: as for `SolveSizing`), its jet limit
+    polished onto the switching points at its motor limit."""
+    values = SolveSizing(tasks, weights, {})
+    # The motor limit as the cone program gives it, plus a margin well
+    # above its tolerance (~1e-8), so that the jet polish below never sits
+    # on the motor floor's asymptote.
+    motor = values[MOTOR] * (1 + 1e-7)
+    # Its tolerance may also leave the motor limit below a task's floor
+    # on the switching points (jets unlimited; measured 5.9e-5 below on a
+    # seeded random task whose lightest design sits near that
+    # asymptote), where no jet limit does: raise it 1e-6 above the floor.
+    for task in tasks:
+        for attempt in range(8):
+            floor = FloorTime(task, JET, {MOTOR: motor})
+            if floor < task.required_time_s:
+                break
+            # The one-kind scaling of the time, then growing steps where
+            # it does not hold (speed bounds, a moving start).
+            motor *= (floor / task.required_time_s) ** 2 * (1 + 1e-6) * (
+                1 + 0.01 * (2 ** attempt - 1))
+        else:
+            raise InfeasibleError(
+                f"task {task.name!r}: the cone program's motor limit "
+                f"{values[MOTOR]:.6g} N m stays below the least with which the "
+                "switching points meet its time with unlimited jets; use method "
+                "'bisection'")
+    jet = PolishedMax(tasks, JET, values[JET], {MOTOR: motor})
+    return jet, motor
+
+
 def LightestDesign(
     tasks: Sequence[SizingTask],
     mass_model: Optional[MassModelConfig] = None,
@@ -155,31 +187,7 @@ def LightestDesign(
         chosen = "rays"
         jet, motor, times = found
     elif chosen == "convex":
-        values = SolveSizing(tasks, weights, {})
-        # The motor limit as the cone program gives it, plus a margin well
-        # above its tolerance (~1e-8), so that the jet polish below never sits
-        # on the motor floor's asymptote.
-        motor = values[MOTOR] * (1 + 1e-7)
-        # Its tolerance may also leave the motor limit below a task's floor
-        # on the switching points (jets unlimited; measured 5.9e-5 below on a
-        # seeded random task whose lightest design sits near that
-        # asymptote), where no jet limit does: raise it 1e-6 above the floor.
-        for task in tasks:
-            for attempt in range(8):
-                floor = FloorTime(task, JET, {MOTOR: motor})
-                if floor < task.required_time_s:
-                    break
-                # The one-kind scaling of the time, then growing steps where
-                # it does not hold (speed bounds, a moving start).
-                motor *= (floor / task.required_time_s) ** 2 * (1 + 1e-6) * (
-                    1 + 0.01 * (2 ** attempt - 1))
-            else:
-                raise InfeasibleError(
-                    f"task {task.name!r}: the cone program's motor limit "
-                    f"{values[MOTOR]:.6g} N m stays below the least with which the "
-                    "switching points meet its time with unlimited jets; use method "
-                    "'bisection'")
-        jet = PolishedMax(tasks, JET, values[JET], {MOTOR: motor})
+        jet, motor = _LightestByCone(tasks, weights)
     else:
         frontier = CalcFrontier(tasks, 24, method=chosen, executor=executor,
                                 progress=progress)
