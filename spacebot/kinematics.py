@@ -353,9 +353,18 @@ def SolvePathKinematics(
     # M(q) and ID(q, q', 0) on the way: CalcPathDynamics would set every
     # grid point's state again for them (IK + m*, b* of the reference task at
     # N = 1000: 28.7 -> 25.6 ms CPU, measured interleaved).
-    p_BE, J, M = _positions_and_jacobians(kin, q)
+    terms = robot.arm_terms
+    if terms is not None:
+        # All grid points in one pass of the plant's compiled expressions
+        # (`spacebot.compiled_terms`; Drake's calls to a few ulps).
+        p_BE, J, M = terms.Positions(q)
+    else:
+        p_BE, J, M = _positions_and_jacobians(kin, q)
     dq = np.linalg.solve(J, points.dp[:, :, None])[:, :, 0]
-    bias, tau = _bias_accelerations(kin, q, dq)
+    if terms is not None:
+        bias, tau = terms.Velocities(q, dq)
+    else:
+        bias, tau = _bias_accelerations(kin, q, dq)
     ddq = np.linalg.solve(J, (points.ddp - bias)[:, :, None])[:, :, 0]
     residual = np.max(np.linalg.norm(p_BE - points.p, axis=1))
     if residual > 1e-9:

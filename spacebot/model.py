@@ -17,6 +17,7 @@ bottom convert between the two.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import os
 from typing import Optional
@@ -100,6 +101,16 @@ class SpaceRobot:
     # Joint speed limits from the SDFormat joints' <velocity> [rad/s] (inf:
     # none).  Shape (na,).
     joint_speed_max_rad_s: Optional[np.ndarray] = None
+
+    @functools.cached_property
+    def arm_terms(self):
+        """The end effector's kinematics and the mass matrix and bias term
+        along the arm, compiled from Drake's symbolic plant for many points
+        at once (`spacebot.compiled_terms.ArmTerms`; None where it cannot
+        be).  Built on first use, about 50 ms for the paper's arm."""
+        from spacebot.compiled_terms import CompileArmTerms
+
+        return CompileArmTerms(self)
 
     @property
     def jet_names(self) -> list[str]:
