@@ -43,9 +43,11 @@ _KIND = {
     ]
 }
 _LEAF = sym.Expression(_x).Unapply()[0]  # a constant's or a variable's
-# Above this many distinct subexpressions the single pass is no longer much
-# cheaper than the calls it replaces (a long arm's M(q)); keep Drake's calls.
-MAX_TERMS = 20_000
+# The walk visits every node of Drake's trees, shared subtrees again each
+# time: about 14 000 for the paper's arm (50 ms), 10^5 to 10^6 for a 6- or
+# 7-DOF arm (seconds).  Past this many the walk stops and the caller keeps
+# Drake's calls.
+MAX_NODES = 40_000
 
 
 class _Unsupported(Exception):
@@ -61,12 +63,11 @@ class _Emitter:
         self.names = names  # Variable.get_id() -> argument name
         self.lines: list[str] = []
         self.keys: dict = {}
+        self.nodes = 0
 
     def _new(self, key, code: str) -> str:
         name = self.keys.get(key)
         if name is None:
-            if len(self.keys) >= MAX_TERMS:
-                raise _Unsupported("too many subexpressions")
             name = f"t{len(self.keys)}"
             self.keys[key] = name
             self.lines.append(f"    {name} = {code}")
@@ -74,6 +75,9 @@ class _Emitter:
 
     def operand(self, e) -> str:
         """The name (or literal) holding expression e."""
+        self.nodes += 1
+        if self.nodes > MAX_NODES:
+            raise _Unsupported(f"more than {MAX_NODES} expression nodes")
         fn, args = e.Unapply()
         if fn is _LEAF:
             (leaf,) = args
@@ -110,7 +114,7 @@ class _Emitter:
         namespace = {"np": np}
         exec(compile("\n".join(body), f"<spacebot.compiled_terms.{name}>", "exec"),
              namespace)
-        self.lines, self.keys = [], {}
+        self.lines, self.keys, self.nodes = [], {}, 0
         return namespace[name], len(outputs)
 
 
@@ -174,4 +178,4 @@ def CompileArmTerms(robot) -> ArmTerms | None:
         return None
 
 
-__all__ = ["ArmTerms", "CompileArmTerms", "MAX_TERMS"]
+__all__ = ["ArmTerms", "CompileArmTerms", "MAX_NODES"]

@@ -1,0 +1,100 @@
+"""Tests of spacebot.compiled_terms: the arm's terms from Drake's symbolic
+plant, evaluated on many points at once.
+
+References: Drake's own numeric calls at one state at a time (the route the
+compiled terms replace, kept as the fallback), on seeded random states over
+the whole joint range; and plans made with each route.
+"""
+
+import numpy as np
+import pytest
+
+import spacebot.compiled_terms as compiled_terms
+from spacebot.kinematics import (
+    ArmKinematics,
+    SolvePathKinematics,
+    _bias_accelerations,
+    _positions_and_jacobians,
+)
+from spacebot.model import MakeSpaceRobot
+from spacebot.planning import LoadTask, PlanPath
+from spacebot.schema import MODELS_DIR
+from test_campaign import RandomTask  # the campaign's seeded random tasks
+
+# Every shipped system whose arm takes task-space position paths.
+SYSTEMS = ["paper_system.yaml", "paper_system_wheels.yaml",
+           "paper_system_12_one_way.yaml", "rcs16_one_way.yaml",
+           "paper_system_speed_limited.yaml"]
+
+
+def _numeric(robot):
+    """A second instance of the system that keeps Drake's per-point calls."""
+    twin = MakeSpaceRobot(robot.system_file)
+    twin.__dict__["arm_terms"] = None
+    return twin
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_terms_match_drakes_calls_on_random_states(system):
+    robot = MakeSpaceRobot(MODELS_DIR / system)
+    terms = robot.arm_terms
+    assert terms is not None
+    rng = np.random.default_rng(sum(map(ord, system)))
+    N = 400
+    q = rng.uniform(-np.pi, np.pi, (N, robot.num_arm_joints))
+    v = rng.uniform(-4.0, 4.0, (N, robot.num_arm_joints))
+    kin = ArmKinematics(robot)
+    expected = [*_positions_and_jacobians(kin, q), *_bias_accelerations(kin, q, v)]
+    got = [*terms.Positions(q), *terms.Velocities(q, v)]
+    for name, e, g in zip(["p_WE", "J", "M", "J'v", "C(q, v) v"], expected, got):
+        assert g.shape == e.shape, name
+        # A few units in the last place of the term's largest entry (an
+        # entry that is zero in exact arithmetic comes out as 1e-17 or 0).
+        assert np.max(np.abs(g - e)) < 1e-14 * np.max(np.abs(e)), name
+
+
+def test_plans_with_and_without_the_compiled_terms_agree(robot):
+    """The reference task and 20 seeded random tasks: the same optimal
+    times (to rounding) and the same refusals by either route."""
+    numeric = _numeric(robot)
+    assert robot.arm_terms is not None and numeric.arm_terms is None
+    context = robot.plant.CreateDefaultContext()
+    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
+    tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
+    reach = float(np.linalg.norm(tip - shoulder))
+    planned = 0
+    for seed in range(20):
+        task = RandomTask(seed, shoulder, reach)
+        outcomes = []
+        for which in (robot, numeric):
+            try:
+                outcomes.append(PlanPath(LoadTask(task, 300, robot=which), "bdg").duration)
+            except Exception as e:  # the same refusal, whichever route
+                outcomes.append(f"{type(e).__name__}: {e}")
+        if isinstance(outcomes[0], float):
+            planned += 1
+            assert outcomes[1] == pytest.approx(outcomes[0], rel=1e-12), seed
+        else:
+            assert outcomes[0] == outcomes[1], seed
+    assert planned >= 8
+
+
+def test_path_kinematics_agree_on_a_task_path(robot):
+    from spacebot.paths import ArcPath
+
+    path = ArcPath([2.3, 0.8, 0.6], [2.3, 0.8, 0.9], [0.3, 1.0, 0.0], 2.4)
+    s = np.linspace(0.0, path.length, 501)
+    a = SolvePathKinematics(robot, path, s)
+    b = SolvePathKinematics(_numeric(robot), path, s)
+    for name in ("q", "dq", "ddq", "p_BE", "mass_matrix", "velocity_forces"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.max(np.abs(x - y)) <= 1e-12 * max(1.0, np.max(np.abs(y))), name
+
+
+def test_a_walk_past_its_budget_keeps_drakes_calls(monkeypatch):
+    monkeypatch.setattr(compiled_terms, "MAX_NODES", 100)
+    robot = MakeSpaceRobot()
+    assert robot.arm_terms is None
+    monkeypatch.undo()
+    # The 6-DOF arm's trees are past the default budget (seconds to walk).
+    assert MakeSpaceRobot(MODELS_DIR / "arm6_system.yaml").arm_terms is None
