@@ -27,8 +27,10 @@ class Targets:
     optimal_time_agreement: float = 1e-3
     # Smallest real-time factor of the nominal simulation at the default accuracy.
     real_time_factor: float = 5.0
-    # Range of the log-log slope of end-to-end time against N (>= 1000): linear.
-    linear_slope_range: tuple[float, float] = (0.8, 1.2)
+    # Largest log-log slope of end-to-end time against N (>= 1000): at most
+    # linear.  (A slope below 1 is a per-call cost that N = 1000 does not yet
+    # amortise: since the compiled path terms, about 0.8.)
+    linear_slope_max: float = 1.2
     # Largest end-to-end time of the 16-jet layout over the 6-jet one.
     thruster_layout_ratio: float = 2.0
     # Budgets of the convex planner's linear program (grid plan, program

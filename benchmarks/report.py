@@ -85,13 +85,13 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
     if len(sizes) >= 2:
         slope = log_log_slope(np.array(sizes, dtype=float),
                               [e2e[k]["spacebot_s"] for k in sizes])
-        low, high = targets.linear_slope_range
+        high = targets.linear_slope_max
         out.append(Target(
-            "cost linear in N (end to end, log-log slope over N >= 1000)",
+            "cost at most linear in N (end to end, log-log slope over N >= 1000)",
             f"slope {slope:.2f}; "
             + ", ".join(f"{1e6 * e2e[k]['spacebot_s'] / k:.0f} us/point at N = {k}"
                         for k in sizes),
-            low <= slope <= high,
+            slope <= high,
         ))
     planning = {row["N"]: row for row in results["planning"]}
     for n, budget in targets.convex_lp_budget_s:
@@ -331,9 +331,11 @@ def _where_the_time_goes(results: dict) -> list[str]:
     return [
         "",
         "Where the time goes at N = 1000 (wall): inverse kinematics "
-        f"{_ms(d['kinematics_s'])} ms (per grid point Drake's point position, "
-        "Jacobian and mass matrix at q, then its bias acceleration and "
-        "bias term C(q, q') q' = ID(q, q', 0), `CalcBiasTerm`), m*, b* "
+        f"{_ms(d['kinematics_s'])} ms (the closed form for q; the end "
+        "effector's position and Jacobian and the mass matrix at q, then its "
+        "bias acceleration and the bias term C(q, q') q' = ID(q, q', 0): "
+        "Drake's symbolic plant compiled to one NumPy pass over all grid "
+        "points, `spacebot/compiled_terms.py`), m*, b* "
         f"{_ms(d['dynamics_s'])} ms (M q' and M q'' + ID(q, q', 0), in NumPy, "
         f"then the rows), switching points {_ms(p['bdg_s'])} "
         "ms (the Limit Curve over all pairs of interval limits, two forward and "

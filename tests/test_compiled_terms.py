@@ -8,6 +8,7 @@ the whole joint range; and plans made with each route.
 
 import numpy as np
 import pytest
+from test_campaign import RandomTask  # the campaign's seeded random tasks
 
 import spacebot.compiled_terms as compiled_terms
 from spacebot.kinematics import (
@@ -19,7 +20,6 @@ from spacebot.kinematics import (
 from spacebot.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanPath
 from spacebot.schema import MODELS_DIR
-from test_campaign import RandomTask  # the campaign's seeded random tasks
 
 # Every shipped system whose arm takes task-space position paths.
 SYSTEMS = ["paper_system.yaml", "paper_system_wheels.yaml",

@@ -24,7 +24,7 @@ import pytest
 from spacebot import sizing
 from spacebot.check import CheckMotion
 from spacebot.planning import LoadTask, PlanConvex, PlanPath
-from spacebot.schema import REFERENCE_TASK_URL
+from spacebot.schema import REFERENCE_TASK_URL, load_mass_model
 
 PINNED = json.loads(
     (pathlib.Path(__file__).parent / "data" / "pinned_results.json").read_text()
@@ -47,8 +47,11 @@ CONE = 2e-6
 # tolerance; measured 4.7e-6 (line task) when b* began to come from the IK's
 # M(q) and ID(q, q', 0) (M q'' + c: 1e-16 changes).
 CONE_PEAK = 1e-5
-# The lightest design (test_sizing_numbers_are_unchanged): its mass, and its
-# point on the flat bottom of the mass along the frontier.
+# The cone program's lightest design, recorded before the ray search
+# replaced it (test_sizing_numbers_are_unchanged): its mass, and its point on
+# the flat bottom of the mass along the frontier.  The rays' design is 3.2e-8
+# lighter, 2.8e-5 along the frontier; it is pinned to LINEAR (below) in
+# "size/rays", recorded when the ray search landed.
 LIGHTEST_MASS = 1e-7
 LIGHTEST_POINT = 1e-4
 # The convex planner's linear program solves to 1e-10 (LP_OPTIONS): rounding
@@ -141,6 +144,32 @@ def test_sizing_numbers_are_unchanged(problems):
         for key, value in pinned["tasks"][task["task"]].items():
             rel = LIGHTEST_POINT if key == "time_at_lightest_s" else SAME
             assert task[key] == pytest.approx(value, rel=rel), (task["task"], key)
+
+
+def test_the_lightest_design_is_pinned_and_the_lightest_along_the_frontier(problems):
+    """The ray search's design (what `size` reports on the shipped tasks),
+    pinned to 1e-9; and, independent of how it was found, no design on a
+    41-point scan along the frontier within 1 % of its ratio r = tau / F is
+    lighter.  Each point of the scan: F(r) from the scaling law T(cF, c tau) =
+    T / sqrt(c), one switching-point plan per task at (7, 7 r).  (Measured:
+    the scan's lightest is the design itself, to 4e-15; the mass along the
+    frontier is not smooth at 1e-7 -- the active rows change -- so a fitted
+    parabola does not fix the minimum better than that.)"""
+    tasks = sizing.MakeSizingTasks([problems["reference"], problems["line"]], [3.0, 3.0])
+    model = load_mass_model()
+    design = sizing.LightestDesign(tasks, model)
+    assert design.method == "rays"
+    pinned = PINNED["size"]["rays"]
+    assert design.actuator_mass_kg == pytest.approx(pinned["actuator_mass_kg"], rel=LINEAR)
+    assert design.jet_force_N == pytest.approx(pinned["jet_force_N"], rel=LINEAR)
+    assert design.motor_torque_Nm == pytest.approx(pinned["motor_torque_Nm"], rel=LINEAR)
+    ratio = design.motor_torque_Nm / design.jet_force_N
+    scan = []
+    for r in ratio * np.exp(np.linspace(-0.01, 0.01, 41)):
+        jet = max(7.0 * (sizing.MinimumTime(t.problem, 7.0, 7.0 * r)
+                         / t.required_time_s) ** 2 for t in tasks)
+        scan.append(float(sizing.ActuatorMass(tasks, model, jet, r * jet)))
+    assert design.actuator_mass_kg <= min(scan) * (1 + 1e-12)
 
 
 @pytest.mark.parametrize("name", TASKS)
