@@ -6,9 +6,11 @@ compiled terms replace, kept as the fallback), on seeded random states over
 the whole joint range; and plans made with each route.
 """
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
-from test_campaign import RandomTask  # the campaign's seeded random tasks
 
 import spacebot.compiled_terms as compiled_terms
 from spacebot.kinematics import (
@@ -20,6 +22,9 @@ from spacebot.kinematics import (
 from spacebot.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanPath
 from spacebot.schema import MODELS_DIR
+
+sys.path.insert(0, str(Path(__file__).parent))
+import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks)
 
 # Every shipped system whose arm takes task-space position paths.
 SYSTEMS = ["paper_system.yaml", "paper_system_wheels.yaml",
@@ -64,7 +69,7 @@ def test_plans_with_and_without_the_compiled_terms_agree(robot):
     reach = float(np.linalg.norm(tip - shoulder))
     planned = 0
     for seed in range(20):
-        task = RandomTask(seed, shoulder, reach)
+        task = campaign.RandomTask(seed, shoulder, reach)
         outcomes = []
         for which in (robot, numeric):
             try:
