@@ -32,6 +32,11 @@ a path point counts as singular (and the smallest singular value of J [m/rad]
 for the Newton solver)."""
 
 
+# Grid points from which `SolvePathKinematics` takes the compiled terms
+# (`SpaceRobot.arm_terms`) instead of Drake's calls at each point.
+COMPILED_TERMS_MIN_POINTS = 64
+
+
 @dataclasses.dataclass
 class PathKinematics:
     """Joint motion along a path at grid points S (N,).
@@ -353,7 +358,10 @@ def SolvePathKinematics(
     # M(q) and ID(q, q', 0) on the way: CalcPathDynamics would set every
     # grid point's state again for them (IK + m*, b* of the reference task at
     # N = 1000: 28.7 -> 25.6 ms CPU, measured interleaved).
-    terms = robot.arm_terms
+    # Below a few dozen points Drake's calls cost less than compiling the
+    # terms (about 50 ms, some 3000 points of calls); the rule depends on N
+    # alone, so the same call always takes the same route.
+    terms = robot.arm_terms if len(q) >= COMPILED_TERMS_MIN_POINTS else None
     if terms is not None:
         # All grid points in one pass of the plant's compiled expressions
         # (`spacebot.compiled_terms`; Drake's calls to a few ulps).

@@ -103,3 +103,18 @@ def test_a_walk_past_its_budget_keeps_drakes_calls(monkeypatch):
     monkeypatch.undo()
     # The 6-DOF arm's trees are past the default budget (seconds to walk).
     assert MakeSpaceRobot(MODELS_DIR / "arm6_system.yaml").arm_terms is None
+
+
+def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():
+    from spacebot.kinematics import COMPILED_TERMS_MIN_POINTS
+    from spacebot.paths import LinePath
+
+    robot = MakeSpaceRobot()
+    path = LinePath([2.3, 0.6, 0.4], [2.0, 0.9, 0.9])
+    short = np.linspace(0.0, path.length, COMPILED_TERMS_MIN_POINTS - 1)
+    a = SolvePathKinematics(robot, path, short)
+    assert "arm_terms" not in robot.__dict__  # not built for it
+    b = SolvePathKinematics(_numeric(robot), path, short)
+    np.testing.assert_array_equal(a.mass_matrix, b.mass_matrix)  # the same route
+    SolvePathKinematics(robot, path, np.linspace(0.0, path.length, 200))
+    assert robot.__dict__["arm_terms"] is not None
