@@ -15,20 +15,25 @@ does not bind Drake's C++ code generator (`symbolic::CodeGen`), and SymPy's
 route (`pydrake.symbolic.to_sympy`, then `lambdify` with `cse`) costs about
 0.65 s a model, more than it saves below some 40 000 grid points; walking
 Drake's expression trees with shared subexpressions (hash-consed on their
-structure) costs about 30 ms.  The numbers are Drake's expressions evaluated
+structure) costs 45-95 ms.  The numbers are Drake's expressions evaluated
 in floating point: they agree with Drake's numeric calls to a few units in
 the last place (tests/test_compiled_terms.py), not bit for bit.
 """
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pydrake.symbolic as sym
 from pydrake.multibody.tree import JacobianWrtVariable
 
+_logger = logging.getLogger(__name__)
+
 # Expressions Drake's plant builds from revolute and prismatic joints and a
-# fixed base; any other kind makes `CompileArmTerms` give None (the caller
-# keeps Drake's numeric calls).
+# floating base held at constant values; any other kind (or a non-finite
+# constant) makes `CompileArmTerms` give None (the caller keeps Drake's
+# numeric calls).
 _x, _y = sym.Variable("x"), sym.Variable("y")
 # Each kind's function as `Expression.Unapply` gives it (the sums' and
 # products' are private to pydrake, so they are taken from samples).
@@ -44,7 +49,7 @@ _KIND = {
 }
 _LEAF = sym.Expression(_x).Unapply()[0]  # a constant's or a variable's
 # The walk visits every node of Drake's trees, shared subtrees again each
-# time: about 14 000 for the paper's arm (50 ms), 10^5 to 10^6 for a 6- or
+# time: about 14 000 for the paper's arm (45-95 ms), 10^5 to 10^6 for a 6- or
 # 7-DOF arm (seconds).  Past this many the walk stops and the caller keeps
 # Drake's calls.
 MAX_NODES = 40_000
@@ -82,6 +87,8 @@ class _Emitter:
         if fn is _LEAF:
             (leaf,) = args
             if isinstance(leaf, float):
+                if not np.isfinite(leaf):
+                    raise _Unsupported(f"a constant {leaf}")  # no literal for it
                 return repr(leaf)
             name = self.names.get(leaf.get_id())
             if name is None:
@@ -93,6 +100,8 @@ class _Emitter:
         if kind in ("+", "*"):
             # Unapply gives the constant first, then the terms (factors).
             constant = float(args[0])
+            if not np.isfinite(constant):
+                raise _Unsupported(f"a constant {constant}")
             terms = [self.operand(a) for a in args[1:]]
             parts = ([] if constant == (kind == "*") else [repr(constant)]) + terms
             return self._new((kind, constant, *terms), f" {kind} ".join(parts))
@@ -174,8 +183,12 @@ def CompileArmTerms(robot) -> ArmTerms | None:
     kind this module does not translate (or too many)."""
     try:
         return ArmTerms(robot)
-    except _Unsupported:
-        return None
+    except _Unsupported as e:
+        _logger.debug("%s: Drake's calls for the arm's terms (%s)", robot.system_file, e)
+    except (RuntimeError, RecursionError) as e:  # Drake's scalar conversion, a deep tree
+        _logger.warning("%s: the arm's terms did not compile (%s); Drake's calls "
+                        "instead", robot.system_file, e)
+    return None
 
 
 __all__ = ["ArmTerms", "CompileArmTerms", "MAX_NODES"]

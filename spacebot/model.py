@@ -107,7 +107,7 @@ class SpaceRobot:
         """The end effector's kinematics and the mass matrix and bias term
         along the arm, compiled from Drake's symbolic plant for many points
         at once (`spacebot.compiled_terms.ArmTerms`; None where it cannot
-        be).  Built on first use, about 50 ms for the paper's arm."""
+        be).  Built on first use, 45-95 ms for the paper's arm."""
         from spacebot.compiled_terms import CompileArmTerms
 
         return CompileArmTerms(self)

@@ -28,6 +28,7 @@ import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks
 
 # Every shipped system whose arm takes task-space position paths.
 SYSTEMS = ["paper_system.yaml", "paper_system_wheels.yaml",
+           "paper_system_wheels_large.yaml", "paper_system_wheels_small.yaml",
            "paper_system_12_one_way.yaml", "rcs16_one_way.yaml",
            "paper_system_speed_limited.yaml"]
 
@@ -101,8 +102,27 @@ def test_a_walk_past_its_budget_keeps_drakes_calls(monkeypatch):
     robot = MakeSpaceRobot()
     assert robot.arm_terms is None
     monkeypatch.undo()
+    # ... and the path kinematics on a long grid are Drake's calls' own.
+    from spacebot.paths import LinePath
+
+    path = LinePath([2.3, 0.6, 0.4], [2.0, 0.9, 0.9])
+    s = np.linspace(0.0, path.length, 200)
+    a = SolvePathKinematics(robot, path, s)
+    b = SolvePathKinematics(_numeric(robot), path, s)
+    np.testing.assert_array_equal(a.mass_matrix, b.mass_matrix)
+    np.testing.assert_array_equal(a.ddq, b.ddq)
     # The 6-DOF arm's trees are past the default budget (seconds to walk).
     assert MakeSpaceRobot(MODELS_DIR / "arm6_system.yaml").arm_terms is None
+
+
+def test_a_constant_without_a_literal_is_not_compiled():
+    import pydrake.symbolic as sym
+
+    q = sym.Variable("q")
+    emit = compiled_terms._Emitter({q.get_id(): "q0"})
+    for e in (q + np.inf, np.inf * q, sym.Expression(np.nan) * q):
+        with pytest.raises(compiled_terms._Unsupported):
+            emit.operand(e)
 
 
 def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():

@@ -51,7 +51,8 @@ CONE_PEAK = 1e-5
 # replaced it (test_sizing_numbers_are_unchanged): its mass, and its point on
 # the flat bottom of the mass along the frontier.  The rays' design is 3.2e-8
 # lighter, 2.8e-5 along the frontier; it is pinned to LINEAR (below) in
-# "size/rays", recorded when the ray search landed.
+# "size/rays", recorded with the compiled path terms (the code before them
+# gives the same mass and its point within 2e-13).
 LIGHTEST_MASS = 1e-7
 LIGHTEST_POINT = 1e-4
 # The convex planner's linear program solves to 1e-10 (LP_OPTIONS): rounding
@@ -148,9 +149,10 @@ def test_sizing_numbers_are_unchanged(problems):
 
 def test_the_lightest_design_is_pinned_and_the_lightest_along_the_frontier(problems):
     """The ray search's design (what `size` reports on the shipped tasks),
-    pinned to 1e-9; and, independent of how it was found, no design on a
-    41-point scan along the frontier within 1 % of its ratio r = tau / F is
-    lighter.  Each point of the scan: F(r) from the scaling law T(cF, c tau) =
+    pinned to 1e-9; and, whatever the search did, no design on a 41-point
+    scan along the frontier within 1 % of its ratio r = tau / F is lighter
+    (a check of its optimum along the frontier, on the same scaling law the
+    search uses).  Each point of the scan: F(r) from the scaling law T(cF, c tau) =
     T / sqrt(c), one switching-point plan per task at (7, 7 r).  (Measured:
     the scan's lightest is the design itself, to 4e-15; the mass along the
     frontier is not smooth at 1e-7 -- the active rows change -- so a fitted
