@@ -6,7 +6,10 @@ columns of its translational Jacobian J(q), the mass matrix M(q), and at
 (q, v = q'): the bias acceleration J'v and the bias term C(q, v) v.  Drake
 computes each at one state per call; six calls a point cost about 17 us a
 point in Python-to-Drake overhead alone (23 of the 37 ms of planning the
-reference task at N = 1000).
+reference task at N = 1000).  The pose-path IK of the 6- and 7-joint arms
+(`spacebot.arm_kinematics`) likewise needs the end effector's pose, spatial
+Jacobian and spatial bias acceleration at every point of its Newton steps
+(`PoseTerms`; their mass matrix and bias term stay Drake's calls).
 
 Drake's own symbolic plant (`MultibodyPlant.ToSymbolic`) gives the same terms
 as expressions in the arm's q and v.  This module turns them into one NumPy
@@ -49,9 +52,10 @@ _KIND = {
 }
 _LEAF = sym.Expression(_x).Unapply()[0]  # a constant's or a variable's
 # The walk visits every node of Drake's trees, shared subtrees again each
-# time: about 14 000 for the paper's arm (45-95 ms), 10^5 to 10^6 for a 6- or
-# 7-DOF arm (seconds).  Past this many the walk stops and the caller keeps
-# Drake's calls.
+# time: about 14 000 for the paper's arm's five terms (45-95 ms), 24 000 for
+# the 7-DOF arm's pose terms (0.1 s), 10^5 to 10^6 for a 6- or 7-DOF arm's
+# mass matrix and bias term (seconds).  Past this many (per function) the
+# walk stops and the caller keeps Drake's calls.
 MAX_NODES = 40_000
 
 
@@ -127,13 +131,13 @@ class _Emitter:
         return namespace[name], len(outputs)
 
 
-class ArmTerms:
-    """p_WE, J (arm columns), M at joint angles q and J'v, C(q, v) v at (q, v),
-    for many points at once (the base at the identity pose, at rest)."""
+class _SymbolicArm:
+    """The robot's symbolic plant at the arm's q, v (variables) with the base
+    at the identity pose, at rest: its context, frames and argument names."""
 
     def __init__(self, robot):
         plant = robot.plant.ToSymbolic()
-        context = plant.CreateDefaultContext()
+        self.plant, self.context = plant, plant.CreateDefaultContext()
         na = robot.num_arm_joints
         nq, nv = plant.num_positions(), plant.num_velocities()
         self.na, self.nv = na, nv
@@ -145,25 +149,40 @@ class ArmTerms:
         )
         x[robot.arm_q_indices] = q
         x[nq + robot.arm_v_indices] = v
-        plant.SetPositionsAndVelocities(context, x)
-        frame_E = plant.get_frame(robot.end_effector_frame.index())
-        frame_W = plant.world_frame()
-        origin, wrt = np.zeros(3), JacobianWrtVariable.kV
+        plant.SetPositionsAndVelocities(self.context, x)
+        self.frame_E = plant.get_frame(robot.end_effector_frame.index())
+        self.frame_W = plant.world_frame()
+        self.cols = robot.arm_v_indices
+        names = {var.get_id(): f"q{i}" for i, var in enumerate(q)}
+        names.update({var.get_id(): f"v{i}" for i, var in enumerate(v)})
+        self.emit = _Emitter(names)
+        self.qs, self.vs = [f"q{i}" for i in range(na)], [f"v{i}" for i in range(na)]
+
+    def frames(self):
+        """(context, frame_E, origin, frame_W, wrt) for Drake's calls."""
+        return (self.context, self.frame_E, np.zeros(3), self.frame_W,
+                JacobianWrtVariable.kV)
+
+
+class ArmTerms:
+    """p_WE, J (arm columns), M at joint angles q and J'v, C(q, v) v at (q, v),
+    for many points at once (the base at the identity pose, at rest)."""
+
+    def __init__(self, robot):
+        arm = _SymbolicArm(robot)
+        plant, (context, frame_E, origin, frame_W, wrt) = arm.plant, arm.frames()
+        self.na, self.nv = arm.na, arm.nv
         p = plant.CalcPointsPositions(context, frame_E, origin, frame_W)[:, 0]
         J = plant.CalcJacobianTranslationalVelocity(
-            context, wrt, frame_E, origin, frame_W, frame_W)[:, robot.arm_v_indices]
+            context, wrt, frame_E, origin, frame_W, frame_W)[:, arm.cols]
         M = plant.CalcMassMatrix(context)
         bias = plant.CalcBiasTranslationalAcceleration(
             context, wrt, frame_E, origin, frame_W, frame_W)[:, 0]
         tau = plant.CalcBiasTerm(context)
-        names = {var.get_id(): f"q{i}" for i, var in enumerate(q)}
-        names.update({var.get_id(): f"v{i}" for i, var in enumerate(v)})
-        emit = _Emitter(names)
-        qs, vs = [f"q{i}" for i in range(na)], [f"v{i}" for i in range(na)]
-        self._positions, self._num_positions = emit.Function(
-            qs, [*p, *J.ravel(), *M.ravel()], "positions")
-        self._velocities, self._num_velocities = emit.Function(
-            qs + vs, [*bias, *tau], "velocities")
+        self._positions, self._num_positions = arm.emit.Function(
+            arm.qs, [*p, *J.ravel(), *M.ravel()], "positions")
+        self._velocities, self._num_velocities = arm.emit.Function(
+            arm.qs + arm.vs, [*bias, *tau], "velocities")
 
     def Positions(self, q: np.ndarray):
         """p_WE (N, 3), J (N, 3, na), M (N, nv, nv) at q (N, na)."""
@@ -178,11 +197,43 @@ class ArmTerms:
         return out[:, :3], out[:, 3:]
 
 
-def CompileArmTerms(robot) -> ArmTerms | None:
-    """The robot's compiled terms, or None where its expressions are of a
-    kind this module does not translate (or too many)."""
+class PoseTerms:
+    """The end effector's pose p_WE, R_WE and spatial Jacobian J (arm columns,
+    rows [w; v]) at q and its spatial bias acceleration J'v [w'; a] at (q, v),
+    for many points at once: the pose-path IK's terms
+    (`spacebot.arm_kinematics`).  The mass matrix and bias term of a 6- or
+    7-joint arm are left out: their trees take seconds to walk (1.8 s and
+    3.6 s for the 7-DOF arm), the kinematics' about 0.15 s."""
+
+    def __init__(self, robot):
+        arm = _SymbolicArm(robot)
+        plant, (context, frame_E, origin, frame_W, wrt) = arm.plant, arm.frames()
+        self.na = arm.na
+        X = plant.CalcRelativeTransform(context, frame_W, frame_E).GetAsMatrix34()
+        J = plant.CalcJacobianSpatialVelocity(
+            context, wrt, frame_E, origin, frame_W, frame_W)[:, arm.cols]
+        bias = plant.CalcBiasSpatialAcceleration(
+            context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
+        self._poses, self._num_poses = arm.emit.Function(
+            arm.qs, [*X.ravel(), *J.ravel()], "poses")
+        self._bias, self._num_bias = arm.emit.Function(
+            arm.qs + arm.vs, list(bias), "spatial_bias")
+
+    def Poses(self, q: np.ndarray):
+        """p_WE (N, 3), R_WE (N, 3, 3) and J (N, 6, na) at q (N, na)."""
+        N = len(q)
+        out = self._poses(*q.T, out=np.empty((N, self._num_poses)))
+        X = out[:, :12].reshape(N, 3, 4)
+        return X[:, :, 3], X[:, :, :3], out[:, 12:].reshape(N, 6, self.na)
+
+    def SpatialBias(self, q: np.ndarray, v: np.ndarray):
+        """J'v (N, 6), [w'; a], at q, v (N, na) each."""
+        return self._bias(*q.T, *v.T, out=np.empty((len(q), self._num_bias)))
+
+
+def _Compile(cls, robot):
     try:
-        return ArmTerms(robot)
+        return cls(robot)
     except _Unsupported as e:
         _logger.debug("%s: Drake's calls for the arm's terms (%s)", robot.system_file, e)
     except (RuntimeError, RecursionError) as e:  # Drake's scalar conversion, a deep tree
@@ -191,4 +242,15 @@ def CompileArmTerms(robot) -> ArmTerms | None:
     return None
 
 
-__all__ = ["ArmTerms", "CompileArmTerms", "MAX_NODES"]
+def CompileArmTerms(robot) -> ArmTerms | None:
+    """The robot's compiled terms, or None where its expressions are of a
+    kind this module does not translate (or too many)."""
+    return _Compile(ArmTerms, robot)
+
+
+def CompilePoseTerms(robot) -> PoseTerms | None:
+    """The robot's compiled pose terms, or None (as `CompileArmTerms`)."""
+    return _Compile(PoseTerms, robot)
+
+
+__all__ = ["ArmTerms", "CompileArmTerms", "CompilePoseTerms", "MAX_NODES", "PoseTerms"]

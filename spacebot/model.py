@@ -112,6 +112,16 @@ class SpaceRobot:
 
         return CompileArmTerms(self)
 
+    @functools.cached_property
+    def pose_terms(self):
+        """The end effector's pose, spatial Jacobian and spatial bias
+        acceleration, compiled likewise (`spacebot.compiled_terms.PoseTerms`,
+        for the pose-path IK; None where it cannot be).  Built on first use,
+        about 0.1 s for the 6- and 7-DOF arms."""
+        from spacebot.compiled_terms import CompilePoseTerms
+
+        return CompilePoseTerms(self)
+
     @property
     def jet_names(self) -> list[str]:
         return list(self.jets.names)

@@ -138,3 +138,43 @@ def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():
     np.testing.assert_array_equal(a.mass_matrix, b.mass_matrix)  # the same route
     SolvePathKinematics(robot, path, np.linspace(0.0, path.length, 200))
     assert robot.__dict__["arm_terms"] is not None
+
+
+@pytest.mark.parametrize("system", ["arm6_system.yaml", "arm7_system.yaml"])
+def test_pose_terms_match_drakes_calls_on_random_states(system):
+    from spacebot.arm_kinematics import _PoseKinematics
+
+    robot = MakeSpaceRobot(MODELS_DIR / system)
+    terms = robot.pose_terms
+    assert terms is not None
+    rng = np.random.default_rng(sum(map(ord, system)))
+    N, na = 300, robot.num_arm_joints
+    q = rng.uniform(-np.pi, np.pi, (N, na))
+    v = rng.uniform(-4.0, 4.0, (N, na))
+    twin = _numeric(robot)
+    twin.__dict__["pose_terms"] = None
+    kin = _PoseKinematics(twin)
+    expected = [*kin.poses_and_jacobians(q), kin.biases(q, v, dynamics=False)[0]]
+    got = [*terms.Poses(q), terms.SpatialBias(q, v)]
+    for name, e, g in zip(["p_WE", "R_WE", "J", "J'v"], expected, got):
+        assert g.shape == e.shape, name
+        assert np.max(np.abs(g - e)) < 1e-14 * np.max(np.abs(e)), name
+
+
+def test_pose_plans_with_and_without_the_compiled_terms_agree():
+    """The shipped 7-DOF pose task (reaction-minimising redundancy) and the
+    6-DOF one: the same kinematics to rounding, the same optimal time."""
+    for url in ("package://spacebot/tasks/arm7_pose.yaml",
+                "package://spacebot/tasks/arm6_pose.yaml"):
+        compiled = LoadTask(url, 400)
+        robot = compiled.robot
+        assert robot.pose_terms is not None
+        numeric = _numeric(robot)
+        numeric.__dict__["pose_terms"] = None
+        other = LoadTask(url, 400, robot=numeric)
+        a, b = compiled.dynamics.kinematics, other.dynamics.kinematics
+        for name in ("q", "dq", "ddq"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.max(np.abs(x - y)) <= 1e-10 * max(1.0, np.max(np.abs(y))), name
+        assert PlanPath(compiled, "bdg").duration == pytest.approx(
+            PlanPath(other, "bdg").duration, rel=1e-10)
