@@ -25,6 +25,7 @@ the last place (tests/test_compiled_terms.py), not bit for bit.
 
 from __future__ import annotations
 
+import collections
 import logging
 
 import numpy as np
@@ -52,11 +53,18 @@ _KIND = {
 }
 _LEAF = sym.Expression(_x).Unapply()[0]  # a constant's or a variable's
 # The walk visits every node of Drake's trees, shared subtrees again each
-# time: about 14 000 for the paper's arm's five terms (45-95 ms), 24 000 for
-# the 7-DOF arm's pose terms (0.1 s), 10^5 to 10^6 for a 6- or 7-DOF arm's
+# time: about 14 000 for the paper's arm's five terms (45-95 ms), 6 800 and
+# 17 300 for the 7-DOF arm's two pose functions (0.08-0.14 s for both), 10^5
+# to 10^6 for a 6- or 7-DOF arm's
 # mass matrix and bias term (seconds).  Past this many (per function) the
 # walk stops and the caller keeps Drake's calls.
 MAX_NODES = 40_000
+
+
+# The compiled functions of this process, by their expressions' text (the
+# most recently used _KEPT_FUNCTIONS).
+_FUNCTIONS: collections.OrderedDict = collections.OrderedDict()
+_KEPT_FUNCTIONS = 32
 
 
 class _Unsupported(Exception):
@@ -118,9 +126,21 @@ class _Emitter:
         return self._new((kind, *operands), f"np.{kind}({', '.join(operands)})")
 
     def Function(self, arguments: list[str], outputs: list, name: str):
-        """def name(arguments): every output's column, shape (N, len(outputs))."""
-        columns = [self.operand(e if isinstance(e, sym.Expression) else sym.Expression(e))
+        """def name(arguments): every output's column, shape (N, len(outputs)).
+
+        Functions are kept (`_FUNCTIONS`) under the outputs' text: Drake
+        prints an expression whole, constants to 17 digits, so equal text is
+        the same expression, and a second robot of the same model (another
+        instance, a worker's, a mode's) costs the printing (a few ms), not
+        the walk."""
+        outputs = [e if isinstance(e, sym.Expression) else sym.Expression(e)
                    for e in outputs]
+        key = (name, tuple(arguments), tuple(e.to_string() for e in outputs))
+        kept = _FUNCTIONS.get(key)
+        if kept is not None:
+            _FUNCTIONS.move_to_end(key)
+            return kept
+        columns = [self.operand(e) for e in outputs]
         body = [f"def {name}({', '.join(arguments)}, out):", *self.lines]
         body += [f"    out[:, {i}] = {c}" for i, c in enumerate(columns)]
         body.append("    return out")
@@ -128,7 +148,10 @@ class _Emitter:
         exec(compile("\n".join(body), f"<spacebot.compiled_terms.{name}>", "exec"),
              namespace)
         self.lines, self.keys, self.nodes = [], {}, 0
-        return namespace[name], len(outputs)
+        _FUNCTIONS[key] = namespace[name], len(outputs)
+        while len(_FUNCTIONS) > _KEPT_FUNCTIONS:
+            _FUNCTIONS.popitem(last=False)
+        return _FUNCTIONS[key]
 
 
 class _SymbolicArm:
@@ -203,7 +226,7 @@ class PoseTerms:
     for many points at once: the pose-path IK's terms
     (`spacebot.arm_kinematics`).  The mass matrix and bias term of a 6- or
     7-joint arm are left out: their trees take seconds to walk (1.8 s and
-    3.6 s for the 7-DOF arm), the kinematics' about 0.15 s."""
+    3.6 s for the 7-DOF arm), the kinematics' 0.08-0.14 s."""
 
     def __init__(self, robot):
         arm = _SymbolicArm(robot)

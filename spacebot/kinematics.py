@@ -358,10 +358,11 @@ def SolvePathKinematics(
     # M(q) and ID(q, q', 0) on the way: CalcPathDynamics would set every
     # grid point's state again for them (IK + m*, b* of the reference task at
     # N = 1000: 28.7 -> 25.6 ms CPU, measured interleaved).
-    # Compiling the terms costs 45-95 ms once per robot (some 3000 points
-    # of Drake's calls), so it pays over the calls a robot makes (a sweep, a
-    # sizing, a campaign), not on one short grid: below 64 points, Drake's
-    # calls.  The rule depends on N alone, so a call always takes one route.
+    # Compiling the terms costs 45-95 ms once per model and process (some
+    # 3000 points of Drake's calls), so it pays over the calls a process
+    # makes (a sweep, a sizing, a campaign), not on one short grid: below 64
+    # points, Drake's calls.  The rule depends on N alone, so a call always
+    # takes one route.
     terms = robot.arm_terms if len(q) >= COMPILED_TERMS_MIN_POINTS else None
     if terms is not None:
         # All grid points in one pass of the plant's compiled expressions

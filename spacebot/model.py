@@ -107,7 +107,8 @@ class SpaceRobot:
         """The end effector's kinematics and the mass matrix and bias term
         along the arm, compiled from Drake's symbolic plant for many points
         at once (`spacebot.compiled_terms.ArmTerms`; None where it cannot
-        be).  Built on first use, 45-95 ms for the paper's arm."""
+        be).  Built on first use, 45-95 ms for the paper's arm (a few ms for
+        another robot of a model compiled before in the process)."""
         from spacebot.compiled_terms import CompileArmTerms
 
         return CompileArmTerms(self)
@@ -117,7 +118,8 @@ class SpaceRobot:
         """The end effector's pose, spatial Jacobian and spatial bias
         acceleration, compiled likewise (`spacebot.compiled_terms.PoseTerms`,
         for the pose-path IK; None where it cannot be).  Built on first use,
-        about 0.1 s for the 6- and 7-DOF arms."""
+        0.08-0.14 s for the 6- and 7-DOF arms (a few ms for another robot of
+        a model compiled before in the process)."""
         from spacebot.compiled_terms import CompilePoseTerms
 
         return CompilePoseTerms(self)

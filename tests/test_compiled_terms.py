@@ -6,6 +6,7 @@ compiled terms replace, kept as the fallback), on seeded random states over
 the whole joint range; and plans made with each route.
 """
 
+import collections
 import sys
 from pathlib import Path
 
@@ -99,6 +100,7 @@ def test_path_kinematics_agree_on_a_task_path(robot):
 
 def test_a_walk_past_its_budget_keeps_drakes_calls(monkeypatch):
     monkeypatch.setattr(compiled_terms, "MAX_NODES", 100)
+    monkeypatch.setattr(compiled_terms, "_FUNCTIONS", collections.OrderedDict())
     robot = MakeSpaceRobot()
     assert robot.arm_terms is None
     monkeypatch.undo()
@@ -178,3 +180,28 @@ def test_pose_plans_with_and_without_the_compiled_terms_agree():
             assert np.max(np.abs(x - y)) <= 1e-10 * max(1.0, np.max(np.abs(y))), name
         assert PlanPath(compiled, "bdg").duration == pytest.approx(
             PlanPath(other, "bdg").duration, rel=1e-10)
+
+
+def test_a_second_robot_of_the_model_shares_the_functions_a_changed_one_does_not(
+        tmp_path):
+    """The compiled functions are kept under their expressions' text: a
+    second instance of the paper's system gets the same functions; one whose
+    forearm is 1e-12 heavier (an SDFormat copy) gets its own, and its mass
+    matrix is Drake's for that model."""
+    first, second = MakeSpaceRobot(), MakeSpaceRobot()
+    assert second.arm_terms._positions is first.arm_terms._positions
+    assert second.arm_terms._velocities is first.arm_terms._velocities
+    sdf = (MODELS_DIR / "space_manipulator.sdf").read_text()
+    assert sdf.count("<mass>4.0</mass>") == 2
+    heavier = sdf.replace("<mass>4.0</mass>", "<mass>4.000000000004</mass>", 1)
+    (tmp_path / "robot.sdf").write_text(heavier)
+    system = (MODELS_DIR / "paper_system.yaml").read_text().replace(
+        "package://spacebot/space_manipulator.sdf", str(tmp_path / "robot.sdf"))
+    (tmp_path / "system.yaml").write_text(system)
+    changed = MakeSpaceRobot(tmp_path / "system.yaml")
+    assert changed.arm_terms._positions is not first.arm_terms._positions
+    q = np.random.default_rng(5).uniform(-np.pi, np.pi, (100, 3))
+    M_changed = changed.arm_terms.Positions(q)[2]
+    M_drake = _positions_and_jacobians(ArmKinematics(changed), q)[2]
+    assert np.max(np.abs(M_changed - M_drake)) < 1e-14 * np.max(np.abs(M_drake))
+    assert np.max(np.abs(M_changed - first.arm_terms.Positions(q)[2])) > 0
