@@ -322,6 +322,20 @@ def _preamble(results: dict) -> str:
     )
 
 
+def _machine_speed(results: dict) -> list[str]:
+    """The machine-speed probe before every section (`benchmarks.run.MachineSpeed`;
+    older results have none)."""
+    speed = results.get("machine_speed_s")
+    if not speed:
+        return []
+    fastest = min(speed.values())
+    parts = [f"{name.replace('_', ' ')} {1e3 * t:.1f}" + (
+        f" ({t / fastest:.2f}x)" if t > 1.2 * fastest else "") for name, t in speed.items()]
+    return ["", "Machine speed before each section (1000 time derivatives of the "
+            "paper's plant, best of three, ms; in brackets where more than 1.2x the "
+            "run's fastest, a slow phase of the machine): " + ", ".join(parts) + "."]
+
+
 def _where_the_time_goes(results: dict) -> list[str]:
     dyn = {r["N"]: r for r in results["path_dynamics"]}
     plan = {r["N"]: r for r in results["planning"]}
@@ -492,7 +506,7 @@ SECTIONS.append(Section("Arms: the 7-DOF pose task", "arms", ARMS_COLUMNS, ARMS_
 
 def Markdown(results: dict) -> str:
     """results.md: the machine, then every section of SECTIONS."""
-    lines = ["# spacebot benchmarks", "", _preamble(results)]
+    lines = ["# spacebot benchmarks", "", _preamble(results), *_machine_speed(results)]
     for section in SECTIONS:
         lines += ["", f"## {section.title}", ""]
         if section.intro:

@@ -35,6 +35,7 @@ import datetime
 import importlib.metadata
 import json
 import logging
+import math
 import os
 import platform
 import statistics
@@ -485,18 +486,51 @@ def BenchArms(suite: Suite, num_points: int = 1000) -> list[dict]:
     return [row]
 
 
+# Plant derivative evaluations of the machine-speed probe (`MachineSpeed`).
+PROBE_EVALUATIONS = 1000
+
+
+def MachineSpeed(robot) -> float:
+    """The machine's speed for Drake's work at this moment [s]: the best of
+    three timings of PROBE_EVALUATIONS time derivatives of robot's plant,
+    each at a new state (about 25 ms; the simulation's integration is such
+    evaluations).  Taken before every section, so that a section run in one
+    of the machine's slow phases shows as such in its own results."""
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    derivatives = plant.AllocateTimeDerivatives()
+    x = plant.GetPositionsAndVelocities(context)
+    x[plant.num_positions():] = 0.1
+    best = math.inf
+    for _ in range(3):
+        started = time.perf_counter()
+        for k in range(PROBE_EVALUATIONS):
+            x[-1] = 1e-9 * k
+            plant.SetPositionsAndVelocities(context, x)
+            plant.CalcTimeDerivatives(context, derivatives)
+        best = min(best, time.perf_counter() - started)
+    return best
+
+
 def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dict:
     """Every measurement of suite: the dict results.json holds."""
     results = {"machine": machine(), "repeats": suite.repeats, "quick": suite.quick}
     started = time.perf_counter()
-    results["path_dynamics"] = BenchPathDynamics(task, suite)
-    results["planning"] = BenchPlanning(task, suite)
-    results["end_to_end"] = BenchEndToEnd(task, suite)
-    results["drake_toppra"] = BenchDrakeToppra(task, case, suite)
-    results["simulation"] = BenchSimulation(task, suite)
-    results["thrusters"] = BenchThrusters(suite, 300 if suite.quick else 1000)
-    results["sizing"] = BenchSizing(suite, 300 if suite.quick else 1000)
-    results["arms"] = BenchArms(suite)
+    sections = [
+        ("path_dynamics", lambda: BenchPathDynamics(task, suite)),
+        ("planning", lambda: BenchPlanning(task, suite)),
+        ("end_to_end", lambda: BenchEndToEnd(task, suite)),
+        ("drake_toppra", lambda: BenchDrakeToppra(task, case, suite)),
+        ("simulation", lambda: BenchSimulation(task, suite)),
+        ("thrusters", lambda: BenchThrusters(suite, 300 if suite.quick else 1000)),
+        ("sizing", lambda: BenchSizing(suite, 300 if suite.quick else 1000)),
+        ("arms", lambda: BenchArms(suite)),
+    ]
+    results["machine_speed_s"] = {}
+    for name, bench in sections:
+        results["machine_speed_s"][name] = MachineSpeed(task.robot)
+        results[name] = bench()
+    results["machine_speed_s"]["end"] = MachineSpeed(task.robot)
     results["machine"]["load_average_at_end"] = list(os.getloadavg())
     results["benchmark_wall_s"] = time.perf_counter() - started
     results["targets"] = [dataclasses.asdict(t) for t in CheckTargets(results)]

@@ -24,6 +24,12 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
         assert heading in table
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["machine"]["cpu"] and data["machine"]["versions"]["drake"]
+    # The machine-speed probe before every section (and at the end), and its line.
+    speed = data["machine_speed_s"]
+    assert set(speed) == {"path_dynamics", "planning", "end_to_end", "drake_toppra",
+                          "simulation", "thrusters", "sizing", "arms", "end"}
+    assert all(0 < t < 10 for t in speed.values())
+    assert "Machine speed before each section" in table
     assert {row["N"] for row in data["end_to_end"]} == {100, 1000}
     # The planners agree on one discrete model whatever the speed.
     for row in data["planning"]:
