@@ -245,11 +245,17 @@ line, up to 1.4e-5 on seeded random tasks, where the linear program's is
 within 1e-10 of the switching points' (both pinned in tests/test_pinned.py)."""
 
 LP_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
-              "static_regularization_constant": 1e-12}
+              "static_regularization_constant": 1e-12,
+              "iterative_refinement_enable": False}
 """Clarabel's settings on the linear programs.  Its defaults (tolerances 1e-8,
 static regularization 1e-8) leave the time up to 1e-8 long at N = 10 000
 (measured, reference and line tasks); these take it to ~1e-11 in fewer
-iterations (20 instead of 30 at N = 10 000 on the reference task)."""
+iterations (20 instead of 30 at N = 10 000 on the reference task).  Without
+iterative refinement of the KKT solves (each iteration's few refinement
+steps cost more than they gain at this regularization): the solve 36.4 ->
+31.8 ms at N = 1000 on the reference task, 1.8 -> 1.5 s at N = 30 000; the
+times move by 1e-14 (reference), by < 2e-15 on 69 seeded random tasks, and
+every certificate still holds (measured)."""
 
 BAD_SIDE_MARGIN = 1e-6
 """A side of the bad sign counts as slack at the LP's answer when it is this
