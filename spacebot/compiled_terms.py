@@ -55,9 +55,8 @@ _LEAF = sym.Expression(_x).Unapply()[0]  # a constant's or a variable's
 # The walk visits every node of Drake's trees, shared subtrees again each
 # time: about 14 000 for the paper's arm's five terms (45-95 ms), 6 800 and
 # 17 300 for the 7-DOF arm's two pose functions (0.08-0.14 s for both), 10^5
-# to 10^6 for a 6- or 7-DOF arm's
-# mass matrix and bias term (seconds).  Past this many (per function) the
-# walk stops and the caller keeps Drake's calls.
+# to 10^6 for a 6- or 7-DOF arm's mass matrix and bias term (seconds).  Past
+# this many (per function) the walk stops and the caller keeps Drake's calls.
 MAX_NODES = 40_000
 
 
