@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import threading
 
 import numpy as np
 import pydrake.symbolic as sym
@@ -63,6 +64,7 @@ MAX_NODES = 40_000
 # The compiled functions of this process, by their expressions' text (the
 # most recently used _KEPT_FUNCTIONS).
 _FUNCTIONS: collections.OrderedDict = collections.OrderedDict()
+_FUNCTIONS_LOCK = threading.Lock()
 _KEPT_FUNCTIONS = 32
 
 
@@ -135,10 +137,11 @@ class _Emitter:
         outputs = [e if isinstance(e, sym.Expression) else sym.Expression(e)
                    for e in outputs]
         key = (name, tuple(arguments), tuple(e.to_string() for e in outputs))
-        kept = _FUNCTIONS.get(key)
-        if kept is not None:
-            _FUNCTIONS.move_to_end(key)
-            return kept
+        with _FUNCTIONS_LOCK:  # robots may be built on threads (a Dask executor)
+            kept = _FUNCTIONS.get(key)
+            if kept is not None:
+                _FUNCTIONS.move_to_end(key)
+                return kept
         columns = [self.operand(e) for e in outputs]
         body = [f"def {name}({', '.join(arguments)}, out):", *self.lines]
         body += [f"    out[:, {i}] = {c}" for i, c in enumerate(columns)]
@@ -147,10 +150,12 @@ class _Emitter:
         exec(compile("\n".join(body), f"<spacebot.compiled_terms.{name}>", "exec"),
              namespace)
         self.lines, self.keys, self.nodes = [], {}, 0
-        _FUNCTIONS[key] = namespace[name], len(outputs)
-        while len(_FUNCTIONS) > _KEPT_FUNCTIONS:
-            _FUNCTIONS.popitem(last=False)
-        return _FUNCTIONS[key]
+        function = namespace[name], len(outputs)
+        with _FUNCTIONS_LOCK:
+            _FUNCTIONS[key] = function
+            while len(_FUNCTIONS) > _KEPT_FUNCTIONS:
+                _FUNCTIONS.popitem(last=False)
+        return function
 
 
 class _SymbolicArm:

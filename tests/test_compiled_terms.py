@@ -205,3 +205,16 @@ def test_a_second_robot_of_the_model_shares_the_functions_a_changed_one_does_not
     M_drake = _positions_and_jacobians(ArmKinematics(changed), q)[2]
     assert np.max(np.abs(M_changed - M_drake)) < 1e-14 * np.max(np.abs(M_drake))
     assert np.max(np.abs(M_changed - first.arm_terms.Positions(q)[2])) > 0
+
+
+def test_robots_built_on_threads_share_one_set_of_functions():
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(4) as pool:
+        robots = list(pool.map(lambda _: MakeSpaceRobot(), range(4)))
+        terms = list(pool.map(lambda r: r.arm_terms, robots))
+    assert all(t is not None for t in terms)
+    q = np.random.default_rng(9).uniform(-np.pi, np.pi, (80, 3))
+    reference = terms[0].Positions(q)[2]
+    for t in terms[1:]:
+        np.testing.assert_array_equal(t.Positions(q)[2], reference)
