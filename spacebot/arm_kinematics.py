@@ -54,7 +54,7 @@ from pydrake.solvers import Solve
 from scipy.interpolate import BSpline, make_interp_spline
 
 from spacebot.errors import ConfigError, SingularityError, UnreachableError
-from spacebot.kinematics import COMPILED_TERMS_MIN_POINTS, ArmKinematics, PathKinematics
+from spacebot.kinematics import ArmKinematics, CompiledTerms, PathKinematics
 from spacebot.model import SpaceRobot, contiguous_index
 from spacebot.orientation import PosePath, RotationVector
 
@@ -121,17 +121,9 @@ class _PoseKinematics(ArmKinematics):
         T = robot.BaseWrenchAboutCm(np.eye(6), np.eye(3))
         self.jets_of_base = robot.allocation_pseudo_inverse @ T
 
-    def _compiled(self, q: np.ndarray):
-        """The robot's compiled pose terms for a grid of len(q) points, or
-        None: Drake's calls below COMPILED_TERMS_MIN_POINTS (a rule on N alone,
-        as in `spacebot.kinematics.SolvePathKinematics`)."""
-        if len(q) < COMPILED_TERMS_MIN_POINTS:
-            return None
-        return self.robot.pose_terms
-
     def poses_and_jacobians(self, q: np.ndarray):
         """p_WE (N, 3), R_WE (N, 3, 3) and J (N, 6, na) at arm angles q (N, na)."""
-        terms = self._compiled(q)
+        terms = CompiledTerms(self.robot, len(q), "pose_terms")
         if terms is not None:
             return terms.Poses(q)
         plant, context, q_full = self.plant, self.context, self.q_full
@@ -159,24 +151,13 @@ class _PoseKinematics(ArmKinematics):
         False: None, None, for the track's knots, which only need J'v)."""
         plant, context, x = self.plant, self.context, self.x
         N, nv = len(q), plant.num_velocities()
-        terms = self._compiled(q)
-        if terms is not None:
-            bias = terms.SpatialBias(q, v)
-            if not dynamics:
-                return bias, None, None
-            # The mass matrix and bias term stay Drake's calls (their trees
-            # are too big to compile for these arms).
-            MassMatrix, BiasTerm = plant.CalcMassMatrix, plant.CalcBiasTerm
-            M, tau = np.empty((N, nv, nv)), np.empty((N, nv))
-            SetState, q_at, v_at = plant.SetPositionsAndVelocities, self.q_at, self.v_at
-            for k in range(N):
-                x[q_at] = q[k]
-                x[v_at] = v[k]
-                SetState(context, x)
-                M[k] = MassMatrix(context)
-                tau[k] = BiasTerm(context)
-            return bias, M, tau
-        out = np.empty((N, 6))
+        # J'v in one pass of the compiled terms where they apply; M and the
+        # bias term stay Drake's calls (their trees are too big to compile
+        # for these arms).
+        terms = CompiledTerms(self.robot, N, "pose_terms")
+        out = terms.SpatialBias(q, v) if terms is not None else np.empty((N, 6))
+        if terms is not None and not dynamics:
+            return out, None, None
         M, tau = (np.empty((N, nv, nv)), np.empty((N, nv))) if dynamics else (None, None)
         origin = np.zeros(3)
         wrt = JacobianWrtVariable.kV
@@ -190,7 +171,8 @@ class _PoseKinematics(ArmKinematics):
             x[q_at] = q[k]
             x[v_at] = v[k]
             SetState(context, x)
-            out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
+            if terms is None:
+                out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
             if dynamics:
                 M[k] = MassMatrix(context)
                 tau[k] = BiasTerm(context)

@@ -32,9 +32,23 @@ a path point counts as singular (and the smallest singular value of J [m/rad]
 for the Newton solver)."""
 
 
-# Grid points from which `SolvePathKinematics` takes the compiled terms
-# (`SpaceRobot.arm_terms`) instead of Drake's calls at each point.
+# Grid points from which the path kinematics take the compiled terms
+# (`CompiledTerms`) instead of Drake's calls at each point.
 COMPILED_TERMS_MIN_POINTS = 64
+
+
+def CompiledTerms(robot: SpaceRobot, num_points: int, which: str = "arm_terms"):
+    """robot's compiled terms (`SpaceRobot.arm_terms`, or `.pose_terms` for
+    the pose-path IK) for a grid of num_points, or None: Drake's calls.
+
+    Compiling costs 45-95 ms once per model and process (some 3000 points of
+    Drake's calls), so it pays over the calls a process makes (a sweep, a
+    sizing, a campaign), not on one short grid: below
+    COMPILED_TERMS_MIN_POINTS, Drake's calls.  The rule depends on N alone,
+    so a call always takes one route."""
+    if num_points < COMPILED_TERMS_MIN_POINTS:
+        return None
+    return getattr(robot, which)
 
 
 @dataclasses.dataclass
@@ -358,23 +372,14 @@ def SolvePathKinematics(
     # M(q) and ID(q, q', 0) on the way: CalcPathDynamics would set every
     # grid point's state again for them (IK + m*, b* of the reference task at
     # N = 1000: 28.7 -> 25.6 ms CPU, measured interleaved).
-    # Compiling the terms costs 45-95 ms once per model and process (some
-    # 3000 points of Drake's calls), so it pays over the calls a process
-    # makes (a sweep, a sizing, a campaign), not on one short grid: below 64
-    # points, Drake's calls.  The rule depends on N alone, so a call always
-    # takes one route.
-    terms = robot.arm_terms if len(q) >= COMPILED_TERMS_MIN_POINTS else None
-    if terms is not None:
-        # All grid points in one pass of the plant's compiled expressions
-        # (`spacebot.compiled_terms`; Drake's calls to a few ulps).
-        p_BE, J, M = terms.Positions(q)
-    else:
-        p_BE, J, M = _positions_and_jacobians(kin, q)
+    # All grid points in one pass of the plant's compiled expressions where
+    # they apply (`spacebot.compiled_terms`; Drake's calls to a few ulps).
+    terms = CompiledTerms(robot, len(q))
+    p_BE, J, M = (terms.Positions(q) if terms is not None
+                  else _positions_and_jacobians(kin, q))
     dq = np.linalg.solve(J, points.dp[:, :, None])[:, :, 0]
-    if terms is not None:
-        bias, tau = terms.Velocities(q, dq)
-    else:
-        bias, tau = _bias_accelerations(kin, q, dq)
+    bias, tau = (terms.Velocities(q, dq) if terms is not None
+                 else _bias_accelerations(kin, q, dq))
     ddq = np.linalg.solve(J, (points.ddp - bias)[:, :, None])[:, :, 0]
     residual = np.max(np.linalg.norm(p_BE - points.p, axis=1))
     if residual > 1e-9:

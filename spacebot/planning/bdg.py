@@ -116,8 +116,8 @@ class _Integrator:
         # below the Limit Curve): the map is concave, so iff the slope of the
         # rows least at X_k (the largest of tied ones) is positive; and its
         # value there, the step from the Limit Curve.
-        ym_k = self.ym[:-1]
-        X = np.where(np.isfinite(ym_k), ym_k * ym_k, np.inf)[:, None]
+        ym = self.ym[:-1]
+        X = np.where(np.isfinite(ym), ym * ym, np.inf)[:, None]
         finite_up = np.isfinite(self.up0)
         slope = np.where(finite_up, 1.0 + two_ds * np.where(finite_up, self.up2, 0.0),
                          np.inf)
@@ -140,7 +140,6 @@ class _Integrator:
                                   axis=1) > 0)
                           & (top0[:, 0] <= 0)) | ~finite.any(axis=1)
         # y^2 + 2 ds S''_min(y) at the Limit Curve, y = ym_k (-inf: unbounded).
-        ym = self.ym[:-1]
         x_m = np.where(np.isfinite(ym), ym * ym, 0.0)
         lo0 = np.where(finite, lo[..., 0], -np.inf)
         lo2 = np.where(finite, lo[..., 2], 0.0)
