@@ -45,7 +45,7 @@ campaign: $(STAMP)
 	  $(PY) -m spacebot montecarlo models/tasks/reference.yaml --runs $(CAMPAIGN_RUNS) \
 	    --seed 2026 --margin $$margin --workers 2 --out campaign/margin-$$margin || exit 1; \
 	done
-	$(PY) -m spacebot.montecarlo_cli campaign/margin_trade campaign/margin-*/summary.json
+	$(PY) -m spacebot.cli.montecarlo campaign/margin_trade campaign/margin-*/summary.json
 
 ## Re-execute the notebooks in place (so the committed ones show results).
 notebooks: $(STAMP)

@@ -21,11 +21,11 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.tree import MultibodyForces
 
-from spacebot.dynamics import uniform_grid
-from spacebot.errors import InfeasibleError
-from spacebot.kinematics import SolvePathKinematics
-from spacebot.model import SpaceRobot
-from spacebot.paths import Path
+from spacebot.dynamics.path_dynamics import uniform_grid
+from spacebot.core.errors import InfeasibleError
+from spacebot.kinematics.position import SolvePathKinematics
+from spacebot.system.model import SpaceRobot
+from spacebot.path.curves import Path
 from spacebot.planning.drake_toppra import JointPathPolynomial, SolveDrakeToppra
 from spacebot.planning.plan import times_from_speeds
 

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from benchmarks.cases import JointCase, Targets
-from spacebot.simulation import VariantOptions
+from spacebot.simulation.run import VariantOptions
 
 MISSING = "—"
 
@@ -349,7 +349,7 @@ def _where_the_time_goes(results: dict) -> list[str]:
         "effector's position and Jacobian and the mass matrix at q, then its "
         "bias acceleration and the bias term C(q, q') q' = ID(q, q', 0): "
         "Drake's symbolic plant compiled to one NumPy pass over all grid "
-        "points, `spacebot/compiled_terms.py`), m*, b* "
+        "points, `spacebot/system/compiled_terms.py`), m*, b* "
         f"{_ms(d['dynamics_s'])} ms (M q' and M q'' + ID(q, q', 0), in NumPy, "
         f"then the rows), switching points {_ms(p['bdg_s'])} "
         "ms (the Limit Curve over all pairs of interval limits, two forward and "

@@ -47,12 +47,12 @@ from benchmarks import peers
 from benchmarks.cases import JointCase, PoseTaskCase, SimulationBounds, Suite, TaskCase
 from benchmarks.report import CheckTargets, Markdown
 from spacebot import sizing
-from spacebot.dynamics import CalcPathDynamics, uniform_grid
-from spacebot.io import atomic_write_text
-from spacebot.kinematics import SolvePathKinematics
-from spacebot.model import MakeSpaceRobot
+from spacebot.dynamics.path_dynamics import CalcPathDynamics, uniform_grid
+from spacebot.core.files import atomic_write_text
+from spacebot.kinematics.position import SolvePathKinematics
+from spacebot.system.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.simulation import Simulate, VariantOptions
+from spacebot.simulation.run import Simulate, VariantOptions
 
 _logger = logging.getLogger("benchmarks")
 
@@ -396,11 +396,11 @@ def BenchSizing(suite: Suite, num_points: int = 1000,
     _logger.info("sizing: %.3f s", row["total_s"])
     return [row]
 def BenchCampaignRun(plan, suite: Suite, bounds: SimulationBounds) -> dict:
-    """Run 0 of a Monte Carlo campaign (`spacebot.montecarlo`, the default
+    """Run 0 of a Monte Carlo campaign (`spacebot.analysis.montecarlo`, the default
     dispersions): the sampled base hold on noisy, delayed measurements, joint
     PD, dispersed masses and jets; the same keys as the other rows."""
-    from spacebot.montecarlo import DrawRunOptions, RunSeed
-    from spacebot.schema import load_dispersion_config
+    from spacebot.analysis.montecarlo import DrawRunOptions, RunSeed
+    from spacebot.config.schema import load_dispersion_config
 
     robot = plan.problem.robot
     plant = robot.plant

@@ -43,7 +43,7 @@ def _cell(text: str) -> str:
 def main() -> int:
     logging.disable(logging.WARNING)
     cat = _catalogue()
-    from spacebot.model import MakeSpaceRobot
+    from spacebot.system.model import MakeSpaceRobot
 
     robot = MakeSpaceRobot()
     rows = []
@@ -62,7 +62,7 @@ def main() -> int:
         "# Bad input: what spacebot says",
         "",
         "Every entry point refuses bad input with one exception type per kind of",
-        "problem (`spacebot.errors`) and a message that names the file, the key, the",
+        "problem (`spacebot.core.errors`) and a message that names the file, the key, the",
         "value or the point of the path; the command line prints that message on one",
         "line of stderr and exits with code 2 (no traceback).",
         "",
@@ -109,7 +109,7 @@ def main() -> int:
             f"see `tests/test_model.py::{test}` |"
         )
     lines.append("")
-    from spacebot.io import atomic_write_text
+    from spacebot.core.files import atomic_write_text
 
     atomic_write_text(OUT, "\n".join(lines))
     print(f"wrote {OUT.relative_to(REPO)}: {len(rows)} cases")

@@ -7,7 +7,7 @@ model: package://spacebot/arm7_manipulator.sdf
 base_body: spacecraft
 arm_joints: [shoulder_roll, shoulder_yaw, shoulder_pitch, elbow_pitch, wrist_pitch, wrist_yaw, wrist_roll]
 end_effector_frame: end_effector
-# Any arm: Newton's method on the end-effector pose (spacebot.arm_kinematics).
+# Any arm: Newton's method on the end-effector pose (spacebot.kinematics.pose).
 inverse_kinematics: newton
 # The arm's nominal posture [rad] (assumption: elbow bent, wrist off its
 # singularities): the inverse kinematics' start near S = 0 and the target of

@@ -10,7 +10,7 @@ import os
 import pytest
 from hypothesis import HealthCheck, Phase, settings
 
-from spacebot.model import MakeSpaceRobot
+from spacebot.system.model import MakeSpaceRobot
 
 # No "explain" phase: it re-runs a failing example hundreds of times (minutes of
 # planning); the failing example and its notes are printed all the same.

@@ -1,4 +1,4 @@
-"""Minimum-propellant jet allocation (spacebot.allocation) and the redundant
+"""Minimum-propellant jet allocation (spacebot.system.allocation) and the redundant
 one-way layout models/rcs16_one_way.yaml, against independent derivations:
 the inverse of an invertible allocation, the split of two-way jets into
 opposed one-way pairs, Drake's MathematicalProgram (Clp) sample by sample,
@@ -16,8 +16,8 @@ from pydrake.solvers import ClpSolver, MathematicalProgram
 from scipy import integrate
 from scipy.optimize import linprog
 
-import spacebot.allocation as allocation
-from spacebot.allocation import (
+import spacebot.system.allocation as allocation
+from spacebot.system.allocation import (
     G0,
     AbsCubicIntegrals,
     MinPropellantAllocation,
@@ -25,7 +25,7 @@ from spacebot.allocation import (
     PropellantOfCubics,
     PropellantWeights,
 )
-from spacebot.errors import ConfigError, InfeasibleError
+from spacebot.core.errors import ConfigError, InfeasibleError
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 RCS16 = MODELS / "rcs16_one_way.yaml"

@@ -1,4 +1,4 @@
-"""Pose paths on the 6- and 7-DOF arms (spacebot.orientation, spacebot.arm_kinematics).
+"""Pose paths on the 6- and 7-DOF arms (spacebot.path.orientation, spacebot.kinematics.pose).
 
 Every number is checked against an independent derivation: the pose by Drake's
 forward kinematics of q(S), q' and q'' against central differences of q(S)
@@ -19,22 +19,22 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from spacebot import cli
-from spacebot.arm_kinematics import PoseErrors, PoseOf, ResolveArm
-from spacebot.errors import SingularityError, UnreachableError
-from spacebot.kinematics import SolvePathKinematics
-from spacebot.model import MakeSpaceRobot
-from spacebot.orientation import (
+from spacebot.kinematics.pose import PoseErrors, PoseOf, ResolveArm
+from spacebot.core.errors import SingularityError, UnreachableError
+from spacebot.kinematics.position import SolvePathKinematics
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.path.orientation import (
     FixedOrientation,
     PosePath,
     RotationVector,
     SlerpOrientation,
     SplineOrientation,
 )
-from spacebot.paths import LinePath, SplinePath
+from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanBdg, PlanConvex
 from spacebot.planning.problem import CheckGridResolution, WithTipSpeedLimit
-from spacebot.schema import MODELS_DIR, load_task_config
-from spacebot.simulation import Simulate
+from spacebot.config.schema import MODELS_DIR, load_task_config
+from spacebot.simulation.run import Simulate
 
 ARM7_TASK = MODELS_DIR / "tasks" / "arm7_pose.yaml"
 ARM6_TASK = MODELS_DIR / "tasks" / "arm6_pose.yaml"

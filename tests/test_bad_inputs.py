@@ -3,7 +3,7 @@
 Each case feeds spacebot one bad input -- a task or system file written into a
 temporary folder, a bad argument of the Python API, or a command line -- and
 says which exception type it must raise (one per kind of problem,
-`spacebot.errors`) and which fragments of the message name the problem (the
+`spacebot.core.errors`) and which fragments of the message name the problem (the
 file, the key, the value or the point of the path).  Command lines must exit
 with code 2 and print exactly one line on stderr, no traceback.
 
@@ -29,16 +29,16 @@ import numpy as np
 import pytest
 
 from spacebot import cli
-from spacebot.errors import (
+from spacebot.core.errors import (
     ConfigError,
     InfeasibleError,
     OutputError,
     SingularityError,
     UnreachableError,
 )
-from spacebot.model import MakeSpaceRobot
-from spacebot.motion import LoadMotion
-from spacebot.paths import LinePath, SplinePath
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.analysis.motion import LoadMotion
+from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import (
     MakePathProblem,
     Plan,
@@ -48,8 +48,8 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.problem import LoadTask
-from spacebot.schema import MODELS_DIR, MassModelConfig, load_mass_model, load_system_config
-from spacebot.simulation import Simulate, SimulationOptions
+from spacebot.config.schema import MODELS_DIR, MassModelConfig, load_mass_model, load_system_config
+from spacebot.simulation.run import Simulate, SimulationOptions
 from spacebot.sizing import JET, LightestDesign, MakeSizingTasks, SizeLimit
 
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
@@ -427,7 +427,7 @@ API_CASES = [
          ("path.spline.waypoints", "3 numbers")),
     Case("api-path-not-a-path", "API", "MakePathProblem with a list for the path",
          lambda c: MakePathProblem(c.robot, [[2.0, 0.5, -0.6]], 50), ConfigError,
-         ("spacebot.paths.Path", "list")),
+         ("spacebot.path.curves.Path", "list")),
     Case("api-grid-one-point", "API", "num_points = 1",
          lambda c: c.line_problem(1), ConfigError, ("grid points", ">= 2", "1")),
     Case("api-grid-fraction", "API", "num_points = 2.5",
@@ -731,7 +731,7 @@ MODE_CASES = [
 
 
 
-# --- pose paths on the 6- and 7-DOF arms (spacebot.orientation, arm_kinematics)
+# --- pose paths on the 6- and 7-DOF arms (spacebot.path.orientation, arm_kinematics)
 def _pose_task(system: str, path: str, keys: str, extra: str = "",
                interpolation: str = "spline") -> str:
     return (f"system: package://spacebot/{system}\npath:\n{path}orientation:\n"
@@ -816,7 +816,7 @@ POSE_CASES = [
 
 
 def _dispersions(c, text):
-    from spacebot.schema import load_dispersion_config
+    from spacebot.config.schema import load_dispersion_config
 
     return load_dispersion_config(c.write(text, "dispersions.yaml"))
 
@@ -832,7 +832,7 @@ def _montecarlo(c, *extra):
 
 
 def _campaign(**kwargs):
-    from spacebot.montecarlo import RunMonteCarlo
+    from spacebot.analysis.montecarlo import RunMonteCarlo
 
     return RunMonteCarlo(LINE_TASK, **{"runs": 2, "grid_points": 100, **kwargs})
 
@@ -953,7 +953,7 @@ def run_case(case: Case, ctx: Context):
     """Runs one case; returns (exception type name, message as printed).
 
     API and file cases: the exception raised, which must be case.error.  CLI
-    cases: `spacebot.cli.main` must exit 2 with one stderr line and no
+    cases: `spacebot.cli.app.main` must exit 2 with one stderr line and no
     traceback; the line is the message (test_cli_type_matches_api checks that
     it is the library exception's).  AssertionError when a case does not fail
     as it must.

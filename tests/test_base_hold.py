@@ -1,14 +1,14 @@
 """The continuous base hold's linear law against the rigid-body PD it
-linearises (`spacebot.base_hold`)."""
+linearises (`spacebot.simulation.base_hold`)."""
 
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from spacebot.base_hold import BaseHoldController, LinearBaseHoldGain
+from spacebot.simulation.base_hold import BaseHoldController, LinearBaseHoldGain
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.schema import REFERENCE_TASK_URL
-from spacebot.simulation import Simulate, VariantOptions
+from spacebot.config.schema import REFERENCE_TASK_URL
+from spacebot.simulation.run import Simulate, VariantOptions
 
 GAINS = (np.array([1.0, 2.0, 3.0]), np.array([0.4, 0.5, 0.6]), 7.0, 8.0)
 POSES = (RigidTransform(), RigidTransform(RollPitchYaw(0.3, -0.2, 1.0), [0.1, 0.2, 0.3]))

@@ -34,7 +34,7 @@ from typing import Optional
 import numpy as np
 import pytest
 
-from spacebot.errors import (
+from spacebot.core.errors import (
     ConfigError,
     InfeasibleError,
     PlannerError,
@@ -43,7 +43,7 @@ from spacebot.errors import (
     UnreachableError,
 )
 from spacebot.planning import LoadTask, PlanPath
-from spacebot.schema import (
+from spacebot.config.schema import (
     ArcPathConfig,
     LimitsConfig,
     LinePathConfig,
@@ -51,7 +51,7 @@ from spacebot.schema import (
     SplinePathConfig,
     TaskConfig,
 )
-from spacebot.simulation import Simulate
+from spacebot.simulation.run import Simulate
 
 CI_TASKS = 4
 # The two optimal planners solve the same discrete model: they agree to the

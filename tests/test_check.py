@@ -1,4 +1,4 @@
-"""Checking a given motion against the limits (spacebot.check, issue 10).
+"""Checking a given motion against the limits (spacebot.analysis.check, issue 10).
 
 The numbers are asserted against independent derivations: the closed form
 1/c^2 of a time-scaled motion, the planners' own limit use, a bisection over
@@ -17,26 +17,26 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from spacebot import check_plots  # noqa: E402
-from spacebot.check import (  # noqa: E402
+from spacebot.plots import check as check_plots  # noqa: E402
+from spacebot.analysis.check import (  # noqa: E402
     DEFAULT_PATH_TOLERANCE,
     FEASIBILITY_TOLERANCE,
     CheckMotion,
 )
 from spacebot.cli import main  # noqa: E402
-from spacebot.errors import ConfigError  # noqa: E402
-from spacebot.kinematics import SolvePathKinematics  # noqa: E402
-from spacebot.model import MakeSpaceRobot  # noqa: E402
-from spacebot.motion import (  # noqa: E402
+from spacebot.core.errors import ConfigError  # noqa: E402
+from spacebot.kinematics.position import SolvePathKinematics  # noqa: E402
+from spacebot.system.model import MakeSpaceRobot  # noqa: E402
+from spacebot.analysis.motion import (  # noqa: E402
     JointMotion,
     LoadMotion,
     Motion,
     ScaleMotion,
     TimingLaw,
 )
-from spacebot.paths import LinePath, SplinePath  # noqa: E402
+from spacebot.path.curves import LinePath, SplinePath  # noqa: E402
 from spacebot.planning import LoadTask, MakePathProblem, Plan, PlanBdg  # noqa: E402
-from spacebot.schema import (  # noqa: E402
+from spacebot.config.schema import (  # noqa: E402
     DEFAULT_SYSTEM_URL,
     MODELS_DIR,
     MotorConfig,
@@ -366,7 +366,7 @@ def test_check_figures_label_their_axes(fast_check):
 
 
 def test_public_functions_document_their_arguments():
-    from spacebot import check
+    from spacebot.analysis import check
 
     for module in (check, check_plots):
         for name in module.__all__:

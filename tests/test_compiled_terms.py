@@ -1,4 +1,4 @@
-"""Tests of spacebot.compiled_terms: the arm's terms from Drake's symbolic
+"""Tests of spacebot.system.compiled_terms: the arm's terms from Drake's symbolic
 plant, evaluated on many points at once.
 
 References: Drake's own numeric calls at one state at a time (the route the
@@ -13,16 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import spacebot.compiled_terms as compiled_terms
-from spacebot.kinematics import (
+import spacebot.system.compiled_terms as compiled_terms
+from spacebot.kinematics.position import (
     ArmKinematics,
     SolvePathKinematics,
     _bias_accelerations,
     _positions_and_jacobians,
 )
-from spacebot.model import MakeSpaceRobot
+from spacebot.system.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanPath
-from spacebot.schema import MODELS_DIR
+from spacebot.config.schema import MODELS_DIR
 
 sys.path.insert(0, str(Path(__file__).parent))
 import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks)
@@ -87,7 +87,7 @@ def test_plans_with_and_without_the_compiled_terms_agree(robot):
 
 
 def test_path_kinematics_agree_on_a_task_path(robot):
-    from spacebot.paths import ArcPath
+    from spacebot.path.curves import ArcPath
 
     path = ArcPath([2.3, 0.8, 0.6], [2.3, 0.8, 0.9], [0.3, 1.0, 0.0], 2.4)
     s = np.linspace(0.0, path.length, 501)
@@ -105,7 +105,7 @@ def test_a_walk_past_its_budget_keeps_drakes_calls(monkeypatch):
     assert robot.arm_terms is None
     monkeypatch.undo()
     # ... and the path kinematics on a long grid are Drake's calls' own.
-    from spacebot.paths import LinePath
+    from spacebot.path.curves import LinePath
 
     path = LinePath([2.3, 0.6, 0.4], [2.0, 0.9, 0.9])
     s = np.linspace(0.0, path.length, 200)
@@ -128,8 +128,8 @@ def test_a_constant_without_a_literal_is_not_compiled():
 
 
 def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():
-    from spacebot.kinematics import COMPILED_TERMS_MIN_POINTS
-    from spacebot.paths import LinePath
+    from spacebot.kinematics.position import COMPILED_TERMS_MIN_POINTS
+    from spacebot.path.curves import LinePath
 
     robot = MakeSpaceRobot()
     path = LinePath([2.3, 0.6, 0.4], [2.0, 0.9, 0.9])
@@ -144,7 +144,7 @@ def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():
 
 @pytest.mark.parametrize("system", ["arm6_system.yaml", "arm7_system.yaml"])
 def test_pose_terms_match_drakes_calls_on_random_states(system):
-    from spacebot.arm_kinematics import _PoseKinematics
+    from spacebot.kinematics.pose import _PoseKinematics
 
     robot = MakeSpaceRobot(MODELS_DIR / system)
     terms = robot.pose_terms

@@ -1,4 +1,4 @@
-"""Tests of spacebot.dynamics: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
+"""Tests of spacebot.dynamics.path_dynamics: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
 
 T* is checked against derivations that share nothing with the code's split of
 inverse dynamics into m and b: Drake's inverse dynamics at the full (v, v'),
@@ -16,12 +16,12 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 
-from spacebot.dynamics import CalcPathDynamics, MakePathDynamics
-from spacebot.errors import ConfigError
-from spacebot.kinematics import SolvePathKinematics
-from spacebot.model import ConfigureParser, MakeSpaceRobot
-from spacebot.paths import ArcPath, LinePath, SplinePath
-from spacebot.schema import (
+from spacebot.dynamics.path_dynamics import CalcPathDynamics, MakePathDynamics
+from spacebot.core.errors import ConfigError
+from spacebot.kinematics.position import SolvePathKinematics
+from spacebot.system.model import ConfigureParser, MakeSpaceRobot
+from spacebot.path.curves import ArcPath, LinePath, SplinePath
+from spacebot.config.schema import (
     DEFAULT_SYSTEM_URL,
     MotorConfig,
     load_system_config,

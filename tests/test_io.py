@@ -1,7 +1,7 @@
 """Atomic output: an interrupted write leaves the previous file, and no debris.
 
 Every file spacebot writes (plans, feedforward CSV, figures, summaries) goes
-through `spacebot.io` (a temporary file beside the target, then os.replace).
+through `spacebot.core.files` (a temporary file beside the target, then os.replace).
 These tests interrupt the writer half-way through the data, or at the rename,
 and check that the previous file is intact and no temporary file is left; an
 audit of the package's source checks that nothing writes a file any other way.
@@ -16,14 +16,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-import spacebot.io
-from spacebot.errors import OutputError
-from spacebot.io import atomic_write_bytes, atomic_write_text
-from spacebot.paths import LinePath
+import spacebot.core.files
+from spacebot.core.errors import OutputError
+from spacebot.core.files import atomic_write_bytes, atomic_write_text
+from spacebot.path.curves import LinePath
 from spacebot.planning import MakePathProblem, Plan, PlanBdg
-from spacebot.plotting import SaveFigure
+from spacebot.plots.plans import SaveFigure
 
-PACKAGE = Path(spacebot.io.__file__).resolve().parent
+PACKAGE = Path(spacebot.core.files.__file__).resolve().parent
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -32,7 +32,7 @@ class _Interrupted(KeyboardInterrupt):
 
 def _interrupt_midway(monkeypatch):
     """Makes every later atomic write stop after half of its data."""
-    real_fdopen = spacebot.io.os.fdopen
+    real_fdopen = spacebot.core.files.os.fdopen
 
     class HalfWriter:
         def __init__(self, f):
@@ -51,7 +51,7 @@ def _interrupt_midway(monkeypatch):
             raise _Interrupted()
 
     monkeypatch.setattr(
-        spacebot.io.os, "fdopen", lambda fd, mode: HalfWriter(real_fdopen(fd, mode))
+        spacebot.core.files.os, "fdopen", lambda fd, mode: HalfWriter(real_fdopen(fd, mode))
     )
 
 
@@ -104,7 +104,7 @@ def test_interrupted_figure_keeps_the_previous_figure(tmp_path, monkeypatch):
     png, svg = SaveFigure(fig, tmp_path / "fig")
     before = png.read_bytes(), svg.read_bytes()
     ax.plot([0, 1], [1, 0])
-    real_fdopen = spacebot.io.os.fdopen
+    real_fdopen = spacebot.core.files.os.fdopen
     calls = []
 
     def fdopen(fd, mode):
@@ -116,7 +116,7 @@ def test_interrupted_figure_keeps_the_previous_figure(tmp_path, monkeypatch):
             raise _Interrupted()
         return f
 
-    monkeypatch.setattr(spacebot.io.os, "fdopen", fdopen)
+    monkeypatch.setattr(spacebot.core.files.os, "fdopen", fdopen)
     with pytest.raises(_Interrupted):
         SaveFigure(fig, tmp_path / "fig")
     plt.close(fig)
@@ -132,7 +132,7 @@ def test_failed_rename_is_an_output_error(tmp_path, monkeypatch):
     def fail(src, dst):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(spacebot.io.os, "replace", fail)
+    monkeypatch.setattr(spacebot.core.files.os, "replace", fail)
     with pytest.raises(OutputError, match="summary.json.*Permission denied"):
         atomic_write_bytes(target, b"new\n")
     assert target.read_text() == "old\n"
@@ -145,8 +145,8 @@ def test_write_creates_folders_and_a_readable_file(tmp_path):
     assert target.read_text() == "x" and (target.stat().st_mode & 0o444)
 
 
-# Ways of writing a file other than spacebot.io (savefig and np.savez into an
-# in-memory buffer are fine: the buffer then goes through spacebot.io).
+# Ways of writing a file other than spacebot.core.files (savefig and np.savez into an
+# in-memory buffer are fine: the buffer then goes through spacebot.core.files).
 FORBIDDEN = [
     r"\bopen\([^)]*['\"][wax]b?\+?['\"]",
     r"\.write_text\(",

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from spacebot.errors import ConfigError
-from spacebot.jets import JetSet
-from spacebot.model import MakeSpaceRobot
+from spacebot.core.errors import ConfigError
+from spacebot.system.jets import JetSet
+from spacebot.system.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.schema import MODELS_DIR
+from spacebot.config.schema import MODELS_DIR
 
 TWELVE = MODELS_DIR / "paper_system_12_one_way.yaml"
 GRID = 200
@@ -150,7 +150,7 @@ def test_random_redundant_layouts_both_planners_agree(paper_robot, seed):
 def test_a_wrench_within_the_planners_tolerance_outside_is_allocated(twelve_robot):
     """A plan keeps the facets to 1 + 1e-9: a wrench that far outside the set
     is allocated (drawn back onto it), one 1e-6 outside is refused."""
-    from spacebot.errors import InfeasibleError
+    from spacebot.core.errors import InfeasibleError
 
     jets = twelve_robot.jets
     facets = jets.Facets()

@@ -1,4 +1,4 @@
-"""Tests of spacebot.kinematics: q(S), q'(S), q''(S) of the paper's arm.
+"""Tests of spacebot.kinematics.position: q(S), q'(S), q''(S) of the paper's arm.
 
 References are independent of the code under test: the forward kinematics of
 the paper's arm written out by hand, finite differences of q(S) from separate calls,
@@ -10,10 +10,10 @@ import re
 import numpy as np
 import pytest
 
-from spacebot.errors import ConfigError, SingularityError, UnreachableError
-from spacebot.kinematics import SolvePathKinematics
-from spacebot.model import MakeSpaceRobot
-from spacebot.paths import ArcPath, LinePath, SplinePath
+from spacebot.core.errors import ConfigError, SingularityError, UnreachableError
+from spacebot.kinematics.position import SolvePathKinematics
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.path.curves import ArcPath, LinePath, SplinePath
 
 P_BM = np.array([1.5, 0.0, 0.0])  # shoulder (roll and pitch axes meet here)
 L1 = L2 = 1.0  # link lengths [m], Table I

@@ -6,15 +6,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from spacebot.model import MakeSpaceRobot
-from spacebot.paths import SplinePath
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.path.curves import SplinePath
 from spacebot.planning import MakePathProblem
 from spacebot.planning.limit_curve import (
     AccelerationBounds,
     CalcBoundCoefficients,
     CalcLimitCurve,
 )
-from spacebot.schema import DEFAULT_SYSTEM_URL, MotorConfig, load_system_config
+from spacebot.config.schema import DEFAULT_SYSTEM_URL, MotorConfig, load_system_config
 
 REFERENCE = [[2.0, 1.0, -0.4], [2.6, 0.6, -0.9], [3.0, -0.1, -0.8], [2.9, -0.5, -0.5]]
 

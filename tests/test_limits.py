@@ -1,4 +1,4 @@
-"""The one form of limits (spacebot.limits, spacebot.dynamics.Rows) and the
+"""The one form of limits (spacebot.core.limits, spacebot.dynamics.path_dynamics.Rows) and the
 first-order bounds, against independent derivations.
 
 - The rows on (S'', S'^2) are the actuators' rows G applied to the required
@@ -17,13 +17,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from spacebot.limits import (
+from spacebot.core.limits import (
     DemandOverCapability,
     ForceRows,
     SpeedBounds,
     StackRows,
 )
-from spacebot.paths import SplinePath
+from spacebot.path.curves import SplinePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
 from spacebot.planning.limit_curve import CalcLimitCurve
 
@@ -102,7 +102,7 @@ def test_speed_bound_joins_the_limit_curve(line):
 
 
 def test_speed_bound_below_a_start_speed_is_refused(line):
-    from spacebot.errors import InfeasibleError
+    from spacebot.core.errors import InfeasibleError
 
     moving = dataclasses.replace(_bounded(line, 0.05), start_speed=0.1)
     for method in ("bdg", "convex"):

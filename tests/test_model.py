@@ -1,4 +1,4 @@
-"""Tests of spacebot.model and the system schema against independent derivations.
+"""Tests of spacebot.system.model and the system schema against independent derivations.
 
 Reference values come from the paper (Dubowsky, Vance & Torres, Table I and
 eq. (6)) and from spacebot's stated assumptions where it is silent (the
@@ -17,8 +17,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Sine
 
-from spacebot.errors import ConfigError
-from spacebot.model import (
+from spacebot.core.errors import ConfigError
+from spacebot.system.model import (
     AddSpaceRobotToBuilder,
     DrakePositions,
     MakeSpaceRobot,
@@ -26,7 +26,7 @@ from spacebot.model import (
     PaperCoordinates,
     paper_angles_from_rotation,
 )
-from spacebot.schema import MODELS_DIR, load_system_config
+from spacebot.config.schema import MODELS_DIR, load_system_config
 
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
 PAPER_SDF = MODELS_DIR / "space_manipulator.sdf"

@@ -13,12 +13,12 @@ import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
-from spacebot.model import MakeSpaceRobot, rotation_from_paper_angles
-from spacebot.modes import BaseMotionAlongPath, CalcModeForces
-from spacebot.paths import LinePath, MakePath
+from spacebot.system.model import MakeSpaceRobot, rotation_from_paper_angles
+from spacebot.dynamics.modes import BaseMotionAlongPath, CalcModeForces
+from spacebot.path.curves import LinePath, MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
-from spacebot.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
-from spacebot.simulation import Simulate
+from spacebot.config.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
+from spacebot.simulation.run import Simulate
 
 TASKS = MODELS_DIR / "tasks"
 WHEELS_SYSTEM = MODELS_DIR / "paper_system_wheels.yaml"
@@ -121,7 +121,7 @@ def test_wheels_forces_reproduce_drakes_floating_dynamics(wheel_robot, seed):
 
 def _random_wheels(seed, count=4):
     """The HR16 system with count wheels on seeded random axes."""
-    from spacebot.schema import ReactionWheelConfig, load_system_config
+    from spacebot.config.schema import ReactionWheelConfig, load_system_config
 
     rng = np.random.default_rng(seed)
     config = load_system_config(WHEELS_SYSTEM)
@@ -355,7 +355,7 @@ def test_feedforward_csv_has_the_wheel_torques(tmp_path):
     """plan --csv in wheels mode: one tau column a wheel, the same torques
     as the simulation's wheel feedforward (the rows' cubics) at the grid
     times, to rounding; the jets' columns are zero (jets off)."""
-    from spacebot.simulation_modes import WheelFeedforwardTrajectory
+    from spacebot.simulation.modes import WheelFeedforwardTrajectory
 
     plan = PlanPath(LoadTask(TASKS / "reference_wheels_small.yaml", 200), "bdg")
     out = tmp_path / "ff.csv"
@@ -411,7 +411,7 @@ def test_free_mode_variants_integrate_at_1e_9():
     """Every entry to the simulation (Simulate's default, the command line's
     VariantOptions) integrates a free-mode plan at 1e-9, the others as
     their preset; an explicit accuracy is kept."""
-    from spacebot.simulation import VariantOptions
+    from spacebot.simulation.run import VariantOptions
 
     for variant in ("nominal", "jets-off", "pwm"):
         assert VariantOptions(variant, "free").accuracy == 1e-9

@@ -1,5 +1,5 @@
-"""Control margins and Monte Carlo campaigns (spacebot.margins,
-spacebot.montecarlo), measured against closed forms and peer algorithms."""
+"""Control margins and Monte Carlo campaigns (spacebot.dynamics.margins,
+spacebot.analysis.montecarlo), measured against closed forms and peer algorithms."""
 
 import dataclasses
 import json
@@ -10,11 +10,11 @@ import pytest
 from scipy import stats
 
 from spacebot import cli
-from spacebot.base_hold import BaseHoldController, SampledBaseHoldController
-from spacebot.errors import ConfigError
-from spacebot.jobs import MakeProcessPool
-from spacebot.model import MakeSpaceRobot
-from spacebot.montecarlo import (
+from spacebot.simulation.base_hold import BaseHoldController, SampledBaseHoldController
+from spacebot.core.errors import ConfigError
+from spacebot.core.jobs import MakeProcessPool
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.analysis.montecarlo import (
     ClopperPearsonLower,
     DrawRunOptions,
     OrderStatisticIndex,
@@ -22,16 +22,16 @@ from spacebot.montecarlo import (
     RunMonteCarlo,
     RunSeed,
 )
-from spacebot.paths import MakePath
+from spacebot.path.curves import MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanBdg
-from spacebot.schema import (
+from spacebot.config.schema import (
     MODELS_DIR,
     REFERENCE_TASK_URL,
     DispersionConfig,
     load_dispersion_config,
     load_task_config,
 )
-from spacebot.simulation import (
+from spacebot.simulation.run import (
     Simulate,
     SimulationOptions,
     VariantOptions,
@@ -379,7 +379,7 @@ def test_a_pose_path_campaign_judges_the_tool_orientation():
     error (the simulation's metric, re-run bit for bit) and is judged on it:
     with a requirement below every run's error no run succeeds, and the
     percentiles carry the metric."""
-    from spacebot.montecarlo import POSE_METRIC
+    from spacebot.analysis.montecarlo import POSE_METRIC
 
     task = MODELS_DIR / "tasks" / "arm7_pose.yaml"
     result = RunMonteCarlo(task, runs=2, seed=3, grid_points=200)
@@ -410,8 +410,8 @@ def test_margins_trade_time_for_displacement(tmp_path):
     assert results[2].Column("saturation_time_s").max() < 0.1
     # The trade chart of the saved campaigns' summary.json files is the
     # chart of the results.
-    from spacebot.montecarlo_cli import TradeChartMain as plot_main
-    from spacebot.montecarlo_plots import MarginTrade
+    from spacebot.cli.montecarlo import TradeChartMain as plot_main
+    from spacebot.plots.montecarlo import MarginTrade
 
     files = [r.Save(tmp_path / f"m{i}")[1] for i, r in enumerate(results)]
     saved = [json.loads(f.read_text()) for f in files]
@@ -443,7 +443,7 @@ def test_cli_montecarlo_json_and_files(tmp_path, capsys):
 
 
 def test_an_interrupted_campaign_writes_nothing(tmp_path, monkeypatch, capsys):
-    import spacebot.montecarlo as montecarlo
+    import spacebot.analysis.montecarlo as montecarlo
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
@@ -462,7 +462,7 @@ def test_cli_campaign_in_fresh_pools_is_the_same(tmp_path, monkeypatch, capsys, 
     """The command line runs a campaign in chunks, each on a fresh pool of
     workers (pydrake leaks every simulated diagram): chunks of 2 runs on 2
     workers give the API's serial runs, bit for bit."""
-    import spacebot.montecarlo_cli as montecarlo_cli
+    import spacebot.cli.montecarlo as montecarlo_cli
 
     monkeypatch.setattr(montecarlo_cli, "RECYCLE_RUNS", 1)
     out = tmp_path / "campaign"
@@ -478,7 +478,7 @@ def test_cli_campaign_in_fresh_pools_is_the_same(tmp_path, monkeypatch, capsys, 
 def test_joint_pd_reference_rests_after_a_plan_that_ends_moving():
     """A plan that ends at S' > 0: the joint PD's reference is q(t) during
     the plan (its trajectory, unchanged) and q(T) at rest after it."""
-    from spacebot.simulation import HeldJointTrajectory
+    from spacebot.simulation.run import HeldJointTrajectory
 
     problem = LoadTask(MODELS_DIR / "tasks" / "line.yaml", GRID)
     moving = MakePathProblem(problem.robot, problem.path, GRID,

@@ -29,8 +29,8 @@ SHIPPED_MODELS = [
 CHECK_INSTALLED = textwrap.dedent("""
     import json, os, subprocess, sys
     import spacebot
-    from spacebot.model import MakeSpaceRobot
-    from spacebot.schema import MODELS_DIR
+    from spacebot.system.model import MakeSpaceRobot
+    from spacebot.config.schema import MODELS_DIR
     robot = MakeSpaceRobot()
     plan = subprocess.run(
         [sys.executable, "-m", "spacebot", "plan", "package://spacebot/tasks/line.yaml",

@@ -1,4 +1,4 @@
-"""Tests of spacebot.paths: arc-length paths P(S) with P'(S) and P''(S).
+"""Tests of spacebot.path.curves: arc-length paths P(S) with P'(S) and P''(S).
 
 Every check compares against an independent derivation: finite differences of
 P, brute-force polyline lengths, Rodrigues' rotation formula, or a reference
@@ -11,8 +11,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
-from spacebot.errors import ConfigError
-from spacebot.paths import ArcPath, LinePath, PolylinePath, SplinePath
+from spacebot.core.errors import ConfigError
+from spacebot.path.curves import ArcPath, LinePath, PolylinePath, SplinePath
 
 TASK_WAYPOINTS = np.array(
     [

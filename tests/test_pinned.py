@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 
 from spacebot import sizing
-from spacebot.check import CheckMotion
+from spacebot.analysis.check import CheckMotion
 from spacebot.planning import LoadTask, PlanConvex, PlanPath
-from spacebot.schema import REFERENCE_TASK_URL, load_mass_model
+from spacebot.config.schema import REFERENCE_TASK_URL, load_mass_model
 
 PINNED = json.loads(
     (pathlib.Path(__file__).parent / "data" / "pinned_results.json").read_text()

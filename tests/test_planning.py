@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacebot.errors import ConfigError, InfeasibleError, SpacebotError, UnreachableError
-from spacebot.model import MakeSpaceRobot
-from spacebot.paths import ArcPath, LinePath, SplinePath
+from spacebot.core.errors import ConfigError, InfeasibleError, SpacebotError, UnreachableError
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.path.curves import ArcPath, LinePath, SplinePath
 from spacebot.planning import (
     CalcLimitCurve,
     LoadTask,
@@ -23,7 +23,7 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.drake_toppra import SolveDrakeToppra
-from spacebot.schema import (
+from spacebot.config.schema import (
     DEFAULT_SYSTEM_URL,
     MODELS_DIR,
     REFERENCE_TASK_URL,

@@ -15,8 +15,8 @@ import re
 import numpy as np
 import pytest
 
-from spacebot.errors import ConfigError, InfeasibleError, SingularityError
-from spacebot.paths import LinePath, SplinePath
+from spacebot.core.errors import ConfigError, InfeasibleError, SingularityError
+from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import (
     CONVEX_MIN_SPACING,
     CalcLimitCurve,
@@ -26,7 +26,7 @@ from spacebot.planning import (
     PlanConvex,
     PlanPath,
 )
-from spacebot.schema import REFERENCE_TASK_URL
+from spacebot.config.schema import REFERENCE_TASK_URL
 from spacebot.sizing import JET, MakeSizingTasks, SizeLimit
 
 # The two optimal planners solve one discrete model; they agree to the

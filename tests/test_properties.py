@@ -27,8 +27,8 @@ import pytest
 from hypothesis import Phase, assume, event, given, note, settings
 from hypothesis import strategies as st
 
-from spacebot.errors import ConfigError, InfeasibleError, PlannerError
-from spacebot.paths import LinePath, SplinePath
+from spacebot.core.errors import ConfigError, InfeasibleError, PlannerError
+from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import (
     CalcLimitCurve,
     MakePathProblem,
@@ -36,7 +36,7 @@ from spacebot.planning import (
     PlanConventional,
     PlanConvex,
 )
-from spacebot.simulation import Simulate
+from spacebot.simulation.run import Simulate
 
 # The agreement between the two optimal planners.
 AGREEMENT = 5e-3

@@ -1,4 +1,4 @@
-"""Pulse-width modulation of the jets (spacebot.pwm), each against an
+"""Pulse-width modulation of the jets (spacebot.simulation.pwm), each against an
 independent derivation: `ModulateSequence` (NumPy, period by period) for the
 on-times, a Drake `Integrator` for the impulse the simulated output delivers,
 the integral of the request for the tracking, hand-derived sequences for the
@@ -19,8 +19,8 @@ from pydrake.systems.primitives import (
     LogVectorOutput,
 )
 
-from spacebot.errors import ConfigError
-from spacebot.pwm import (
+from spacebot.core.errors import ConfigError
+from spacebot.simulation.pwm import (
     AdvanceThroughSwitches,
     ModulateSequence,
     PeriodFromHz,

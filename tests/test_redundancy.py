@@ -1,12 +1,12 @@
-"""spacebot.redundancy: the objectives compared on one pose task."""
+"""spacebot.analysis.redundancy: the objectives compared on one pose task."""
 
 import numpy as np
 import pytest
 
-from spacebot.errors import ConfigError
+from spacebot.core.errors import ConfigError
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.redundancy import CompareRedundancy, PoseTrackingErrors
-from spacebot.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
+from spacebot.analysis.redundancy import CompareRedundancy, PoseTrackingErrors
+from spacebot.config.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
 
 ARM7_TASK = MODELS_DIR / "tasks" / "arm7_pose.yaml"
 

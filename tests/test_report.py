@@ -1,4 +1,4 @@
-"""`make reproduce` end to end (spacebot.report), on a coarser grid.
+"""`make reproduce` end to end (spacebot.cli.reproduce), on a coarser grid.
 
 The summary's numbers are checked against their own definitions: the optimal
 plans agree, the conventional plan is slower, and the paper's sizing remark
@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from spacebot.report import Reproduce
+from spacebot.cli.reproduce import Reproduce
 
 FIGURES = ["fig3_path_3d", "fig4_phase_plane", "fig5_joint_torques", "fig6_jet_forces",
            "limit_use", "fig7_jets_model_error", "fig8a_displacement", "fig8b_rotation",

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from spacebot.base_hold import BaseHoldController
-from spacebot.errors import ConfigError
-from spacebot.model import MakeSpaceRobot
+from spacebot.simulation.base_hold import BaseHoldController
+from spacebot.core.errors import ConfigError
+from spacebot.system.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.schema import (
+from spacebot.config.schema import (
     DEFAULT_SYSTEM_URL,
     REFERENCE_TASK_URL,
     LimitsConfig,
@@ -19,7 +19,7 @@ from spacebot.schema import (
     TaskConfig,
     load_system_config,
 )
-from spacebot.simulation import (
+from spacebot.simulation.run import (
     MakeSimulationDiagram,
     Simulate,
     SimulationOptions,
@@ -305,7 +305,7 @@ def test_logged_rotation_angles_are_drakes():
     """The vectorised rotation angle of the logs (`RotationAngle`) equals
     Drake's AngleAxis angle, from 1e-10 rad to near pi (absolute 1e-15 below
     1e-3 rad)."""
-    from spacebot.orientation import RotationAngle
+    from spacebot.path.orientation import RotationAngle
 
     rng = np.random.default_rng(11)
     rotations = [RotationMatrix(RollPitchYaw(*(scale * rng.normal(size=3))))
@@ -316,7 +316,7 @@ def test_logged_rotation_angles_are_drakes():
 
 
 def test_stop_schedule_stops_at_every_grid_time_and_within_the_log_period():
-    from spacebot.simulation_stepping import StopSchedule
+    from spacebot.simulation.stepping import StopSchedule
 
     rng = np.random.default_rng(5)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(1e-4, 3e-2, size=200))])
@@ -335,7 +335,7 @@ def test_interval_pieces_play_each_intervals_own_cubic(plan):
     each interval, and at the interval's end they take the interval's own
     cubic (the left limit), not the next one's: the jump at t_k is the
     right value less piece k-1's end value."""
-    from spacebot.simulation_stepping import IntervalPieces
+    from spacebot.simulation.stepping import IntervalPieces
 
     trajectory = plan.FeedforwardTrajectory(hold_s=0.5)
     pieces = IntervalPieces(trajectory, plan.t)

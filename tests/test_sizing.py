@@ -19,11 +19,11 @@ import pytest
 
 from spacebot import sizing
 from spacebot.cli import main
-from spacebot.errors import ConfigError, InfeasibleError, SpacebotError
-from spacebot.model import MakeSpaceRobot
-from spacebot.paths import MakePath
+from spacebot.core.errors import ConfigError, InfeasibleError, SpacebotError
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.path.curves import MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
-from spacebot.schema import (
+from spacebot.config.schema import (
     DEFAULT_SYSTEM_URL,
     REFERENCE_TASK_URL,
     MassModelConfig,

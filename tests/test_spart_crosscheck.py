@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacebot.dynamics import CalcPathDynamics
-from spacebot.kinematics import PathKinematics
-from spacebot.model import MakeSpaceRobot
-from spacebot.modes import CalcModeForces
+from spacebot.dynamics.path_dynamics import CalcPathDynamics
+from spacebot.kinematics.position import PathKinematics
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.dynamics.modes import CalcModeForces
 
 SPART = pytest.importorskip(
     "SPARTpy", reason="SPARTpy (pip install spartpy) is not installed").SPART

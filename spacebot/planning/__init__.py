@@ -5,7 +5,7 @@
 ("conventional").  All share one discrete model (see `plan`).
 """
 
-from spacebot.errors import ConfigError
+from spacebot.core.errors import ConfigError
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.conventional import PlanConventional
 from spacebot.planning.convex import CONVEX_MIN_SPACING, PlanConvex

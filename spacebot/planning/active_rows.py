@@ -3,7 +3,7 @@
 A redundant layout has many facet rows (the 16-jet layout shipped in
 ``models/``: 1070; 12 jets in general position: 792), but along one path only
 a few come near binding, and every planner's cost grows with the row count.
-So a path keeps the facets near binding on it (`spacebot.jets.NearFacets`),
+So a path keeps the facets near binding on it (`spacebot.system.jets.NearFacets`),
 and `SolveOnActiveRows` checks the plan made on them against every facet,
 at both ends of every interval (and inside the intervals when the plan holds
 its limits there), adding any facet it breaks and planning again
@@ -28,8 +28,8 @@ from typing import Callable
 
 import numpy as np
 
-from spacebot.errors import PlannerError, SpacebotError
-from spacebot.limits import JET, NearRows
+from spacebot.core.errors import PlannerError, SpacebotError
+from spacebot.core.limits import JET, NearRows
 from spacebot.planning.limit_curve import LimitCurve
 from spacebot.planning.plan import CubicExtremes, CubicRange, CubicsThrough, Plan
 from spacebot.planning.problem import PathProblem

@@ -9,7 +9,7 @@ The integration is exact for the discrete model every spacebot planner shares
 (see `spacebot.planning.plan`): with x = S'^2 and S'' constant on each
 interval, x_{k+1} = x_k + 2 ds_k S''_k and the limits hold at both ends of
 each interval, which are linear constraints in (S'_k, S''_k)
-(`spacebot.dynamics.IntervalConstraints`).  The Limit Curve used here is the
+(`spacebot.dynamics.path_dynamics.IntervalConstraints`).  The Limit Curve used here is the
 one of those interval constraints; it lies on or below eq. (10)'s.
 
 * Forward, maximum S'':  x_{k+1} = x_k + 2 ds_k S''_max(k, S'_k)  (explicit).
@@ -43,8 +43,8 @@ from typing import Optional
 
 import numpy as np
 
-from spacebot.dynamics import IntervalConstraints
-from spacebot.errors import InfeasibleError, PlannerError
+from spacebot.dynamics.path_dynamics import IntervalConstraints
+from spacebot.core.errors import InfeasibleError, PlannerError
 from spacebot.planning.active_rows import PlanOnCompactRows, SolveOnActiveRows
 from spacebot.planning.intervals import HoldInsideIntervals
 from spacebot.planning.limit_curve import (

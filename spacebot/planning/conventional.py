@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from spacebot.errors import ConfigError, InfeasibleError, PlannerError
+from spacebot.core.errors import ConfigError, InfeasibleError, PlannerError
 from spacebot.planning.intervals import INTERVAL_TOLERANCE
 from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem

@@ -65,8 +65,8 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from spacebot.dynamics import IntervalConstraints
-from spacebot.errors import ConfigError, InfeasibleError, PlannerError
+from spacebot.dynamics.path_dynamics import IntervalConstraints
+from spacebot.core.errors import ConfigError, InfeasibleError, PlannerError
 from spacebot.planning.active_rows import PlanOnCompactRows, SolveOnActiveRows
 from spacebot.planning.interval_sides import IntervalSides, PruneSides
 from spacebot.planning.intervals import HoldInsideIntervals

@@ -21,10 +21,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
-from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.model import ConfigureParser, SpaceRobot
-from spacebot.paths import SplinePath
-from spacebot.schema import resolve_url
+from spacebot.core.errors import ConfigError, InfeasibleError
+from spacebot.system.model import ConfigureParser, SpaceRobot
+from spacebot.path.curves import SplinePath
+from spacebot.config.schema import resolve_url
 
 
 def MakeWeldedArmPlant(robot: SpaceRobot) -> MultibodyPlant:

@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 
-from spacebot.dynamics import IntervalConstraints
+from spacebot.dynamics.path_dynamics import IntervalConstraints
 
 PRUNE_MARGIN = 1e-6
 """A side is dropped when it is slack by more than this fraction of its limit

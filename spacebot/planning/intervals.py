@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from spacebot.errors import PlannerError
+from spacebot.core.errors import PlannerError
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 

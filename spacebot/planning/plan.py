@@ -25,10 +25,10 @@ from typing import Optional
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.io import atomic_write_bytes, atomic_write_csv
-from spacebot.limits import MOTOR, DemandOverCapability
-from spacebot.modes import ModeSummary
+from spacebot.core.errors import ConfigError, InfeasibleError
+from spacebot.core.files import atomic_write_bytes, atomic_write_csv
+from spacebot.core.limits import MOTOR, DemandOverCapability
+from spacebot.dynamics.modes import ModeSummary
 from spacebot.planning.limit_curve import LimitCurve
 from spacebot.planning.problem import PathProblem
 
@@ -170,7 +170,7 @@ class Plan:
 
     def LimitUse(self) -> np.ndarray:
         """Demand over capability (N, K) of every row, the larger of the two
-        sides of each grid point (`spacebot.limits.DemandOverCapability`)."""
+        sides of each grid point (`spacebot.core.limits.DemandOverCapability`)."""
         dyn = self._dyn()
         return np.maximum(dyn.LimitUse(self.sdot, self.sddot_at_grid),
                           dyn.LimitUse(self.sdot, self.sddot_before_grid))
@@ -341,7 +341,7 @@ class Plan:
             return self._cache[key]
         values, dt = self.IntervalForces()
         n = values.shape[0]
-        if self._dyn().mode != "held":  # jets off (`spacebot.modes`)
+        if self._dyn().mode != "held":  # jets off (`spacebot.dynamics.modes`)
             jets = np.zeros((4 * n, self._dyn().jets.num_jets))
         else:
             jets = self._dyn().jets.Allocate(values[..., :6].reshape(4 * n, 6))
@@ -462,10 +462,10 @@ class Plan:
     def Propellant(self) -> dict:
         """Total impulse [N s] and propellant [kg] of the planned jet forces
         as `FeedforwardTrajectory` plays them, per jet and in total,
-        integrated exactly: on their cubics (`spacebot.allocation.
+        integrated exactly: on their cubics (`spacebot.system.allocation.
         PropellantOfCubics`) piece by piece.  A two-way jet counts |F|;
         propellant None without every jet's Isp."""
-        from spacebot.allocation import IspOrNone, PropellantOfCubics
+        from spacebot.system.allocation import IspOrNone, PropellantOfCubics
 
         jets = self._dyn().jets
         nj = jets.num_jets

@@ -10,13 +10,13 @@ from typing import Optional
 
 import numpy as np
 
-from spacebot.dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
-from spacebot.errors import ConfigError, SpacebotError
-from spacebot.kinematics import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
-from spacebot.model import MakeSpaceRobot, SpaceRobot
-from spacebot.orientation import MakeTaskPath, TipSpeedBounds
-from spacebot.paths import Path
-from spacebot.schema import (
+from spacebot.dynamics.path_dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
+from spacebot.core.errors import ConfigError, SpacebotError
+from spacebot.kinematics.position import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
+from spacebot.system.model import MakeSpaceRobot, SpaceRobot
+from spacebot.path.orientation import MakeTaskPath, TipSpeedBounds
+from spacebot.path.curves import Path
+from spacebot.config.schema import (
     TaskConfig,
     check_mode_and_frame,
     check_task_config,
@@ -97,7 +97,7 @@ class PathProblem:
     name: str = "task"
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE
     failed_jets: tuple = ()
-    # The actuation mode and the path's frame (`spacebot.modes`).
+    # The actuation mode and the path's frame (`spacebot.dynamics.modes`).
     mode: str = "held"
     frame: str = "base"
 
@@ -127,7 +127,7 @@ class PathProblem:
         return fresh if self.dynamics.model_rows else fresh.WithRowsOf(self.dynamics)
 
     def RowsAt(self, s: np.ndarray) -> tuple[Rows, np.ndarray, tuple]:
-        """The rows (`spacebot.dynamics.Rows`) at any path coordinates s (M,),
+        """The rows (`spacebot.dynamics.path_dynamics.Rows`) at any path coordinates s (M,),
         the arm's angles there (M, na) [rad] and the required forces' factors
         (forces_m, forces_b) (M, nF): the grid's where s is a grid point, else
         `DynamicsAt`.  First-order bounds are interpolated linearly between
@@ -219,7 +219,7 @@ def MakePathProblem(
     grid points (`CheckGridResolution`).
     """
     if not isinstance(path, Path):
-        raise ConfigError(f"path must be a spacebot.paths.Path, got {type(path).__name__}")
+        raise ConfigError(f"path must be a spacebot.path.curves.Path, got {type(path).__name__}")
     if isinstance(elbow_sign, bool) or elbow_sign not in (1, -1):
         raise ConfigError(f"elbow_sign must be +1 or -1, got {elbow_sign!r}")
     start_speed = _check_number("start_speed", start_speed, 0.0, inclusive=True)
@@ -236,7 +236,7 @@ def MakePathProblem(
         kinematics = SolvePathKinematics(robot, path, s, elbow_sign,
                                          singularity_tolerance)
     else:
-        from spacebot.modes import SolveInertialPathKinematics
+        from spacebot.dynamics.modes import SolveInertialPathKinematics
 
         kinematics = SolveInertialPathKinematics(robot, path, s, elbow_sign, mode,
                                                  singularity_tolerance)
@@ -261,7 +261,7 @@ def LoadTask(
 ) -> PathProblem:
     """The problem of a task file (or TaskConfig) on num_points grid points,
     planned with failed_jets (names) giving no force, in mode (None: the
-    task's; `spacebot.modes`)."""
+    task's; `spacebot.dynamics.modes`)."""
     if isinstance(task, TaskConfig):
         config, name = task, "task"
         check_task_config(config)

@@ -7,7 +7,7 @@ a set of tasks in a specified time.  For tasks i with required times T_i:
 * the smallest motor torque limit tau (every motor, |tau_j| <= tau) with the jets
   as given,
 * the frontier F_min(tau) between the two, and the lightest pair on it for a
-  linear actuator mass model (`spacebot.schema.MassModelConfig`),
+  linear actuator mass model (`spacebot.config.schema.MassModelConfig`),
 * a design chart: the minimum task time over a grid of (F, tau).
 
 The package: `limits` (tasks, limits, minimum and floor times), `solve` (the
@@ -15,9 +15,9 @@ cone program with limits as decision variables, and the bisection on the
 switching-point planner), `rays` (the lightest design as a search over the
 ratio of the limits, where the time scales as 1 / sqrt(limits)), `sweeps`
 (frontier, lightest design, design chart).
-Sweeps and per-task sizing run their jobs through `spacebot.jobs.RunJobs`:
+Sweeps and per-task sizing run their jobs through `spacebot.core.jobs.RunJobs`:
 ``executor=None`` runs them here, in turn; pass a `concurrent.futures.Executor`
-(`spacebot.jobs.MakeProcessPool`, a Dask client's ``get_executor()``) to run
+(`spacebot.core.jobs.MakeProcessPool`, a Dask client's ``get_executor()``) to run
 them elsewhere.
 """
 

@@ -14,12 +14,12 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.limits import JET as JET_GROUP
-from spacebot.limits import MOTOR as MOTOR_GROUP
+from spacebot.core.errors import ConfigError, InfeasibleError
+from spacebot.core.limits import JET as JET_GROUP
+from spacebot.core.limits import MOTOR as MOTOR_GROUP
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.problem import PathProblem
-from spacebot.schema import MassModelConfig
+from spacebot.config.schema import MassModelConfig
 
 JET = "jet_force_N"
 MOTOR = "motor_torque_Nm"
@@ -111,7 +111,7 @@ def UnitBounds(dyn, kind: str) -> tuple[np.ndarray, np.ndarray]:
     [-1, 1]), whose facet rows scale with the limit; for the motors -1, 1.
     A row of the kind at limit L spans L (lower, upper)."""
     if kind == JET:
-        from spacebot.limits import JetRows
+        from spacebot.core.limits import JetRows
 
         # With a control margin a limit L plans with (1 - margin) L.
         rows = JetRows(dyn.jets.WithForceLimit(1.0 - dyn.margin), 1,

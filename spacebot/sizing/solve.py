@@ -24,8 +24,8 @@ import scipy.sparse as sp
 from pydrake.solvers import MathematicalProgram
 from scipy.optimize import brentq
 
-from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.jobs import Progress, RunJobs
+from spacebot.core.errors import ConfigError, InfeasibleError
+from spacebot.core.jobs import Progress, RunJobs
 from spacebot.planning.convex import (
     DEFAULT_SOLVER,
     AddTraversal,
@@ -330,7 +330,7 @@ def SizeLimit(
     task file or the model).  method: "convex" (one SOCP per task), "bisection"
     (on the switching-point planner) or "auto" (convex where it applies).
     executor: where the per-task jobs run (None: here, in turn; see
-    `spacebot.jobs`).  progress: progress(done, total) after each task.
+    `spacebot.core.jobs`).  progress: progress(done, total) after each task.
     Raises InfeasibleError when a required time is not above what that path
     allows with this kind unlimited.
     """

@@ -1,9 +1,9 @@
 """Sweeps over the limits: the frontier F_min(tau), the lightest design on it,
 and the design chart (minimum task times over a grid of (F, tau)).
 
-Each sweep is a batch of independent jobs run by `spacebot.jobs.RunJobs`:
+Each sweep is a batch of independent jobs run by `spacebot.core.jobs.RunJobs`:
 ``executor=None`` runs them here, in turn; a `concurrent.futures.Executor`
-(`spacebot.jobs.MakeProcessPool`, a Dask client's ``get_executor()``) runs
+(`spacebot.core.jobs.MakeProcessPool`, a Dask client's ``get_executor()``) runs
 them there.  Jobs carry only NumPy data (the Drake plant is left behind) and
 results are gathered in job order, so they do not depend on the executor.
 """
@@ -16,9 +16,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from spacebot.errors import ConfigError, InfeasibleError
-from spacebot.jobs import Progress, RunJobs
-from spacebot.schema import MassModelConfig, check_mass_model, load_mass_model
+from spacebot.core.errors import ConfigError, InfeasibleError
+from spacebot.core.jobs import Progress, RunJobs
+from spacebot.config.schema import MassModelConfig, check_mass_model, load_mass_model
 from spacebot.sizing.limits import (
     JET,
     MOTOR,
@@ -75,7 +75,7 @@ def CalcFrontier(
     between 1.02 times the motor floor (jets unlimited) and the motor limit
     beyond which more motor no longer saves jet force.  method: as for
     `SizeLimit`.  executor: where the points' jobs run (None: here, in turn;
-    see `spacebot.jobs`).  progress: progress(done, total) after each point.
+    see `spacebot.core.jobs`).  progress: progress(done, total) after each point.
     """
     tasks = list(tasks)
     chosen = ChooseMethod(tasks, method)
@@ -257,7 +257,7 @@ def CalcDesignChart(
     by the switching-point planner: one job per task (of tasks) and jet limit.
 
     jet_force_N (P,) [N], motor_torque_Nm (Q,) [N m]: the grid.  executor:
-    where the jobs run (None: here, in turn; see `spacebot.jobs`).  progress:
+    where the jobs run (None: here, in turn; see `spacebot.core.jobs`).  progress:
     progress(done, total) after each job.
     """
     tasks = TaskList(tasks)
@@ -331,7 +331,7 @@ def SizeTasks(
     given) and the lightest pair for the tasks' required times.
 
     mass_model, method: as for `LightestDesign`.  executor: where every job
-    runs (None: here, in turn; see `spacebot.jobs`).  progress:
+    runs (None: here, in turn; see `spacebot.core.jobs`).  progress:
     progress(done, total) after each job of each step.
     """
     tasks = list(tasks)

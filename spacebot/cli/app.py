@@ -1,0 +1,465 @@
+"""The command line: ``python -m spacebot plan|simulate|size|check|reproduce ...``.
+
+The contract: ``--json`` prints one JSON object on stdout; any problem exits
+with code 2 and one line on stderr naming it (usage errors included), no
+traceback; an unexpected failure exits with code 3, also on one line.
+Set SPACEBOT_DEBUG=1 to see tracebacks of unexpected errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import os
+import sys
+
+import numpy as np
+
+from spacebot.core.errors import ConfigError, OutputError, SpacebotError
+
+_logger = logging.getLogger("spacebot")
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):  # one line, exit 2, as for every other problem
+        self.exit(2, f"spacebot: error: {message}\n")
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be >= 2, got {value}")
+    return value
+
+
+def _load(args, task):
+    """The task's problem with the command's grid and failed jets."""
+    from spacebot.system.jets import ParseFailedJets
+    from spacebot.planning import LoadTask
+
+    problem = LoadTask(task, num_points=args.grid_points,
+                       failed_jets=ParseFailedJets(args.failed_jets),
+                       mode=getattr(args, "mode", None))
+    return problem.WithMargin(getattr(args, "margin", 0.0))
+
+
+def _plan(args):
+    from spacebot.planning import PlanPath
+    from spacebot.planning.convex import MakeSolver
+
+    options = {}
+    if args.solver is not None:  # before the task loads: a wrong option fails fast
+        if args.method != "convex":
+            raise ConfigError("--solver applies to --method convex only")
+        MakeSolver(args.solver)  # raises ConfigError for an unknown solver
+        options["solver"] = args.solver
+    problem = _load(args, args.task)
+    plan = PlanPath(problem, args.method, **options)
+    if args.save:
+        plan.Save(args.save)
+    if args.csv:
+        plan.SaveFeedforwardCsv(args.csv)
+    summary = plan.Summary()
+    summary["task"] = os.fspath(args.task)
+    if args.json:
+        return summary
+    lines = [
+        f"{summary['method']}: {summary['time_s']:.4f} s over "
+        f"{summary['path_length_m']:.4f} m ({summary['grid_points']} grid points)",
+        f"  status: {summary['status']}",
+        "  peak jet forces [N]: "
+        + ", ".join(f"{v:.3f}" for v in summary["peak_jet_force_N"]),
+        "  peak joint torques [N m]: "
+        + ", ".join(f"{v:.3f}" for v in summary["peak_joint_torque_Nm"]),
+        f"  binding: {', '.join(summary['binding']) or 'none'}",
+        f"  total impulse: {summary['total_impulse_Ns']:.4f} N s, propellant: "
+        + ("n/a (no Isp)" if summary["propellant_kg"] is None
+           else f"{summary['propellant_kg']:.6g} kg"),
+    ]
+    if summary["failed_jets"]:
+        lines.append(f"  failed jets: {', '.join(summary['failed_jets'])}")
+    if summary["mode"] != "held":
+        lines.append(f"  mode: {summary['mode']} (jets off)")
+    if "peak_wheel_torque_Nm" in summary:
+        lines.append("  peak wheel torques [N m]: " + ", ".join(
+            f"{v:.4g}" for v in summary["peak_wheel_torque_Nm"]))
+        lines.append("  peak wheel momenta [N m s]: " + ", ".join(
+            f"{v:.4g}" for v in summary["peak_wheel_momentum_Nms"]))
+    return "\n".join(lines)
+
+
+def _simulate(args):
+    from spacebot.planning import PlanPath
+    from spacebot.simulation.run import DEFAULT_PWM_HZ, Simulate, VariantOptions
+
+    if args.pwm_hz is not None and args.variant != "pwm":
+        raise ConfigError("--pwm-hz applies to --variant pwm only")
+    overrides = {}
+    if args.variant == "pwm":
+        overrides["pwm_hz"] = DEFAULT_PWM_HZ if args.pwm_hz is None else args.pwm_hz
+    VariantOptions(args.variant, **overrides)  # checks --pwm-hz before planning
+    problem = _load(args, args.task)
+    options = VariantOptions(args.variant, problem.mode, **overrides)
+    plan = PlanPath(problem, args.method)
+    result = Simulate(plan, args.variant, options)
+    summary = result.Summary()
+    summary["task"] = os.fspath(args.task)
+    summary["method"] = plan.method
+    summary["margin"] = plan.problem.margin
+    if options.pwm_hz is not None:
+        summary["pwm_hz"] = options.pwm_hz
+    if args.json:
+        return summary
+    return "\n".join(
+        [f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"]
+        + [f"  {k}: {v:.6g}" for k, v in summary.items() if isinstance(v, float)]
+    )
+
+
+def _reproduce(args):
+    from spacebot.cli.reproduce import Reproduce
+
+    logging.getLogger("spacebot").setLevel(logging.WARNING)
+    summary = Reproduce(args.out, grid_points=args.grid_points)
+    return summary if args.json else f"wrote figures and summary to {args.out}"
+
+
+def _size(args):
+    from spacebot.core.jobs import MakeProcessPool
+    from spacebot.config.schema import DEFAULT_MASS_MODEL_URL, check_mass_model, load_mass_model
+    from spacebot.sizing import (
+        JET,
+        MOTOR,
+        CalcDesignChart,
+        CalcFrontier,
+        ChartGrid,
+        LightestDesign,
+        MakeSizingTasks,
+        SizeLimit,
+        SizingReport,
+    )
+
+    problems = [_load(args, task) for task in args.tasks]
+    for task, problem in zip(args.tasks, problems):
+        if problem.mode != "held":  # sizing trades jets against motors
+            raise ConfigError(
+                f"{os.fspath(task)}: size trades jet force against motor torque; in "
+                f"mode {problem.mode} the jets are off: size in mode held (--mode held)")
+    tasks = MakeSizingTasks(problems, args.time)
+    mass_model = load_mass_model(args.mass_model or DEFAULT_MASS_MODEL_URL)
+    overrides = {key: value for key, value in (("jet_kg_per_N", args.jet_kg_per_N),
+                                               ("motor_kg_per_Nm", args.motor_kg_per_Nm))
+                 if value is not None}
+    if overrides:
+        mass_model = dataclasses.replace(mass_model, **overrides)
+        check_mass_model(mass_model, where="--jet-kg-per-N / --motor-kg-per-Nm")
+    # --workers N: every job on a pool of N processes.  Without it the per-task
+    # sizing runs here and the sweeps (the bisection design's frontier, the
+    # chart) on a pool of all cores; workers start only when jobs come.
+    pool = MakeProcessPool(args.workers)
+    per_task = None if args.workers is None else pool
+    with pool:
+        report = SizingReport(
+            SizeLimit(tasks, JET, method=args.method, executor=per_task),
+            SizeLimit(tasks, MOTOR, method=args.method, executor=per_task),
+            LightestDesign(tasks, mass_model, args.method, executor=pool),
+        )
+        summary = report.Summary()
+        summary["grid_points"] = args.grid_points
+        summary["margin"] = args.margin
+        if args.chart:
+            from spacebot.plots.plans import SaveFigure
+            from spacebot.plots.sizing import PlotDesignChart
+
+            def progress(what):
+                def show(done, total):  # about every 20 %, on stderr
+                    if done == total or done % -(-total // 5) == 0:
+                        _logger.warning("%s: %d of %d", what, done, total)
+                return show
+
+            frontier = report.design.frontier  # bisection: the design's own
+            if frontier is None:
+                frontier = CalcFrontier(tasks, method=args.method, executor=pool,
+                                        progress=progress("frontier"))
+            jets, motors = ChartGrid(frontier, args.chart_points)
+            chart = CalcDesignChart(tasks, jets, motors, executor=pool,
+                                    progress=progress("design chart"))
+            fig, _ = PlotDesignChart(chart, frontier, report.design)
+            png, svg = SaveFigure(fig, args.chart)
+            summary["chart"] = [os.fspath(png), os.fspath(svg)]
+    if args.json:
+        return summary
+    lines = [
+        f"smallest jet force limit (motors as given): {summary['min_jet_force_N']:.6g} N",
+        f"smallest motor torque limit (jets as given): "
+        f"{summary['min_motor_torque_Nm']:.6g} N m",
+        f"lightest pair ({mass_model.jet_kg_per_N:g} kg/N per jet, "
+        f"{mass_model.motor_kg_per_Nm:g} kg/(N m) per motor): "
+        f"{summary['lightest']['jet_force_N']:.6g} N, "
+        f"{summary['lightest']['motor_torque_Nm']:.6g} N m, "
+        f"{summary['lightest']['actuator_mass_kg']:.4g} kg",
+    ]
+    for task in summary["tasks"]:
+        lines.append(
+            f"  {task['task']}: in {task['required_time_s']:.6g} s needs "
+            f"{task['min_jet_force_N']:.6g} N or {task['min_motor_torque_Nm']:.6g} N m"
+        )
+    if args.margin:
+        lines.append(f"  planned with a margin of {args.margin:g} (the limits above are "
+                     "the actuators')")
+    if "chart" in summary:
+        lines.append(f"  chart: {', '.join(summary['chart'])}")
+    return "\n".join(lines)
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _check(args):
+    from spacebot.analysis.check import CheckMotion
+    from spacebot.analysis.motion import LoadMotion
+
+    problem = _load(args, args.task)
+    motion = LoadMotion(args.motion, problem)
+    result = CheckMotion(problem, motion, path_tolerance=args.path_tolerance)
+    if args.save_scaled:
+        result.scaled_motion.Save(args.save_scaled)
+    if args.csv:
+        result.SaveFeedforwardCsv(args.csv)
+    if args.figure:
+        from spacebot.plots.check import PlotCheckPhasePlane
+        from spacebot.plots.plans import SaveFigure
+
+        stem, ext = os.path.splitext(args.figure)  # OUT or OUT.png: OUT.png, OUT.svg
+        SaveFigure(PlotCheckPhasePlane(result)[0], stem if ext in (".png", ".svg")
+                   else args.figure)
+    summary = result.Summary()
+    summary["task"] = os.fspath(args.task)
+    summary["margin"] = problem.margin
+    return summary if args.json else result.status
+
+
+def ArgumentType(check):
+    """An argparse type from a spacebot check that raises ConfigError."""
+    def parse(text):
+        try:
+            return check(text)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return parse
+
+
+def _margin(text):
+    from spacebot.dynamics.margins import CheckMargin
+
+    return ArgumentType(CheckMargin)(text)
+
+
+def _add_margin(parser):
+    parser.add_argument("--margin", type=_margin, default=0.0, metavar="R",
+                        help="plan with (1 - R) of every actuator limit, keeping R "
+                        "for feedback (0 <= R < 1)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from spacebot.planning import METHODS
+    from spacebot.config.schema import MODES
+
+    parser = _Parser(prog="spacebot", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    plan = sub.add_parser("plan", help="plan the fastest motion along a task's path")
+    plan.add_argument("task", help="task YAML file")
+    plan.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    plan.add_argument("--grid-points", type=_positive_int, default=1000,
+                      help="grid points along the path")
+    plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
+    plan.add_argument("--save", default=None, help="write the plan to this .npz")
+    plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
+    plan.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
+                      help="plan as if these jets gave no force")
+    plan.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
+    plan.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(plan)
+    plan.set_defaults(run=_plan)
+
+    from spacebot.simulation.run import VARIANTS
+
+    simulate = sub.add_parser(
+        "simulate", help="plan, then simulate the plan in the full nonlinear model"
+    )
+    simulate.add_argument("task", help="task YAML file")
+    simulate.add_argument("--variant", choices=VARIANTS, default="nominal",
+                          help="simulation variant")
+    simulate.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    simulate.add_argument("--pwm-hz", type=float, default=None, metavar="F",
+                          help="control rate of --variant pwm [Hz] (default 50)")
+    simulate.add_argument("--grid-points", type=_positive_int, default=1000,
+                          help="grid points along the path")
+    simulate.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
+                          help="plan as if these jets gave no force")
+    simulate.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
+    simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(simulate)
+    simulate.set_defaults(run=_simulate)
+
+    reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
+    reproduce.add_argument("--out", default="results", help="output folder")
+    reproduce.add_argument("--grid-points", type=_positive_int, default=1000,
+                           help="grid points along the path")
+    reproduce.add_argument("--json", action="store_true", help="print the summary")
+    reproduce.set_defaults(run=_reproduce)
+
+    from spacebot.sizing import SIZING_METHODS
+
+    size = sub.add_parser(
+        "size", help="the smallest jets and motors that do the tasks in a time"
+    )
+    size.add_argument("tasks", nargs="+", metavar="TASK", help="task YAML files")
+    size.add_argument("--time", type=_positive_float, nargs="+", required=True,
+                      metavar="T", help="required time [s]: one for all, or one per task")
+    size.add_argument("--method", choices=SIZING_METHODS, default="auto",
+                      help="convex: one cone program per task; bisection: on bdg")
+    size.add_argument("--grid-points", type=_positive_int, default=1000,
+                      help="grid points along the path")
+    size.add_argument("--mass-model", default=None,
+                      help="mass model YAML (default models/sizing_mass_model.yaml)")
+    size.add_argument("--jet-kg-per-N", type=float, default=None)
+    size.add_argument("--motor-kg-per-Nm", type=float, default=None)
+    size.add_argument("--chart", default=None, metavar="STEM",
+                      help="write the design chart to STEM.png and STEM.svg")
+    size.add_argument("--chart-points", type=_positive_int, default=9)
+    size.add_argument("--workers", type=_positive_int, default=None,
+                      help="a process pool of this size for every job (default: the "
+                      "per-task sizing runs here, the sweeps on all cores)")
+    size.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
+                      help="plan as if these jets gave no force")
+    size.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
+    size.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(size)
+    size.set_defaults(run=_size)
+
+    from spacebot.analysis.check import DEFAULT_PATH_TOLERANCE
+
+    check = sub.add_parser(
+        "check", help="check a given motion against the limits, and scale it to fit"
+    )
+    check.add_argument("task", help="task YAML file")
+    check.add_argument("--motion", required=True, help=(
+        "CSV with columns t,S (timing law) or t and one per arm joint (joint trajectory), "
+        "or a plan .npz from 'plan --save'"))
+    check.add_argument("--grid-points", type=_positive_int, default=1000,
+                       help="grid points along the path")
+    check.add_argument("--path-tolerance", type=float, default=DEFAULT_PATH_TOLERANCE,
+                       help="how far a joint trajectory may leave the path, and a "
+                       "timing law run past its ends [m; rad on a joint-space path]")
+    check.add_argument("--figure", default=None, help="write the phase plane (PNG+SVG)")
+    check.add_argument("--save-scaled", default=None,
+                       help="write the motion scaled by min_time_scale: slowed to fit, "
+                       "or sped up where it has margin (same format as --motion)")
+    check.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
+    check.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
+                       help="plan as if these jets gave no force")
+    check.add_argument("--mode", choices=MODES, default=None,
+                      help="actuation mode (default: the task's mode, else held)")
+    check.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(check)
+    check.set_defaults(run=_check)
+
+    compare = sub.add_parser(
+        "compare", help="one task in several actuation modes, side by side")
+    compare.add_argument("task", help="task YAML file")
+    compare.add_argument("--modes", default=None, metavar="MODE[,MODE...]",
+                         help="modes to compare (default: held, free, and wheels "
+                         "when the system has reaction wheels)")
+    compare.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    compare.add_argument("--grid-points", type=_positive_int, default=1000,
+                         help="grid points along the path")
+    compare.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_margin(compare)
+    compare.set_defaults(run=_compare)
+
+    from spacebot.cli.montecarlo import AddMonteCarloParser
+
+    AddMonteCarloParser(sub, _add_margin)
+    return parser
+
+
+def _compare(args):
+    from spacebot.analysis.compare import CompareModes, ParseModes
+
+    comparison = CompareModes(args.task, ParseModes(args.modes), args.grid_points,
+                              args.method, args.margin)
+    return comparison.Summary() if args.json else comparison.Table()
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, np.integer)):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None  # strict JSON has no inf or nan: null (e.g. no capability left)
+    return value
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(message)s", stream=sys.stderr,
+    )
+    try:
+        out = args.run(args)
+    except SpacebotError as e:
+        message = " ".join(str(e).split())
+        task = getattr(args, "task", None)
+        about_task = not isinstance(e, (ConfigError, OutputError))  # the path, its limits
+        if about_task and task is not None and e.source is None:
+            message = f"{os.fspath(task)}: {message}"  # name the file it is about
+        print(f"spacebot: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("spacebot: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # an unexpected failure: still one line
+        if os.environ.get("SPACEBOT_DEBUG"):
+            raise
+        print(
+            f"spacebot: internal error: {type(e).__name__}: {' '.join(str(e).split())}",
+            file=sys.stderr,
+        )
+        return 3
+    if isinstance(out, dict):
+        if getattr(args, "json", False):
+            print(json.dumps(_jsonable(out), indent=None))
+        else:
+            print(json.dumps(_jsonable(out), indent=2))
+    elif out is not None:
+        print(out)
+    return 0

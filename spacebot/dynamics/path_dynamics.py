@@ -1,0 +1,535 @@
+"""Path-projected dynamics: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
+
+Along a path the base is held still by the jets (v_base = 0, v'_base = 0), so
+the generalized forces are Drake's floating-base inverse dynamics at
+v = [0, q' S'] and v' = [0, q'' S'^2 + q' S''] (the paper's eq. 3).  Inverse
+dynamics is linear in v' and, at fixed q, quadratic in v, so
+
+    m = ID(q, v = 0, v' = [0, q'])          (the mass matrix times q')
+    b = ID(q, v = [0, q'], v' = [0, q''])   (M q'' plus the Coriolis terms)
+
+give the required generalized forces F = F_m S'' + F_b S'^2 exactly: the
+wrench on the base about its centre of mass, in B, and the joint torques.
+
+Every actuator limits F through named rows (`spacebot.core.limits`); substituted,
+they are the canonical arrays (toppra style) every planner sees (`Rows`): at
+grid point k,
+
+    lower[k] + lower_slope[k] S' <= m[k] S'' + b[k] S'^2 <= upper[k] + upper_slope[k] S'
+
+and S' <= v_max[k].  For the paper's jets and motors the rows are
+T* = [jet forces (nj), motor torques (na)], the slopes non-zero only for motors
+with a torque-speed line, tau_max (1 - |q'_j S'| / free_speed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Optional, Sequence
+
+import numpy as np
+from pydrake.multibody.tree import MultibodyForces
+
+from spacebot.core.errors import ConfigError
+from spacebot.system.jets import PRUNE_ABOVE, JetSet, NearFacets
+from spacebot.kinematics.position import (
+    DEFAULT_SINGULARITY_TOLERANCE,
+    PathKinematics,
+    SolvePathKinematics,
+)
+from spacebot.core.limits import (
+    JET,
+    MOTOR,
+    DemandOverCapability,
+    ForceRows,
+    InterpolateColumns,
+    JetRows,
+    JointSpeedBounds,
+    MotorRows,
+    SpeedBounds,
+    StackRows,
+    WithGroupLimit,
+)
+from spacebot.system.model import SpaceRobot
+from spacebot.path.curves import Path
+from spacebot.config.schema import check_positive_limit
+
+_logger = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class Rows:
+    """The limits every planner sees: K named rows on (S'', S'^2) at N grid
+    points and first-order bounds on S' (see `spacebot.core.limits`).
+
+    At grid point k, row i reads
+
+        lower[k, i] + lower_slope[k, i] S' <= m[k, i] S'' + b[k, i] S'^2
+                                           <= upper[k, i] + upper_slope[k, i] S'
+
+    and S' <= v_max[k].  s: grid (N,) [m or rad].  m, b: (N, K).  lower,
+    upper, lower_slope, upper_slope: (N, K).  limit_names: (K,).
+    speed_bounds: the first-order bounds (N, J), J >= 0.  Nothing here says
+    which actuator a row belongs to.
+    """
+
+    s: np.ndarray
+    m: np.ndarray
+    b: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    lower_slope: np.ndarray
+    upper_slope: np.ndarray
+    limit_names: list[str]
+    speed_bounds: SpeedBounds
+
+    @property
+    def v_max(self) -> np.ndarray:
+        """The lowest first-order bound on S' at each grid point (N,) (inf:
+        none)."""
+        return self.speed_bounds.Lowest()
+
+    @property
+    def speed_bound_names(self) -> list[str]:
+        return list(self.speed_bounds.names)
+
+    @property
+    def num_points(self) -> int:
+        return len(self.s)
+
+    @property
+    def num_rows(self) -> int:
+        return self.m.shape[1]
+
+    @property
+    def velocity_dependent(self) -> bool:
+        """True when some limit depends on S' (eq. 8)."""
+        return bool(np.any(self.lower_slope) or np.any(self.upper_slope))
+
+    @property
+    def has_speed_bounds(self) -> bool:
+        return bool(np.any(np.isfinite(self.v_max)))
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1] - self.s[0])
+
+    def Tstar(self, sdot, sddot, k=None) -> np.ndarray:
+        """The rows' values m S'' + b S'^2 (M, K) at S' (M,), S'' (M,) and
+        grid points k (M,) (None: every grid point, M = N)."""
+        sdot = np.asarray(sdot, dtype=float)
+        sddot = np.asarray(sddot, dtype=float)
+        m, b = (self.m, self.b) if k is None else (self.m[k], self.b[k])
+        return m * sddot[..., None] + b * (sdot**2)[..., None]
+
+    def Limits(self, sdot, k=None) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits (M, K) at path speeds S' (M,) and grid
+        points k (None: every grid point)."""
+        sdot = np.asarray(sdot, dtype=float)[..., None]
+        if k is None:
+            return (self.lower + self.lower_slope * sdot,
+                    self.upper + self.upper_slope * sdot)
+        return (self.lower[k] + self.lower_slope[k] * sdot,
+                self.upper[k] + self.upper_slope[k] * sdot)
+
+    def LimitUse(self, sdot, sddot, k=None) -> np.ndarray:
+        """Demand over capability (M, K) of every row at grid points k with
+        (S', S'') (`spacebot.core.limits.DemandOverCapability`)."""
+        lo, hi = self.Limits(sdot, k)
+        return DemandOverCapability(self.Tstar(sdot, sddot, k), lo, hi)
+
+    def LimitsText(self) -> str:
+        """The rows' limits as a short text ("name lo..hi", the extremes over
+        the path; "+speed" for a speed-dependent row), and the first-order
+        bounds: what a plan records to say which limits it was made for."""
+        parts = []
+        for i, name in enumerate(self.limit_names):
+            speed = "+speed" if (np.any(self.lower_slope[:, i])
+                                 or np.any(self.upper_slope[:, i])) else ""
+            parts.append(f"{name} {self.lower[:, i].max():.12g}.."
+                         f"{self.upper[:, i].min():.12g}{speed}")
+        for j, name in enumerate(self.speed_bound_names):
+            parts.append(f"{name} <= {self.speed_bounds.v_max[:, j].min():.12g}")
+        return ", ".join(parts)
+
+    def SpeedUse(self, sdot) -> np.ndarray:
+        """S' / v_max of every first-order bound (N, J) at the grid speeds (0
+        where S' = 0, inf where a bound is 0 and S' is not)."""
+        sdot = np.asarray(sdot, dtype=float)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(sdot == 0, 0.0, sdot / self.speed_bounds.v_max)
+
+
+@dataclasses.dataclass
+class PathDynamics(Rows):
+    """The dynamics and limits of a path on N grid points.
+
+    The rows (`Rows`) come from the required generalized forces
+    F = forces_m S'' + forces_b S'^2, forces_m, forces_b: (N, nF), nF = 6 + na
+    ([M; F] on the base about its centre of mass, in B, then the joint
+    torques) [N, N m per (m/s^2) and per (m/s)^2], through the actuators'
+    rows (`spacebot.core.limits.ForceRows`): m = forces_m G^T, b = forces_b G^T.
+    kinematics: q, q', q'' at the grid.  row_groups: (K,) the actuator group
+    of each row.  num_jet_rows: the leading rows, the jets' (the facets of
+    the base wrenches they can make, `spacebot.system.jets`).  jets: the jets as
+    planned (limits, failures), which allocate the base wrench.
+    """
+
+    kinematics: PathKinematics = None
+    forces_m: np.ndarray = None
+    forces_b: np.ndarray = None
+    force_rows: ForceRows = None
+    num_jet_rows: int = 0
+    jets: JetSet = None
+    # The facets of jets (indices into `JetSet.Facets`) the jet rows are:
+    # None, all of them; else those near binding on this path (`NearFacets`).
+    jet_facets: Optional[np.ndarray] = None
+    # True while the rows are the model's actuators' (with the task's symmetric
+    # limits); False once they were tightened, dropped or replaced.
+    model_rows: bool = True
+    system_file: str = ""
+    model_signature: str = ""
+    # The actuation mode these forces are for (`spacebot.dynamics.modes`).
+    mode: str = "held"
+    # The control margin R the rows were planned with: every force row's
+    # limits (and jets) at (1 - R) of the actuators' (`WithMargin`).
+    margin: float = 0.0
+
+    @property
+    def row_groups(self) -> list[str]:
+        return list(self.force_rows.groups)
+
+    def WithRowsOf(self, other: "PathDynamics") -> "PathDynamics":
+        """These forces (at this grid) limited by other's rows: other's G, its
+        limits interpolated linearly in S onto this grid."""
+        fr = other.force_rows
+
+        def along(a):
+            return InterpolateColumns(self.s, other.s, a)
+
+        rows = ForceRows(G=fr.G, lower=along(fr.lower), upper=along(fr.upper),
+                         lower_slope=along(fr.lower_slope),
+                         upper_slope=along(fr.upper_slope), names=list(fr.names),
+                         groups=list(fr.groups))
+        return dataclasses.replace(
+            _with_force_rows(self, rows), m=self.forces_m @ fr.G.T,
+            b=self.forces_b @ fr.G.T, limit_names=list(fr.names),
+            num_jet_rows=other.num_jet_rows, jets=other.jets,
+            jet_facets=other.jet_facets, model_rows=False, margin=other.margin,
+        )
+
+    def WithLimits(
+        self,
+        jet_force_N: Optional[float] = None,
+        motor_torque_Nm: Optional[float] = None,
+    ) -> "PathDynamics":
+        """A copy with every jet's and/or every motor's limit replaced: each
+        working jet at jet_force_N [N] (one-way [0, F], two-way [-F, F]), each
+        motor at +-motor_torque_Nm [N m].
+
+        A motor torque-speed line keeps its shape: its slope scales with the
+        new stall torque.
+        """
+        check_positive_limit("limits", "jet_force_N", jet_force_N)
+        check_positive_limit("limits", "motor_torque_Nm", motor_torque_Nm)
+        # The limits are the actuators'; with a control margin the rows keep
+        # (1 - margin) of them.
+        keep = 1.0 - self.margin
+        jet_force_N = None if jet_force_N is None else jet_force_N * keep
+        motor_torque_Nm = None if motor_torque_Nm is None else motor_torque_Nm * keep
+        out = self
+        if jet_force_N is not None:
+            # The facets' normals do not change with the limits: same rows.
+            out = out.WithJets(self.jets.WithForceLimit(jet_force_N), self.jet_facets)
+        rows = WithGroupLimit(out.force_rows, MOTOR, motor_torque_Nm)
+        return _with_force_rows(out, rows)
+
+    def WithJets(self, jets: JetSet, facets: Optional[np.ndarray] = None
+                 ) -> "PathDynamics":
+        """A copy whose jet rows are those of jets (other limits, failed jets):
+        the facets of the base wrenches they can make (facets: which, indices
+        into `JetSet.Facets`; None: as `CalcPathDynamics` chooses)."""
+        others = self.force_rows.Subset([g != JET for g in self.force_rows.groups])
+        if facets is None:
+            facets = ChooseJetFacets(jets, self.forces_m[:, :6], self.forces_b[:, :6])
+        new = JetRows(jets, self.num_points, self.forces_m.shape[1] - 6, facets)
+        rows = StackRows([new, others])
+        return dataclasses.replace(
+            _with_force_rows(self, rows), m=self.forces_m @ rows.G.T,
+            b=self.forces_b @ rows.G.T, limit_names=list(rows.names),
+            num_jet_rows=new.num_rows, jets=jets, jet_facets=facets,
+        )
+
+
+    def WithoutGroup(self, group: str) -> "PathDynamics":
+        """A copy without the rows of one actuator group (that actuator
+        unlimited)."""
+        return self.WithRowSubset(np.array([g != group for g in self.force_rows.groups]))
+
+    def WithRowSubset(self, keep: np.ndarray) -> "PathDynamics":
+        """A copy with only the rows where keep (K,) is True."""
+        keep = np.asarray(keep, dtype=bool)
+        rows = self.force_rows.Subset(keep)
+        jet_rows = rows.groups.count(JET)
+        return dataclasses.replace(
+            _with_force_rows(self, rows), m=self.m[:, keep], b=self.b[:, keep],
+            limit_names=list(rows.names), num_jet_rows=jet_rows, model_rows=False,
+            # Without jet rows there are no facets left to check.
+            jet_facets=self.jet_facets if jet_rows else None,
+        )
+
+    def WithRowScale(self, factor: np.ndarray) -> "PathDynamics":
+        """A copy with every row's limits (and their slopes) at every grid
+        point multiplied by factor (N, K) (<= 1 tightens)."""
+        factor = np.asarray(factor, dtype=float)
+        rows = dataclasses.replace(
+            self.force_rows, lower=self.lower * factor, upper=self.upper * factor,
+            lower_slope=self.lower_slope * factor,
+            upper_slope=self.upper_slope * factor,
+        )
+        return dataclasses.replace(_with_force_rows(self, rows), model_rows=False)
+
+    def WithMargin(self, margin: float) -> "PathDynamics":
+        """A copy planned with (1 - margin) of every actuator's limits: every
+        force row's limits and slopes (jets, motors, and any actuator that
+        adds rows), and the jets' own limits (so the plan's allocation stays
+        within them), scaled; a redundant layout's wrench set shrinks by
+        (1 - margin).  The rest is left for feedback.  margin in [0, 1)
+        (`spacebot.dynamics.margins.CheckMargin`); it replaces the copy's own margin,
+        it does not compound.  First-order bounds (speeds) are unchanged."""
+        from spacebot.dynamics.margins import CheckMargin
+
+        margin = CheckMargin(margin)
+        if margin == self.margin:
+            return self
+        factor = (1.0 - margin) / (1.0 - self.margin)
+        out = self.WithRowScale(np.full(self.lower.shape, factor))
+        jets = dataclasses.replace(self.jets, lower=self.jets.lower * factor,
+                                   upper=self.jets.upper * factor)
+        return dataclasses.replace(out, jets=jets, margin=margin)
+
+    @property
+    def actuator_scale(self) -> float:
+        """The actuators' limits over the rows' (1 / (1 - margin))."""
+        return 1.0 / (1.0 - self.margin)
+
+    def WithSpeedBounds(self, bounds: SpeedBounds) -> "PathDynamics":
+        """A copy with these first-order bounds (N, J) added to its own."""
+        if bounds.v_max.shape[0] != self.num_points:
+            raise ConfigError(
+                f"speed bounds on {bounds.v_max.shape[0]} grid points for a path of "
+                f"{self.num_points}"
+            )
+        own = self.speed_bounds
+        return dataclasses.replace(self, speed_bounds=SpeedBounds(
+            np.hstack([own.v_max, bounds.v_max]), own.names + list(bounds.names)))
+
+
+@dataclasses.dataclass
+class ModePathDynamics(PathDynamics):
+    """The dynamics of a free or wheels mode (`spacebot.dynamics.modes`), with the
+    base's velocity per unit S' (N, 6) [w; v_Bo] in B and the wheels'
+    stored momentum per unit S' (N, nw) [N m s per m/s]."""
+
+    base_velocity: np.ndarray = None
+    wheel_momentum_per_speed: np.ndarray = None
+    # The names of the speed bounds that are wheels' momentum capacities.
+    wheel_bound_names: tuple = ()
+
+    def WithMargin(self, margin: float) -> "PathDynamics":
+        """`PathDynamics.WithMargin`, and (1 - margin) of every wheel's momentum
+        capacity: the stored momentum is proportional to S', so its bound
+        S' <= h_max / |h'(S)| scales by the same factor.  The joints' speed
+        limits stay."""
+        out = super().WithMargin(margin)
+        if out is self or not self.wheel_bound_names:
+            return out
+        factor = (1.0 - out.margin) / (1.0 - self.margin)
+        cols = [j for j, n in enumerate(self.speed_bounds.names)
+                if n in self.wheel_bound_names]
+        v = self.speed_bounds.v_max.copy()
+        v[:, cols] *= factor
+        return dataclasses.replace(out, speed_bounds=SpeedBounds(
+            v, list(self.speed_bounds.names)))
+
+    def WithJets(self, jets: JetSet, facets=None) -> "PathDynamics":
+        raise ConfigError(f"mode {self.mode} plans with the jets off: no jet limits "
+                          "to set or fail (use mode held)")
+
+
+def _with_force_rows(dyn: PathDynamics, rows: ForceRows) -> PathDynamics:
+    """dyn with its limits taken from rows (same G: m and b stay)."""
+    return dataclasses.replace(
+        dyn, force_rows=rows, lower=rows.lower, upper=rows.upper,
+        lower_slope=rows.lower_slope, upper_slope=rows.upper_slope,
+    )
+
+
+def IntervalConstraints(dyn: Rows) -> Rows:
+    """The limits of every interval as 2K rows in (S'_k, S''_k), k = 0..N-1.
+
+    Row block 1 is the limit at the interval's left end, m_k a + b_k x_k.
+    Row block 2 is the limit at its right end, m_{k+1} a + b_{k+1} x_{k+1}, with
+    x_{k+1} = x_k + 2 ds_k a:  (m_{k+1} + 2 ds_k b_{k+1}) a + b_{k+1} x_k.  Its
+    torque-speed slope belongs to S'_{k+1}: the switching-point integrator
+    evaluates it there (the Limit Curve of these rows takes S'_k).  The last
+    grid point, which starts no interval, repeats its own limits.
+    """
+    ds = np.diff(dyn.s)
+    nxt = lambda a: np.concatenate([a[1:], a[-1:]])  # noqa: E731
+    two_ds = np.concatenate([2.0 * ds, [0.0]])[:, None]
+    return Rows(
+        s=dyn.s,
+        m=np.hstack([dyn.m, nxt(dyn.m) + two_ds * nxt(dyn.b)]),
+        b=np.hstack([dyn.b, nxt(dyn.b)]),
+        lower=np.hstack([dyn.lower, nxt(dyn.lower)]),
+        upper=np.hstack([dyn.upper, nxt(dyn.upper)]),
+        lower_slope=np.hstack([dyn.lower_slope, nxt(dyn.lower_slope)]),
+        upper_slope=np.hstack([dyn.upper_slope, nxt(dyn.upper_slope)]),
+        limit_names=list(dyn.limit_names) * 2,
+        speed_bounds=dyn.speed_bounds,
+    )
+
+
+def model_signature(robot: SpaceRobot) -> str:
+    """A short text that identifies the model a plan was made for."""
+    plant = robot.plant
+    # The default masses: a default context's, without making one.
+    masses = [
+        plant.get_body(i).default_mass() for i in plant.GetBodyIndices(
+            robot.base_body.model_instance()
+        )
+    ]
+    parts = [robot.system_file, ",".join(f"{m:.12g}" for m in masses)]
+    parts += [f"{x:.12g}" for x in robot.allocation.ravel()]
+    return "|".join(parts)
+
+
+def CalcPathDynamics(
+    robot: SpaceRobot,
+    kinematics: PathKinematics,
+    jet_force_N: Optional[float] = None,
+    motor_torque_Nm: Optional[float] = None,
+    failed_jets: Sequence[str] = (),
+    jet_facets: "Optional[np.ndarray] | str" = "choose",
+    mode: str = "held",
+) -> PathDynamics:
+    """m*, b* and the limits of T* at the kinematics' grid points.
+
+    mode: "held" (here), "free" or "wheels" (`spacebot.dynamics.modes`).
+
+    jet_force_N, motor_torque_Nm: limits that replace every jet's and every
+    motor's.  failed_jets: names of jets planned as giving no force (raises
+    ConfigError for an unknown name or when the rest cannot hold the base).
+    jet_facets: the jets' facet rows to keep (indices into `JetSet.Facets`),
+    None for all, "choose" for `ChooseJetFacets` on this path.
+    """
+    if mode != "held":
+        from spacebot.dynamics.modes import CalcModePathDynamics
+
+        if jet_force_N is not None or failed_jets:
+            raise ConfigError(f"mode {mode} plans with the jets off: no jet limits "
+                              "to set or fail (use mode held)")
+        return CalcModePathDynamics(robot, kinematics, mode, motor_torque_Nm)
+    plant = robot.plant
+    N, na = len(kinematics.s), robot.num_arm_joints
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    arm = robot.arm_v_indices
+    # One state x = [q; v] per grid point, v = q' (the base at the identity
+    # pose, at rest): T* = M(q) q' S'' + (M(q) q'' + c(q, q')) S'^2, so b* is
+    # one inverse dynamics with vdot = q'' and m* = M(q) q' comes from the mass
+    # matrix at the same state (no second state change: measured 30 % faster
+    # than two inverse dynamics at two states).
+    terms = kinematics.PlantTerms(plant)
+    if terms is not None:
+        # The IK's passes left M(q) and ID(q, q', 0): ID is affine in vdot.
+        M, tau_v = terms
+        tau_b = np.einsum("kij,kj->ki", M[:, :, arm], kinematics.ddq) + tau_v
+    else:
+        context, forces = plant.CreateDefaultContext(), MultibodyForces(plant)
+        x = np.concatenate([robot.FullPositions(np.zeros(na)), np.zeros(nv)])
+        states = np.tile(x, (N, 1))
+        states[:, nq + arm] = kinematics.dq
+        states[:, robot.arm_q_indices] = kinematics.q
+        vdots = np.zeros((N, nv))
+        vdots[:, arm] = kinematics.ddq
+        tau_b = np.empty((N, nv))
+        M = np.empty((N, nv, nv))
+        SetState = plant.SetPositionsAndVelocities
+        InverseDynamics = plant.CalcInverseDynamics
+        MassMatrix = plant.CalcMassMatrix
+        for k in range(N):
+            SetState(context, states[k])
+            tau_b[k] = InverseDynamics(context, vdots[k], forces)
+            M[k] = MassMatrix(context)
+    dq = kinematics.dq
+    M_arm = M[:, :, arm]
+    tau_m = np.einsum("kij,kj->ki", M_arm, dq)
+    base = slice(robot.base_v_start, robot.base_v_start + 6)
+    forces = []
+    for tau in (tau_m, tau_b):
+        # Base rows (N, 6) -> wrench [M; F] about Bcm in B (6, N); then the arm.
+        wrench = robot.BaseWrenchAboutCm(tau[:, base].T, np.eye(3))
+        forces.append(np.hstack([wrench.T, tau[:, arm]]))
+    for name, value in (("jet_force_N", jet_force_N), ("motor_torque_Nm", motor_torque_Nm)):
+        check_positive_limit("limits", name, value)
+    jets = robot.jets.WithFailed(failed_jets).WithForceLimit(jet_force_N)
+    # Every actuator's rows on F; a new actuator adds its rows here.
+    if isinstance(jet_facets, str):
+        jet_facets = ChooseJetFacets(jets, forces[0][:, :6], forces[1][:, :6])
+    jet_rows = JetRows(jets, N, na, jet_facets)
+    rows = StackRows([
+        jet_rows,
+        MotorRows(robot, kinematics.dq, motor_torque_Nm),
+    ])
+    return PathDynamics(
+        s=kinematics.s,
+        m=forces[0] @ rows.G.T,
+        b=forces[1] @ rows.G.T,
+        lower=rows.lower,
+        upper=rows.upper,
+        lower_slope=rows.lower_slope,
+        upper_slope=rows.upper_slope,
+        limit_names=list(rows.names),
+        speed_bounds=JointSpeedBounds(robot, kinematics.dq),
+        kinematics=kinematics,
+        forces_m=forces[0],
+        forces_b=forces[1],
+        force_rows=rows,
+        num_jet_rows=jet_rows.num_rows,
+        jets=jets,
+        jet_facets=jet_facets,
+        system_file=robot.system_file,
+        model_signature=model_signature(robot),
+    )
+
+
+def ChooseJetFacets(jets: JetSet, wrench_m: np.ndarray, wrench_b: np.ndarray):
+    """The facet rows a path keeps: all (None) for layouts of at most
+    `PRUNE_ABOVE` facets, else those near binding on it (`NearFacets`)."""
+    if jets.Facets().num_rows <= PRUNE_ABOVE:
+        return None
+    return NearFacets(jets, wrench_m, wrench_b)
+
+
+def uniform_grid(length: float, num_points: int) -> np.ndarray:
+    """N uniform grid points on [0, length]."""
+    if not (isinstance(num_points, (int, np.integer)) and num_points >= 2):
+        raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
+    return np.linspace(0.0, length, int(num_points))
+
+
+def MakePathDynamics(
+    robot: SpaceRobot,
+    path: Path,
+    num_points: int = 1000,
+    elbow_sign: int = 1,
+    jet_force_N: Optional[float] = None,
+    motor_torque_Nm: Optional[float] = None,
+    singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
+) -> PathDynamics:
+    """Kinematics and dynamics of a path on a uniform grid of num_points."""
+    s = uniform_grid(path.length, num_points)
+    kinematics = SolvePathKinematics(robot, path, s, elbow_sign, singularity_tolerance)
+    return CalcPathDynamics(robot, kinematics, jet_force_N, motor_torque_Nm)
