@@ -2,6 +2,100 @@
 
 Reproduces and extends Dubowsky, Vance & Torres, "The Control of Space
 Manipulators Subject to Spacecraft Attitude Control Saturation Limits".
+
+The public API, in the order data flows::
+
+    problem = spacebot.LoadTask("package://spacebot/tasks/reference.yaml")
+    plan = spacebot.PlanPath(problem, "bdg")          # or "convex", "conventional"
+    result = spacebot.Simulate(plan, "nominal")       # the full nonlinear model
+    verdict = spacebot.CheckMotion(problem, motion)   # any given motion
+    report = spacebot.SizeTasks([...], times)         # the smallest actuators
+
+The stages are packages (`spacebot.config`, `system`, `path`, `kinematics`,
+`dynamics`, `planning`, `simulation`, `sizing`, `analysis`, `plots`, `cli`);
+each exports its public names.
 """
 
+from spacebot.analysis.check import CheckMotion, CheckResult
+from spacebot.analysis.compare import CompareModes
+from spacebot.analysis.montecarlo import (
+    MakeCampaignSpec,
+    MonteCarloResult,
+    RunCampaign,
+    RunMonteCarlo,
+)
+from spacebot.analysis.motion import JointMotion, LoadMotion, Motion, TimingLaw
+from spacebot.config.schema import REFERENCE_TASK_URL, load_task_config
+from spacebot.core.errors import (
+    ConfigError,
+    InfeasibleError,
+    OutputError,
+    PlannerError,
+    SingularityError,
+    SpacebotError,
+    UnreachableError,
+)
+from spacebot.planning import (
+    CalcLimitCurve,
+    LimitCurve,
+    LoadTask,
+    MakePathProblem,
+    PathProblem,
+    Plan,
+    PlanBdg,
+    PlanConventional,
+    PlanConvex,
+    PlanPath,
+)
+from spacebot.simulation.run import (
+    SimulationOptions,
+    Simulate,
+    VariantOptions,
+)
+from spacebot.simulation.result import SimulationResult
+from spacebot.sizing import LightestDesign, SizeTasks, SizingReport
+from spacebot.system.model import MakeSpaceRobot, SpaceRobot
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "CalcLimitCurve",
+    "CheckMotion",
+    "CheckResult",
+    "CompareModes",
+    "ConfigError",
+    "InfeasibleError",
+    "JointMotion",
+    "LightestDesign",
+    "LimitCurve",
+    "LoadMotion",
+    "LoadTask",
+    "MakeCampaignSpec",
+    "MakePathProblem",
+    "MakeSpaceRobot",
+    "MonteCarloResult",
+    "Motion",
+    "OutputError",
+    "PathProblem",
+    "Plan",
+    "PlanBdg",
+    "PlanConventional",
+    "PlanConvex",
+    "PlanPath",
+    "PlannerError",
+    "REFERENCE_TASK_URL",
+    "RunCampaign",
+    "RunMonteCarlo",
+    "SimulationOptions",
+    "SimulationResult",
+    "Simulate",
+    "SingularityError",
+    "SizeTasks",
+    "SizingReport",
+    "SpaceRobot",
+    "SpacebotError",
+    "TimingLaw",
+    "UnreachableError",
+    "VariantOptions",
+    "load_task_config",
+]
