@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 
-from spacebot.system.model import MakeSpaceRobot, SpaceRobot
-from spacebot.path.orientation import MakeTaskPath
+from spacebot.config.schema import REFERENCE_TASK_URL, TaskConfig, load_task_config
 from spacebot.path.curves import MakePath, Path, SplinePath
+from spacebot.path.task import MakeTaskPath
 from spacebot.planning import MakePathProblem, PathProblem
 from spacebot.planning.problem import WithTipSpeedLimit
-from spacebot.config.schema import REFERENCE_TASK_URL, TaskConfig, load_task_config
+from spacebot.system.model import MakeSpaceRobot, SpaceRobot
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,13 +21,13 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.tree import MultibodyForces
 
-from spacebot.dynamics.path_dynamics import uniform_grid
 from spacebot.core.errors import InfeasibleError
-from spacebot.kinematics.position import SolvePathKinematics
-from spacebot.system.model import SpaceRobot
+from spacebot.dynamics.rows import UniformGrid
+from spacebot.kinematics.solve import SolvePathKinematics
 from spacebot.path.curves import Path
 from spacebot.planning.drake_toppra import JointPathPolynomial, SolveDrakeToppra
-from spacebot.planning.plan import times_from_speeds
+from spacebot.planning.timing import times_from_speeds
+from spacebot.system.model import SpaceRobot
 
 
 def toppra_available() -> bool:
@@ -126,7 +126,7 @@ def SolveToppraLibrary(
     num_points.  joint_path: a toppra path to use instead of spacebot's IK
     (e.g. a spline through q at the grid)."""
     toppra = _toppra()
-    s = uniform_grid(path.length, num_points)
+    s = UniformGrid(path.length, num_points)
     geometric = MakeJointPath(robot, path, elbow_sign) if joint_path is None else joint_path
     K = len(lower)
     F = np.vstack([np.eye(K), -np.eye(K)])
@@ -153,7 +153,7 @@ def SplineJointPath(robot: SpaceRobot, path: Path, num_points: int, elbow_sign: 
     """A user's usual toppra path: `toppra.SplineInterpolator` (a cubic spline)
     through spacebot's q at the grid points, its derivatives the spline's."""
     toppra = _toppra()
-    s = uniform_grid(path.length, num_points)
+    s = UniformGrid(path.length, num_points)
     kin = SolvePathKinematics(robot, path, s, elbow_sign)
     return toppra.SplineInterpolator(s, kin.q)
 
@@ -169,7 +169,7 @@ def SolveDrakeToppraOnGrid(
     joint-torque limits, with grid points at the spline parameters of
     spacebot's uniform arc-length grid (so both solve on the same grid)."""
     q_u = JointPathPolynomial(path)
-    u = path.ParameterAt(uniform_grid(path.length, num_points))
+    u = path.ParameterAt(UniformGrid(path.length, num_points))
     u[0], u[-1] = q_u.start_time(), q_u.end_time()
     duration = SolveDrakeToppra(robot, path, motor_torque_Nm, num_points,
                                 discretization, gridpoints=u)

@@ -19,22 +19,22 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from spacebot import cli
-from spacebot.kinematics.pose import PoseErrors, PoseOf, ResolveArm
+from spacebot.config.schema import MODELS_DIR, load_task_config
 from spacebot.core.errors import SingularityError, UnreachableError
-from spacebot.kinematics.position import SolvePathKinematics
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.kinematics.pose import PoseErrors, PoseOf, ResolveArm
+from spacebot.kinematics.solve import SolvePathKinematics
+from spacebot.path.curves import LinePath, SplinePath
 from spacebot.path.orientation import (
     FixedOrientation,
     PosePath,
-    RotationVector,
     SlerpOrientation,
     SplineOrientation,
 )
-from spacebot.path.curves import LinePath, SplinePath
+from spacebot.path.rotations import RotationVector
 from spacebot.planning import LoadTask, MakePathProblem, PlanBdg, PlanConvex
 from spacebot.planning.problem import CheckGridResolution, WithTipSpeedLimit
-from spacebot.config.schema import MODELS_DIR, load_task_config
 from spacebot.simulation.run import Simulate
+from spacebot.system.model import MakeSpaceRobot
 
 ARM7_TASK = MODELS_DIR / "tasks" / "arm7_pose.yaml"
 ARM6_TASK = MODELS_DIR / "tasks" / "arm6_pose.yaml"

@@ -17,16 +17,11 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from spacebot.plots import check as check_plots  # noqa: E402
 from spacebot.analysis.check import (  # noqa: E402
     DEFAULT_PATH_TOLERANCE,
     FEASIBILITY_TOLERANCE,
     CheckMotion,
 )
-from spacebot.cli import main  # noqa: E402
-from spacebot.core.errors import ConfigError  # noqa: E402
-from spacebot.kinematics.position import SolvePathKinematics  # noqa: E402
-from spacebot.system.model import MakeSpaceRobot  # noqa: E402
 from spacebot.analysis.motion import (  # noqa: E402
     JointMotion,
     LoadMotion,
@@ -34,14 +29,19 @@ from spacebot.analysis.motion import (  # noqa: E402
     ScaleMotion,
     TimingLaw,
 )
-from spacebot.path.curves import LinePath, SplinePath  # noqa: E402
-from spacebot.planning import LoadTask, MakePathProblem, Plan, PlanBdg  # noqa: E402
+from spacebot.cli import main  # noqa: E402
 from spacebot.config.schema import (  # noqa: E402
     DEFAULT_SYSTEM_URL,
     MODELS_DIR,
     MotorConfig,
     load_system_config,
 )
+from spacebot.core.errors import ConfigError  # noqa: E402
+from spacebot.kinematics.solve import SolvePathKinematics  # noqa: E402
+from spacebot.path.curves import LinePath, SplinePath  # noqa: E402
+from spacebot.planning import LoadTask, MakePathProblem, Plan, PlanBdg  # noqa: E402
+from spacebot.plots import check as check_plots  # noqa: E402
+from spacebot.system.model import MakeSpaceRobot  # noqa: E402
 
 REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
 # The switching-point planner meets its limits to 1e-12; the issue asks for

@@ -14,15 +14,12 @@ import numpy as np
 import pytest
 
 import spacebot.system.compiled_terms as compiled_terms
-from spacebot.kinematics.position import (
-    ArmKinematics,
-    SolvePathKinematics,
-    _bias_accelerations,
-    _positions_and_jacobians,
-)
-from spacebot.system.model import MakeSpaceRobot
-from spacebot.planning import LoadTask, PlanPath
 from spacebot.config.schema import MODELS_DIR
+from spacebot.kinematics.common import ArmKinematics
+from spacebot.kinematics.position import _bias_accelerations, _positions_and_jacobians
+from spacebot.kinematics.solve import SolvePathKinematics
+from spacebot.planning import LoadTask, PlanPath
+from spacebot.system.model import MakeSpaceRobot
 
 sys.path.insert(0, str(Path(__file__).parent))
 import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks)
@@ -128,7 +125,7 @@ def test_a_constant_without_a_literal_is_not_compiled():
 
 
 def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():
-    from spacebot.kinematics.position import COMPILED_TERMS_MIN_POINTS
+    from spacebot.kinematics.common import COMPILED_TERMS_MIN_POINTS
     from spacebot.path.curves import LinePath
 
     robot = MakeSpaceRobot()

@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from spacebot.dynamics.path_dynamics import IntervalConstraints
+from spacebot.config.schema import REFERENCE_TASK_URL
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.limits import SpeedBounds
+from spacebot.dynamics.rows import IntervalConstraints
 from spacebot.path.curves import LinePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanBdg, PlanConvex, convex
 from spacebot.planning.limit_curve import CalcLimitCurve
-from spacebot.config.schema import REFERENCE_TASK_URL
 
 sys.path.insert(0, str(Path(__file__).parent))
 import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks)

@@ -1,4 +1,4 @@
-"""Tests of spacebot.dynamics.path_dynamics: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
+"""Tests of spacebot.dynamics.rows: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
 
 T* is checked against derivations that share nothing with the code's split of
 inverse dynamics into m and b: Drake's inverse dynamics at the full (v, v'),
@@ -16,17 +16,17 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 
-from spacebot.dynamics.path_dynamics import CalcPathDynamics, MakePathDynamics
-from spacebot.core.errors import ConfigError
-from spacebot.kinematics.position import SolvePathKinematics
-from spacebot.system.model import ConfigureParser, MakeSpaceRobot
-from spacebot.path.curves import ArcPath, LinePath, SplinePath
 from spacebot.config.schema import (
     DEFAULT_SYSTEM_URL,
     MotorConfig,
     load_system_config,
     resolve_url,
 )
+from spacebot.core.errors import ConfigError
+from spacebot.dynamics.actuation import CalcPathDynamics, MakePathDynamics
+from spacebot.kinematics.solve import SolvePathKinematics
+from spacebot.path.curves import ArcPath, LinePath, SplinePath
+from spacebot.system.model import ConfigureParser, MakeSpaceRobot
 
 DX, DY, DZ = 1.25, 0.4, 0.4  # jet lever arms [m], the assumed layout / Table I
 TAU_MAX = 15.0  # motor limit [N m], Table I

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from spacebot.core.errors import ConfigError, SingularityError, UnreachableError
-from spacebot.kinematics.position import SolvePathKinematics
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.kinematics.solve import SolvePathKinematics
 from spacebot.path.curves import ArcPath, LinePath, SplinePath
+from spacebot.system.model import MakeSpaceRobot
 
 P_BM = np.array([1.5, 0.0, 0.0])  # shoulder (roll and pitch axes meet here)
 L1 = L2 = 1.0  # link lengths [m], Table I

@@ -1,4 +1,4 @@
-"""The one form of limits (spacebot.core.limits, spacebot.dynamics.path_dynamics.Rows) and the
+"""The one form of limits (spacebot.core.limits, spacebot.dynamics.rows.Rows) and the
 first-order bounds, against independent derivations.
 
 - The rows on (S'', S'^2) are the actuators' rows G applied to the required

@@ -13,12 +13,13 @@ import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
-from spacebot.system.model import MakeSpaceRobot, rotation_from_paper_angles
+from spacebot.config.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
+from spacebot.dynamics.actuation import ParseActuation
 from spacebot.dynamics.modes import BaseMotionAlongPath, CalcModeForces
 from spacebot.path.curves import LinePath, MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
-from spacebot.config.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
 from spacebot.simulation.run import Simulate
+from spacebot.system.model import MakeSpaceRobot, rotation_from_paper_angles
 
 TASKS = MODELS_DIR / "tasks"
 WHEELS_SYSTEM = MODELS_DIR / "paper_system_wheels.yaml"
@@ -56,7 +57,7 @@ def _forward_dynamics_check(robot, mode, seed, wheels=None):
         end = start + rng.uniform(-0.4, 0.4, 3)
         problem = MakePathProblem(robot, LinePath(start, end), 60, mode="held")
         kin = problem.dynamics.kinematics
-        modal = CalcModeForces(robot, kin, mode)
+        modal = CalcModeForces(robot, kin, ParseActuation(mode))
         for k in rng.choice(len(kin.s), 4, replace=False):
             sdot, sddot = rng.uniform(0.1, 1.0), rng.uniform(-2.0, 2.0)
             X_WB = _random_pose(rng)

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacebot.dynamics.path_dynamics import CalcPathDynamics
-from spacebot.kinematics.position import PathKinematics
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.dynamics.actuation import CalcPathDynamics
+from spacebot.dynamics.actuation import FreeFloating
 from spacebot.dynamics.modes import CalcModeForces
+from spacebot.kinematics.common import PathKinematics
+from spacebot.system.model import MakeSpaceRobot
 
 SPART = pytest.importorskip(
     "SPARTpy", reason="SPARTpy (pip install spartpy) is not installed").SPART
@@ -110,7 +111,7 @@ def test_free_floating_joint_torques_agree_with_spart(robot, seed):
         u0dot = -np.linalg.solve(H[:6, :6], H[:6, 6:] @ ddq + C[:6])
         theirs = spart.ID(u0, dq, u0dot, ddq)
         assert np.abs(theirs[:6]).max() <= 1e-12 * np.abs(theirs).max()
-        modal = CalcModeForces(robot, _kinematics(q, dq, ddq), "free")
+        modal = CalcModeForces(robot, _kinematics(q, dq, ddq), FreeFloating)
         np.testing.assert_allclose(modal.base_velocity[0], u0, rtol=0,
                                    atol=RELATIVE * np.abs(u0).max())
         ours = modal.forces_b[0][6:]

@@ -8,7 +8,7 @@ run to stay within every limit?  The motion is sampled along the path as
 `spacebot.analysis.sampling` describes.
 
 **Demand.**  Along the path every row reads T*_i = m*_i(S) S'' + b*_i(S) S'^2
-(eqs. 5-7; `spacebot.dynamics.path_dynamics.Rows`), computed at every sample's S
+(eqs. 5-7; `spacebot.dynamics.rows.Rows`), computed at every sample's S
 (`PathProblem.RowsAt`: the grid's where a sample falls on it, else
 `PathProblem.DynamicsAt`).  A row's use is demand over capability
 (`spacebot.core.limits.DemandOverCapability`: |T*_i| over the capability on its
@@ -36,14 +36,14 @@ from typing import Optional, Union
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from spacebot.analysis.motion import Motion, MotionFromTrajectory, ScaleMotion
+from spacebot.analysis.sampling import SampleMotion
 from spacebot.core.errors import ConfigError
 from spacebot.core.files import atomic_write_csv
 from spacebot.core.limits import MOTOR
-from spacebot.analysis.motion import Motion, MotionFromTrajectory, ScaleMotion
 from spacebot.planning import PlanPath
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
-from spacebot.analysis.sampling import SampleMotion
 
 _logger = logging.getLogger(__name__)
 

@@ -11,14 +11,22 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from spacebot.config.schema import load_system_config, load_task_config
 from spacebot.core.errors import ConfigError
-from spacebot.dynamics.modes import FREE, HELD, WHEELS
-from spacebot.config.schema import MODES, load_task_config
+from spacebot.dynamics.actuation import (
+    FreeFloating,
+    HeldBase,
+    ParseActuation,
+    ReactionWheels,
+)
+from spacebot.planning import LoadTask, PlanPath
+from spacebot.simulation.run import Simulate
 
 
 @dataclasses.dataclass
 class ModeComparison:
-    """One row a mode: modes (R,), the plans and their simulations."""
+    """One row a mode: modes (R,) (`spacebot.dynamics.actuation.Actuation`),
+    the plans and their simulations."""
 
     task: str
     modes: list
@@ -38,13 +46,13 @@ class ModeComparison:
                 "time_s", "total_impulse_Ns", "propellant_kg", "binding")}
             row.update({key: sim_summary[key] for key in (
                 "max_base_displacement_m", "max_base_rotation_rad", "max_path_error_m")})
-            if mode == WHEELS:
+            if mode.uses_wheels:
                 row["peak_wheel_torque_Nm"] = plan_summary["peak_wheel_torque_Nm"]
                 row["peak_wheel_momentum_Nms"] = plan_summary["peak_wheel_momentum_Nms"]
                 row["max_wheel_momentum_Nms"] = sim_summary["max_wheel_momentum_Nms"]
-            rows[mode] = row
+            rows[mode.name] = row
         margin = self.plans[0].problem.margin if self.plans else 0.0
-        return {"task": self.task, "modes": list(self.modes), "margin": margin,
+        return {"task": self.task, "modes": [m.name for m in self.modes], "margin": margin,
                 "results": rows}
 
     def Table(self) -> str:
@@ -67,25 +75,19 @@ def ParseModes(text: Optional[str]) -> Optional[list]:
     if text is None:
         return None
     modes = [m.strip() for m in text.split(",") if m.strip()]
-    for mode in modes:
-        if mode not in MODES:
-            raise ConfigError(f"--modes: unknown mode {mode!r}; choose from "
-                              f"{', '.join(MODES)}")
     if not modes:
         raise ConfigError("--modes: give at least one mode")
-    return list(dict.fromkeys(modes))
+    return list(dict.fromkeys(ParseActuation(m, "--modes") for m in modes))
 
 
 def DefaultModes(task) -> list:
     """The modes a task can be flown in: held (base-frame paths only), free,
     and wheels when its system has reaction wheels."""
-    from spacebot.config.schema import load_system_config
-
     config = load_task_config(task)
-    modes = [HELD] if config.frame == "base" else []
-    modes.append(FREE)
+    modes = [HeldBase] if config.frame == "base" else []
+    modes.append(FreeFloating)
     if load_system_config(config.system).reaction_wheels:
-        modes.append(WHEELS)
+        modes.append(ReactionWheels)
     return modes
 
 
@@ -93,11 +95,10 @@ def CompareModes(task: "str | os.PathLike", modes: Optional[Sequence[str]] = Non
                  num_points: int = 1000, method: str = "bdg",
                  margin: float = 0.0) -> ModeComparison:
     """Plans and simulates (nominal) task in each of modes (None:
-    `DefaultModes`), each planned with the control margin (`WithMargin`)."""
-    from spacebot.planning import LoadTask, PlanPath
-    from spacebot.simulation.run import Simulate
-
-    modes = DefaultModes(task) if modes is None else list(modes)
+    `DefaultModes`; names or actuations), each planned with the control
+    margin (`WithMargin`)."""
+    modes = (DefaultModes(task) if modes is None
+             else [ParseActuation(m, "modes") for m in modes])
     plans, sims = [], []
     for mode in modes:
         plan = PlanPath(LoadTask(task, num_points, mode=mode).WithMargin(margin), method)

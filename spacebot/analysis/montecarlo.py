@@ -45,10 +45,6 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from spacebot.core.errors import ConfigError
-from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output_folder
-from spacebot.core.jobs import Progress, RunJobs
-from spacebot.dynamics.margins import CheckMargin
 from spacebot.config.schema import (
     DEFAULT_DISPERSIONS_URL,
     DispersionConfig,
@@ -57,6 +53,12 @@ from spacebot.config.schema import (
     load_dispersion_config,
     load_task_config,
 )
+from spacebot.core.checks import CheckInteger, CheckNumber
+from spacebot.core.errors import ConfigError
+from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output_folder
+from spacebot.core.jobs import Progress, RunJobs
+from spacebot.dynamics.actuation import ParseActuation
+from spacebot.dynamics.margins import CheckMargin
 
 _logger = logging.getLogger(__name__)
 
@@ -279,21 +281,13 @@ def OrderStatisticIndex(runs: int, p: float, confidence: float) -> tuple[int, fl
 
 def CheckConfidence(confidence) -> float:
     """confidence as a float in (0, 1); ConfigError otherwise."""
-    try:
-        value = float(confidence)
-    except (TypeError, ValueError):
-        raise ConfigError(f"--confidence must be a number in (0, 1), got {confidence!r}"
-                          ) from None
-    if not (math.isfinite(value) and 0.0 < value < 1.0):
-        raise ConfigError(f"--confidence must be in (0, 1), got {confidence!r}")
-    return value
+    return CheckNumber("--confidence", confidence, low=0.0, high=1.0, low_open=True,
+                       high_open=True)
 
 
 def CheckRuns(runs) -> int:
     """runs as an int >= 1; ConfigError otherwise."""
-    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-        raise ConfigError(f"--runs must be a whole number >= 1, got {runs!r}")
-    return int(runs)
+    return CheckInteger("--runs", runs, 1)
 
 
 @dataclasses.dataclass
@@ -398,11 +392,11 @@ def MakeCampaignSpec(task: "str | os.PathLike", margin: float = 0.0,
     models/dispersions.yaml."""
     margin = CheckMargin(margin)
     task = os.fspath(task)
-    mode = load_task_config(task).mode
-    if mode != "held":
+    actuation = ParseActuation(load_task_config(task).mode, task)
+    if not actuation.uses_jets:
         raise ConfigError(
             f"{task}: montecarlo disperses the jets' attitude hold (mode held); this "
-            f"task is mode {mode}, with the jets off")
+            f"task is mode {actuation.name}, with the jets off")
     if dispersions is None:
         dispersions = load_dispersion_config(DEFAULT_DISPERSIONS_URL)
     elif not isinstance(dispersions, DispersionConfig):
@@ -424,9 +418,7 @@ def RunCampaign(spec: CampaignSpec, seed: int, indices: Sequence[int], executor=
 
 def CheckSeed(seed) -> int:
     """seed as an int >= 0; ConfigError otherwise."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError(f"--seed must be a whole number >= 0, got {seed!r}")
-    return int(seed)
+    return CheckInteger("--seed", seed, 0)
 
 
 def RunMonteCarlo(task: "str | os.PathLike", runs: int, seed: int = 0, margin: float = 0.0,

@@ -19,12 +19,12 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from spacebot.kinematics.pose import PoseErrors
+from spacebot.config.schema import TaskConfig, load_task_config
 from spacebot.core.errors import ConfigError
+from spacebot.kinematics.pose import PoseErrors
 from spacebot.path.orientation import REDUNDANCY_OBJECTIVES, PosePath
 from spacebot.planning import LoadTask, Plan, PlanBdg, PlanConvex
 from spacebot.planning.problem import PathProblem
-from spacebot.config.schema import TaskConfig, load_task_config
 
 
 @dataclasses.dataclass

@@ -24,9 +24,9 @@ from typing import Optional
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from spacebot.core.errors import ConfigError
-from spacebot.kinematics.position import CalcEndEffectorMotion
 from spacebot.analysis.motion import Motion
+from spacebot.core.errors import ConfigError
+from spacebot.kinematics.common import CalcEndEffectorMotion
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 

@@ -9,6 +9,7 @@ Set SPACEBOT_DEBUG=1 to see tracebacks of unexpected errors.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import logging
@@ -17,34 +18,16 @@ import sys
 
 import numpy as np
 
+from spacebot.cli.args import AddSharedFlags, Count, Parser, PositiveNumber
 from spacebot.core.errors import ConfigError, OutputError, SpacebotError
 
 _logger = logging.getLogger("spacebot")
 
 
-class _Parser(argparse.ArgumentParser):
-    def __init__(self, *args, **kwargs):
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
-        super().__init__(*args, **kwargs)
-
-    def error(self, message):  # one line, exit 2, as for every other problem
-        self.exit(2, f"spacebot: error: {message}\n")
-
-
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be >= 2, got {value}")
-    return value
-
-
 def _load(args, task):
     """The task's problem with the command's grid and failed jets."""
-    from spacebot.system.jets import ParseFailedJets
     from spacebot.planning import LoadTask
+    from spacebot.system.jets import ParseFailedJets
 
     problem = LoadTask(task, num_points=args.grid_points,
                        failed_jets=ParseFailedJets(args.failed_jets),
@@ -54,7 +37,7 @@ def _load(args, task):
 
 def _plan(args):
     from spacebot.planning import PlanPath
-    from spacebot.planning.convex import MakeSolver
+    from spacebot.planning.convex_cone import MakeSolver
 
     options = {}
     if args.solver is not None:  # before the task loads: a wrong option fails fast
@@ -87,7 +70,7 @@ def _plan(args):
     ]
     if summary["failed_jets"]:
         lines.append(f"  failed jets: {', '.join(summary['failed_jets'])}")
-    if summary["mode"] != "held":
+    if not problem.actuation.uses_jets:
         lines.append(f"  mode: {summary['mode']} (jets off)")
     if "peak_wheel_torque_Nm" in summary:
         lines.append("  peak wheel torques [N m]: " + ", ".join(
@@ -108,7 +91,7 @@ def _simulate(args):
         overrides["pwm_hz"] = DEFAULT_PWM_HZ if args.pwm_hz is None else args.pwm_hz
     VariantOptions(args.variant, **overrides)  # checks --pwm-hz before planning
     problem = _load(args, args.task)
-    options = VariantOptions(args.variant, problem.mode, **overrides)
+    options = VariantOptions(args.variant, problem.actuation, **overrides)
     plan = PlanPath(problem, args.method)
     result = Simulate(plan, args.variant, options)
     summary = result.Summary()
@@ -134,8 +117,12 @@ def _reproduce(args):
 
 
 def _size(args):
+    from spacebot.config.schema import (
+        DEFAULT_MASS_MODEL_URL,
+        check_mass_model,
+        load_mass_model,
+    )
     from spacebot.core.jobs import MakeProcessPool
-    from spacebot.config.schema import DEFAULT_MASS_MODEL_URL, check_mass_model, load_mass_model
     from spacebot.sizing import (
         JET,
         MOTOR,
@@ -150,10 +137,11 @@ def _size(args):
 
     problems = [_load(args, task) for task in args.tasks]
     for task, problem in zip(args.tasks, problems):
-        if problem.mode != "held":  # sizing trades jets against motors
+        if not problem.actuation.uses_jets:  # sizing trades jets against motors
             raise ConfigError(
                 f"{os.fspath(task)}: size trades jet force against motor torque; in "
-                f"mode {problem.mode} the jets are off: size in mode held (--mode held)")
+                f"mode {problem.actuation.name} the jets are off: size in mode held "
+                "(--mode held)")
     tasks = MakeSizingTasks(problems, args.time)
     mass_model = load_mass_model(args.mass_model or DEFAULT_MASS_MODEL_URL)
     overrides = {key: value for key, value in (("jet_kg_per_N", args.jet_kg_per_N),
@@ -165,9 +153,10 @@ def _size(args):
     # --workers N: every job on a pool of N processes.  Without it the per-task
     # sizing runs here and the sweeps (the bisection design's frontier, the
     # chart) on a pool of all cores; workers start only when jobs come.
-    pool = MakeProcessPool(args.workers)
-    per_task = None if args.workers is None else pool
-    with pool:
+    # --workers 1 runs every job here, as for every command.
+    pool = MakeProcessPool(args.workers) if args.workers != 1 else None
+    per_task = None if args.workers in (None, 1) else pool
+    with contextlib.nullcontext() if pool is None else pool:
         report = SizingReport(
             SizeLimit(tasks, JET, method=args.method, executor=per_task),
             SizeLimit(tasks, MOTOR, method=args.method, executor=per_task),
@@ -221,16 +210,6 @@ def _size(args):
     return "\n".join(lines)
 
 
-def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
-
-
 def _check(args):
     from spacebot.analysis.check import CheckMotion
     from spacebot.analysis.motion import LoadMotion
@@ -255,50 +234,20 @@ def _check(args):
     return summary if args.json else result.status
 
 
-def ArgumentType(check):
-    """An argparse type from a spacebot check that raises ConfigError."""
-    def parse(text):
-        try:
-            return check(text)
-        except ConfigError as e:
-            raise argparse.ArgumentTypeError(str(e)) from None
-    return parse
-
-
-def _margin(text):
-    from spacebot.dynamics.margins import CheckMargin
-
-    return ArgumentType(CheckMargin)(text)
-
-
-def _add_margin(parser):
-    parser.add_argument("--margin", type=_margin, default=0.0, metavar="R",
-                        help="plan with (1 - R) of every actuator limit, keeping R "
-                        "for feedback (0 <= R < 1)")
-
-
 def build_parser() -> argparse.ArgumentParser:
     from spacebot.planning import METHODS
-    from spacebot.config.schema import MODES
 
-    parser = _Parser(prog="spacebot", description=__doc__.splitlines()[0])
+    parser = Parser(prog="spacebot", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     plan = sub.add_parser("plan", help="plan the fastest motion along a task's path")
     plan.add_argument("task", help="task YAML file")
     plan.add_argument("--method", choices=METHODS, default="bdg", help="planner")
-    plan.add_argument("--grid-points", type=_positive_int, default=1000,
-                      help="grid points along the path")
     plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
     plan.add_argument("--save", default=None, help="write the plan to this .npz")
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
-    plan.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
-                      help="plan as if these jets gave no force")
-    plan.add_argument("--mode", choices=MODES, default=None,
-                      help="actuation mode (default: the task's mode, else held)")
-    plan.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_margin(plan)
+    AddSharedFlags(plan, "grid-points", "failed-jets", "mode", "margin", "json")
     plan.set_defaults(run=_plan)
 
     from spacebot.simulation.run import VARIANTS
@@ -312,21 +261,12 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--method", choices=METHODS, default="bdg", help="planner")
     simulate.add_argument("--pwm-hz", type=float, default=None, metavar="F",
                           help="control rate of --variant pwm [Hz] (default 50)")
-    simulate.add_argument("--grid-points", type=_positive_int, default=1000,
-                          help="grid points along the path")
-    simulate.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
-                          help="plan as if these jets gave no force")
-    simulate.add_argument("--mode", choices=MODES, default=None,
-                      help="actuation mode (default: the task's mode, else held)")
-    simulate.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_margin(simulate)
+    AddSharedFlags(simulate, "grid-points", "failed-jets", "mode", "margin", "json")
     simulate.set_defaults(run=_simulate)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
     reproduce.add_argument("--out", default="results", help="output folder")
-    reproduce.add_argument("--grid-points", type=_positive_int, default=1000,
-                           help="grid points along the path")
-    reproduce.add_argument("--json", action="store_true", help="print the summary")
+    AddSharedFlags(reproduce, "grid-points", "json")
     reproduce.set_defaults(run=_reproduce)
 
     from spacebot.sizing import SIZING_METHODS
@@ -335,28 +275,18 @@ def build_parser() -> argparse.ArgumentParser:
         "size", help="the smallest jets and motors that do the tasks in a time"
     )
     size.add_argument("tasks", nargs="+", metavar="TASK", help="task YAML files")
-    size.add_argument("--time", type=_positive_float, nargs="+", required=True,
+    size.add_argument("--time", type=PositiveNumber, nargs="+", required=True,
                       metavar="T", help="required time [s]: one for all, or one per task")
     size.add_argument("--method", choices=SIZING_METHODS, default="auto",
                       help="convex: one cone program per task; bisection: on bdg")
-    size.add_argument("--grid-points", type=_positive_int, default=1000,
-                      help="grid points along the path")
     size.add_argument("--mass-model", default=None,
                       help="mass model YAML (default models/sizing_mass_model.yaml)")
     size.add_argument("--jet-kg-per-N", type=float, default=None)
     size.add_argument("--motor-kg-per-Nm", type=float, default=None)
     size.add_argument("--chart", default=None, metavar="STEM",
                       help="write the design chart to STEM.png and STEM.svg")
-    size.add_argument("--chart-points", type=_positive_int, default=9)
-    size.add_argument("--workers", type=_positive_int, default=None,
-                      help="a process pool of this size for every job (default: the "
-                      "per-task sizing runs here, the sweeps on all cores)")
-    size.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
-                      help="plan as if these jets gave no force")
-    size.add_argument("--mode", choices=MODES, default=None,
-                      help="actuation mode (default: the task's mode, else held)")
-    size.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_margin(size)
+    size.add_argument("--chart-points", type=Count("--chart-points", 2), default=9)
+    AddSharedFlags(size, "grid-points", "failed-jets", "mode", "margin", "workers", "json")
     size.set_defaults(run=_size)
 
     from spacebot.analysis.check import DEFAULT_PATH_TOLERANCE
@@ -368,8 +298,6 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--motion", required=True, help=(
         "CSV with columns t,S (timing law) or t and one per arm joint (joint trajectory), "
         "or a plan .npz from 'plan --save'"))
-    check.add_argument("--grid-points", type=_positive_int, default=1000,
-                       help="grid points along the path")
     check.add_argument("--path-tolerance", type=float, default=DEFAULT_PATH_TOLERANCE,
                        help="how far a joint trajectory may leave the path, and a "
                        "timing law run past its ends [m; rad on a joint-space path]")
@@ -378,12 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write the motion scaled by min_time_scale: slowed to fit, "
                        "or sped up where it has margin (same format as --motion)")
     check.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
-    check.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
-                       help="plan as if these jets gave no force")
-    check.add_argument("--mode", choices=MODES, default=None,
-                      help="actuation mode (default: the task's mode, else held)")
-    check.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_margin(check)
+    AddSharedFlags(check, "grid-points", "failed-jets", "mode", "margin", "json")
     check.set_defaults(run=_check)
 
     compare = sub.add_parser(
@@ -393,15 +316,12 @@ def build_parser() -> argparse.ArgumentParser:
                          help="modes to compare (default: held, free, and wheels "
                          "when the system has reaction wheels)")
     compare.add_argument("--method", choices=METHODS, default="bdg", help="planner")
-    compare.add_argument("--grid-points", type=_positive_int, default=1000,
-                         help="grid points along the path")
-    compare.add_argument("--json", action="store_true", help="print one JSON object")
-    _add_margin(compare)
+    AddSharedFlags(compare, "grid-points", "margin", "json")
     compare.set_defaults(run=_compare)
 
     from spacebot.cli.montecarlo import AddMonteCarloParser
 
-    AddMonteCarloParser(sub, _add_margin)
+    AddMonteCarloParser(sub)
     return parser
 
 

@@ -8,7 +8,7 @@ import logging
 import os
 import sys
 
-from spacebot.cli.app import ArgumentType
+from spacebot.cli.args import AddSharedFlags, ArgumentType, Count
 from spacebot.core.errors import ConfigError
 
 _logger = logging.getLogger("spacebot")
@@ -16,30 +16,7 @@ _logger = logging.getLogger("spacebot")
 RECYCLE_RUNS = 200
 
 
-def _int(text):
-    try:
-        return int(text)
-    except ValueError:
-        raise ConfigError(f"not a whole number: {text!r}") from None
-
-
-def _runs(text):
-    from spacebot.analysis.montecarlo import CheckRuns
-
-    return CheckRuns(_int(text))
-
-
-def _at_least(key: str, low: int):
-    """A parser of a whole number >= low for option key."""
-    def parse(text):
-        value = _int(text)
-        if value < low:
-            raise ConfigError(f"{key} must be >= {low}, got {value}")
-        return value
-    return parse
-
-
-_seed = _at_least("--seed", 0)
+_seed = Count("--seed", 0)
 
 
 def _confidence(text):
@@ -71,9 +48,6 @@ class ProgressBar:
 
 
 def _montecarlo(args):
-    from spacebot.core.files import make_output_folder
-    from spacebot.system.jets import ParseFailedJets
-    from spacebot.core.jobs import MakeProcessPool
     from spacebot.analysis.montecarlo import (
         CampaignPlan,
         MakeCampaignSpec,
@@ -82,6 +56,9 @@ def _montecarlo(args):
         RunCampaign,
     )
     from spacebot.config.schema import DEFAULT_DISPERSIONS_URL, load_dispersion_config
+    from spacebot.core.files import make_output_folder
+    from spacebot.core.jobs import MakeProcessPool
+    from spacebot.system.jets import ParseFailedJets
 
     if args.runs is None and args.rerun is None:
         raise ConfigError("montecarlo needs --runs N (or --rerun SEED)")
@@ -143,38 +120,29 @@ def _montecarlo(args):
     return "\n".join(lines)
 
 
-def AddMonteCarloParser(sub, add_margin) -> argparse.ArgumentParser:
-    """Adds the ``montecarlo`` command to the subparsers sub; add_margin adds
-    the shared --margin option.  Returns its parser."""
+def AddMonteCarloParser(sub) -> argparse.ArgumentParser:
+    """Adds the ``montecarlo`` command to the subparsers sub.  Returns its
+    parser."""
     from spacebot.analysis.montecarlo import DEFAULT_CONFIDENCE
 
     mc = sub.add_parser("montecarlo", help="a Monte Carlo dispersion campaign of a plan "
                         "in closed-loop simulation")
     mc.add_argument("task", help="task YAML file")
-    mc.add_argument("--runs", type=ArgumentType(_runs), default=None,
+    mc.add_argument("--runs", type=Count("--runs", 1), default=None,
                     help="number of runs (required unless --rerun)")
-    mc.add_argument("--seed", type=ArgumentType(_seed), required=True,
+    mc.add_argument("--seed", type=_seed, required=True,
                     help="campaign seed; run i draws from a seed of (seed, i)")
-    add_margin(mc)
     mc.add_argument("--dispersions", default=None, metavar="FILE",
                     help="dispersion YAML (default models/dispersions.yaml)")
-    mc.add_argument("--workers", type=ArgumentType(_at_least("--workers", 1)), default=None,
-                    metavar="K",
-                    help="processes (default: one per CPU; 1 runs here)")
     mc.add_argument("--confidence", type=ArgumentType(_confidence),
                     default=DEFAULT_CONFIDENCE,
                     help="confidence of the success bound and the percentiles, in (0, 1)")
-    mc.add_argument("--grid-points", type=ArgumentType(_at_least("--grid-points", 2)),
-                    default=1000,
-                    help="grid points along the path")
-    mc.add_argument("--failed-jets", default=None, metavar="NAME[,NAME...]",
-                    help="plan as if these jets gave no force")
     mc.add_argument("--out", default=None, metavar="DIR",
                     help="write runs.csv and summary.json there (atomically)")
-    mc.add_argument("--rerun", type=ArgumentType(_seed), default=None, metavar="SEED",
+    mc.add_argument("--rerun", type=_seed, default=None, metavar="SEED",
                     help="re-run the one run of this run seed (a worst_seed) and print it")
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
-    mc.add_argument("--json", action="store_true", help="print one JSON object")
+    AddSharedFlags(mc, "grid-points", "failed-jets", "margin", "workers", "json")
     mc.set_defaults(run=_montecarlo)
     return mc
 

@@ -15,6 +15,7 @@ import os
 import matplotlib.pyplot as plt
 import numpy as np
 
+from spacebot.config.schema import REFERENCE_TASK_URL
 from spacebot.core.files import atomic_write_text, make_output_folder
 from spacebot.planning import LoadTask, PlanBdg, PlanConventional, PlanConvex
 from spacebot.plots.plans import (
@@ -25,13 +26,12 @@ from spacebot.plots.plans import (
     PlotPhasePlane,
     SaveFigure,
 )
-from spacebot.config.schema import REFERENCE_TASK_URL
-from spacebot.simulation.run import Simulate, VariantOptions
 from spacebot.plots.simulation import (
     PlotBaseDisplacement,
     PlotBaseRotation,
     PlotJetFeedforwardFeedback,
 )
+from spacebot.simulation.run import Simulate, VariantOptions
 
 _logger = logging.getLogger(__name__)
 

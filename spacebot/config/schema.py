@@ -16,6 +16,7 @@ from typing import Optional
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
+from spacebot.core.checks import CheckPositiveLimit
 from spacebot.core.errors import ConfigError
 
 MODELS_DIR = Path(importlib.resources.files("spacebot.models"))
@@ -482,14 +483,6 @@ def check_reaction_wheels(wheels: list, filename) -> None:
             f"makes torque about {lost.tolist()} in B")
 
 
-def check_positive_limit(where: str, key: str, value: Optional[float]) -> None:
-    """Raises ConfigError unless value is None or a positive finite number."""
-    if value is None:
-        return
-    if not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"{where}: {key} must be a positive number, got {value!r}")
-
-
 def load_task_config(filename: "os.PathLike | str") -> TaskConfig:
     """Loads and checks a task file (schema: `TaskConfig`)."""
     filename = resolve_url(os.fspath(filename))
@@ -516,14 +509,14 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         raise ConfigError(
             f"{where}: elbow_sign must be +1 or -1, got {config.elbow_sign!r}"
         )
-    check_positive_limit(where, "limits.jet_force_N", config.limits.jet_force_N)
-    check_positive_limit(where, "limits.motor_torque_Nm", config.limits.motor_torque_Nm)
+    CheckPositiveLimit(where, "limits.jet_force_N", config.limits.jet_force_N)
+    CheckPositiveLimit(where, "limits.motor_torque_Nm", config.limits.motor_torque_Nm)
     for key in ("start_speed", "end_speed"):
         value = getattr(config, key)
         if not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
     check_mode_and_frame(config.mode, config.frame, where)
-    check_positive_limit(where, "max_tip_speed_m_s", config.max_tip_speed_m_s)
+    CheckPositiveLimit(where, "max_tip_speed_m_s", config.max_tip_speed_m_s)
     if config.redundancy not in (None, "posture", "reaction"):
         raise ConfigError(
             f"{where}: redundancy must be 'posture' or 'reaction', got "

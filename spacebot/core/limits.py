@@ -6,14 +6,14 @@ Along a path the actuators must supply the required generalized forces
                                              centre of mass, in B, [M; F] (6);
                                              the arm's joint torques (na)]
 
-(`spacebot.dynamics.path_dynamics`).  Every limit, whatever actuator it belongs to, is a named
+(`spacebot.dynamics.rows`).  Every limit, whatever actuator it belongs to, is a named
 row on F at each grid point k:
 
     lower[k] + lower_slope[k] S' <= G F <= upper[k] + upper_slope[k] S'
 
 with a constant row matrix G (K, nF), plus first-order bounds S' <= v_max[k]
 (`SpeedBounds`).  Substituting F gives the rows on (S'', S'^2) that the Limit
-Curve, the planners, `check` and sizing consume (`spacebot.dynamics.path_dynamics.Rows`):
+Curve, the planners, `check` and sizing consume (`spacebot.dynamics.rows.Rows`):
 they never ask which actuator a row belongs to.  Each row carries a group name
 ("jet", "motor", ...) for reports and for sizing, which scales one group's
 limits at a time.
@@ -22,7 +22,7 @@ Adding an actuator
 ------------------
 Write a function that returns its `ForceRows` (and, for a capacity such as a
 wheel's stored momentum or a joint's speed, its `SpeedBounds`), and stack them
-in `spacebot.dynamics.path_dynamics.CalcPathDynamics`.  Nothing in `spacebot.planning`
+in `spacebot.dynamics.held.CalcHeldPathDynamics`.  Nothing in `spacebot.planning`
 changes.
 """
 

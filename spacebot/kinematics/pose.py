@@ -54,9 +54,10 @@ from pydrake.solvers import Solve
 from scipy.interpolate import BSpline, make_interp_spline
 
 from spacebot.core.errors import ConfigError, SingularityError, UnreachableError
-from spacebot.kinematics.position import ArmKinematics, CompiledTerms, PathKinematics
+from spacebot.kinematics.common import ArmKinematics, CompiledTerms, PathKinematics
+from spacebot.path.orientation import PosePath
+from spacebot.path.rotations import RotationVector
 from spacebot.system.model import SpaceRobot, contiguous_index
-from spacebot.path.orientation import PosePath, RotationVector
 
 _logger = logging.getLogger(__name__)
 
@@ -147,7 +148,7 @@ class _PoseKinematics(ArmKinematics):
         """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na),
         and at the same states (the base at the identity pose, at rest) the
         mass matrix M(q) (N, nv, nv) and the inverse dynamics at vdot = 0
-        (N, nv), for `spacebot.dynamics.path_dynamics.CalcPathDynamics` (with dynamics
+        (N, nv), for `spacebot.dynamics.held.CalcHeldPathDynamics` (with dynamics
         False: None, None, for the track's knots, which only need J'v)."""
         plant, context, x = self.plant, self.context, self.x
         N, nv = len(q), plant.num_velocities()

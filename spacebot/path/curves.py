@@ -15,8 +15,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
-from spacebot.core.errors import ConfigError
 from spacebot.config.schema import PathConfig
+from spacebot.core.errors import ConfigError
 
 # Gauss-Legendre rule for arc-length integrals: 16 points are exact for
 # polynomials of degree 31; |c'(u)| of a cubic piece is smooth, so each

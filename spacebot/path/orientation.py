@@ -1,4 +1,4 @@
-"""End-effector orientation along a path, and pose paths.
+"""End-effector orientation profiles along a path, and pose paths.
 
 A pose path gives the end effector's position p_BE(S) (a `spacebot.path.curves`
 path: S is the tip's arc length [m], |p'| = 1) and its orientation R_BE(S),
@@ -33,9 +33,15 @@ import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from scipy.interpolate import CubicSpline
 
+from spacebot.config.schema import OrientationConfig, OrientationKeyConfig
 from spacebot.core.errors import ConfigError
-from spacebot.path.curves import MakePath, Path, PathPoints
-from spacebot.config.schema import OrientationConfig, OrientationKeyConfig, TaskConfig
+from spacebot.path.curves import Path, PathPoints
+from spacebot.path.rotations import (
+    QuaternionConjugate,
+    QuaternionProduct,
+    RotationFromQuaternion,
+    RotationVector,
+)
 
 UNIT_TOLERANCE = 1e-6
 """How far from 1 a key quaternion's norm, and how far from orthonormal a key
@@ -47,70 +53,6 @@ REDUNDANCY_OBJECTIVES = ("posture", "reaction")
 CORNER_TOLERANCE = 1e-9
 """The largest jump of slerp's rate at a key, relative to 1 + |w| [-]: keys
 on one great arc at a steady rate pass; any other jump is a corner."""
-
-
-def QuaternionProduct(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The Hamilton product a b of quaternions (..., 4) [w, x, y, z]."""
-    aw, av = a[..., :1], a[..., 1:]
-    bw, bv = b[..., :1], b[..., 1:]
-    return np.concatenate(
-        [aw * bw - np.sum(av * bv, axis=-1, keepdims=True),
-         aw * bv + bw * av + np.cross(av, bv)], axis=-1)
-
-
-def _conjugate(q):
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def RotationFromQuaternion(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of unit quaternions q (N, 4) [w, x, y, z]."""
-    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def RotationVector(R: np.ndarray) -> np.ndarray:
-    """The rotation vectors (N, 3) [rad] of rotation matrices R (N, 3, 3):
-    R = exp([r]x), |r| <= pi.  Vectorised; exact to rounding for angles up to
-    pi - 1e-6 (the inverse of Rodrigues' formula, with the series of
-    theta / (2 sin theta) near zero); near pi from the symmetric part."""
-    R = np.asarray(R, dtype=float)
-    skew, sin, theta = _skew_sin_angle(R)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.where(theta < 1e-4, 0.5 + theta**2 / 12.0, theta / (2.0 * sin))
-    r = skew * factor[..., None]
-    near_pi = theta > np.pi - 1e-6
-    if np.any(near_pi):
-        for k in np.flatnonzero(near_pi.ravel()):
-            r.reshape(-1, 3)[k] = _near_pi(R.reshape(-1, 3, 3)[k])
-    return r
-
-
-def RotationAngle(R: np.ndarray) -> np.ndarray:
-    """The rotation angles (N,) [rad] in [0, pi] of rotation matrices R
-    (N, 3, 3): atan2 of the skew part's norm (sin) and (trace - 1) / 2 (cos),
-    exact to rounding for small angles too (the norm of `RotationVector`)."""
-    return _skew_sin_angle(np.asarray(R, dtype=float))[2]
-
-
-def _skew_sin_angle(R):
-    """(R - R^T)'s vector (..., 3), sin and the angle (...) of rotations R."""
-    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                     R[..., 1, 0] - R[..., 0, 1]], -1)
-    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    sin = 0.5 * np.linalg.norm(skew, axis=-1)
-    return skew, sin, np.arctan2(sin, cos)
-
-
-def _near_pi(R):
-    # R = 2 n n^T - I at theta = pi: n from the largest column of (R + I) / 2.
-    B = (R + np.eye(3)) / 2.0
-    i = int(np.argmax(np.diag(B)))
-    n = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
-    return np.pi * n / np.linalg.norm(n)
 
 
 def _quaternion_of_key(key: OrientationKeyConfig, where: str, at: str = "") -> np.ndarray:
@@ -261,8 +203,8 @@ class SplineOrientation(OrientationProfile):
         dq = (dc - q * dr[:, None]) / r[:, None]
         ddr = np.sum(dq * dc, axis=1) + np.sum(q * ddc, axis=1)
         ddq = (ddc - 2 * dq * dr[:, None] - q * ddr[:, None]) / r[:, None]
-        w = 2.0 * QuaternionProduct(dq, _conjugate(q))[:, 1:]
-        dw = 2.0 * QuaternionProduct(ddq, _conjugate(q))[:, 1:]
+        w = 2.0 * QuaternionProduct(dq, QuaternionConjugate(q))[:, 1:]
+        dw = 2.0 * QuaternionProduct(ddq, QuaternionConjugate(q))[:, 1:]
         return RotationFromQuaternion(q), w, dw
 
 
@@ -324,20 +266,6 @@ class PosePath(Path):
         return self.Evaluate(s), self.EvaluateOrientation(s)
 
 
-def TipSpeedBounds(path: Path, s: np.ndarray, max_tip_speed_m_s: float):
-    """The first-order bound of a tip-speed limit v [m/s] at S (N,): the tip
-    moves at |p'(S)| S', so S' <= v / |p'(S)| -- v itself on an arc-length
-    path (|p'| = 1), none (inf) where the tip stands still (a pure rotation).
-    Returns a `spacebot.core.limits.SpeedBounds` (N, 1) named "tip speed"."""
-    from spacebot.core.limits import SpeedBounds
-
-    speed = np.linalg.norm(path.Evaluate(s).dp, axis=1)
-    with np.errstate(divide="ignore"):
-        v = np.where(speed > 1e-12, max_tip_speed_m_s / np.maximum(speed, 1e-300),
-                     np.inf)
-    return SpeedBounds(v[:, None], ["tip speed"])
-
-
 def MakeOrientation(config: OrientationConfig, length: float | None,
                     where: str = "orientation") -> OrientationProfile:
     """The profile of a task's ``orientation:`` on a position path of this
@@ -384,29 +312,3 @@ def MakeOrientation(config: OrientationConfig, length: float | None,
         return FixedOrientation(q[0], length)
     cls = SlerpOrientation if kind == "slerp" else SplineOrientation
     return cls(q, at * length)
-
-
-def MakeTaskPath(config: TaskConfig) -> Path:
-    """The path of a task: `MakePath`'s, or a `PosePath` when the task gives
-    an orientation (or a pure rotation about path.point)."""
-    path_config = config.path
-    if config.orientation is None:
-        if path_config.point is not None:
-            raise ConfigError("path.point (a pure rotation) needs an orientation")
-        if config.redundancy is not None:
-            raise ConfigError(f"redundancy: {config.redundancy!r} is for pose paths "
-                              "(give an orientation)")
-        return MakePath(path_config)
-    if path_config.joint_spline is not None:
-        raise ConfigError("orientation is for task-space paths, not path.joint_spline")
-    if path_config.point is not None:
-        position = np.asarray(path_config.point, dtype=float)
-        if position.shape != (3,) or not np.all(np.isfinite(position)):
-            raise ConfigError(f"path.point must be 3 finite numbers, got "
-                              f"{path_config.point!r}")
-        length = None
-    else:
-        position = MakePath(path_config)
-        length = position.length
-    profile = MakeOrientation(config.orientation, length)
-    return PosePath(position, profile, config.redundancy, config.nominal_posture)

@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 
-from spacebot.dynamics.path_dynamics import IntervalConstraints
+from spacebot.dynamics.rows import IntervalConstraints
 
 PRUNE_MARGIN = 1e-6
 """A side is dropped when it is slack by more than this fraction of its limit
@@ -20,7 +20,7 @@ that the solver's tolerance cannot make a dropped one bind)."""
 @dataclasses.dataclass
 class IntervalSides:
     """The rows of every interval k = 0..N-2 in (a_k, x_k), scaled by their
-    limits (as `spacebot.planning.convex.row_scale`): row r reads
+    limits (as `spacebot.planning.convex_cone.row_scale`): row r reads
     lo <= p a_k + q x_k <= hi.
 
     Rows 0..K-1 are the limits at the interval's left end (m_k, b_k), rows

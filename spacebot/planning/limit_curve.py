@@ -22,8 +22,8 @@ import dataclasses
 
 import numpy as np
 
-from spacebot.dynamics.path_dynamics import Rows
 from spacebot.core.errors import InfeasibleError
+from spacebot.dynamics.rows import Rows
 
 # |m_i| below this fraction of the largest |m| of that limit on the path counts
 # as zero (the limit then bounds S' alone).

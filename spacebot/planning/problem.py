@@ -10,18 +10,23 @@ from typing import Optional
 
 import numpy as np
 
-from spacebot.dynamics.path_dynamics import CalcPathDynamics, PathDynamics, Rows, uniform_grid
-from spacebot.core.errors import ConfigError, SpacebotError
-from spacebot.kinematics.position import DEFAULT_SINGULARITY_TOLERANCE, SolvePathKinematics
-from spacebot.system.model import MakeSpaceRobot, SpaceRobot
-from spacebot.path.orientation import MakeTaskPath, TipSpeedBounds
-from spacebot.path.curves import Path
 from spacebot.config.schema import (
     TaskConfig,
     check_mode_and_frame,
     check_task_config,
     load_task_config,
 )
+from spacebot.core.checks import CheckGridPoints, CheckNumber, CheckPositive
+from spacebot.core.errors import ConfigError, SpacebotError
+from spacebot.dynamics.actuation import Actuation, HeldBase, ParseActuation
+from spacebot.dynamics.rows import PathDynamics, Rows, UniformGrid
+from spacebot.dynamics.tip_speed import TipSpeedBounds
+from spacebot.kinematics.common import DEFAULT_SINGULARITY_TOLERANCE
+from spacebot.kinematics.inertial import SolveInertialPathKinematics
+from spacebot.kinematics.solve import SolvePathKinematics
+from spacebot.path.curves import Path
+from spacebot.path.task import MakeTaskPath
+from spacebot.system.model import MakeSpaceRobot, SpaceRobot
 
 _logger = logging.getLogger(__name__)
 
@@ -36,21 +41,6 @@ the wrong turn.  0.05 rad (about 3 degrees) keeps the discretisation error of
 the time at a few per cent at worst; N = 1000 on the paper's paths gives
 steps of 0.003 rad.
 """
-
-
-def _check_number(key: str, value, low: float, inclusive: bool) -> float:
-    """value as a finite float >= low (or > low); ConfigError naming key."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{key} must be a number, got {value!r}") from None
-    ok = math.isfinite(number) and (number >= low if inclusive else number > low)
-    if not ok:
-        relation = ">=" if inclusive else ">"
-        raise ConfigError(
-            f"{key} must be a finite number {relation} {low:g}, got {value!r}"
-        )
-    return number
 
 
 def CheckGridResolution(
@@ -82,8 +72,10 @@ class PathProblem:
     """Everything a planner needs, on one grid.
 
     start_speed, end_speed: S' at the ends [m/s].  dynamics: m*, b* and the
-    limits at the grid.  jet_force_N, motor_torque_Nm: the task's overrides
-    (None: the model's limits).  failed_jets: jets planned at zero force.
+    limits at the grid, and the one home of the actuation, the failed jets
+    and the margin (`actuation`, `failed_jets`, `margin` read them there).
+    jet_force_N, motor_torque_Nm: the task's overrides (None: the model's
+    limits).  frame: the path's frame ("base" or "inertial").
     """
 
     robot: SpaceRobot
@@ -96,10 +88,17 @@ class PathProblem:
     motor_torque_Nm: Optional[float] = None
     name: str = "task"
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE
-    failed_jets: tuple = ()
-    # The actuation mode and the path's frame (`spacebot.dynamics.modes`).
-    mode: str = "held"
     frame: str = "base"
+
+    @property
+    def actuation(self) -> Actuation:
+        """What holds or moves the base (`spacebot.dynamics.actuation`)."""
+        return self.dynamics.actuation
+
+    @property
+    def failed_jets(self) -> tuple:
+        """The names of the jets planned as giving no force."""
+        return tuple(self.dynamics.jets.failed) if self.dynamics.jets is not None else ()
 
     @property
     def s(self) -> np.ndarray:
@@ -118,16 +117,16 @@ class PathProblem:
             self.robot, self.path, s, self.elbow_sign, self.singularity_tolerance,
             q_guess=self.dynamics.kinematics.q[0],
         ) if self.frame == "base" else self.dynamics.kinematics.At(s)
-        fresh = CalcPathDynamics(
+        fresh = self.actuation.CalcPathDynamics(
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm,
-            self.failed_jets, jet_facets=self.dynamics.jet_facets, mode=self.mode,
+            self.failed_jets, jet_facets=self.dynamics.jet_facets,
         )
         fresh = dataclasses.replace(
             fresh, speed_bounds=self.dynamics.speed_bounds.Interpolated(s, self.s))
         return fresh if self.dynamics.model_rows else fresh.WithRowsOf(self.dynamics)
 
     def RowsAt(self, s: np.ndarray) -> tuple[Rows, np.ndarray, tuple]:
-        """The rows (`spacebot.dynamics.path_dynamics.Rows`) at any path coordinates s (M,),
+        """The rows (`spacebot.dynamics.rows.Rows`) at any path coordinates s (M,),
         the arm's angles there (M, na) [rad] and the required forces' factors
         (forces_m, forces_b) (M, nF): the grid's where s is a grid point, else
         `DynamicsAt`.  First-order bounds are interpolated linearly between
@@ -181,8 +180,7 @@ class PathProblem:
         if failed == tuple(self.failed_jets):
             return self
         jets = self.dynamics.jets.WithFailed(failed)
-        return dataclasses.replace(
-            self, dynamics=self.dynamics.WithJets(jets), failed_jets=jets.failed)
+        return dataclasses.replace(self, dynamics=self.dynamics.WithJets(jets))
 
     def WithMargin(self, margin: float) -> "PathProblem":
         """A copy planned with (1 - margin) of every actuator's limits, the
@@ -208,7 +206,7 @@ def MakePathProblem(
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
     max_joint_step_rad: float = MAX_JOINT_STEP_RAD,
     failed_jets=(),
-    mode: str = "held",
+    mode: "Actuation | str" = HeldBase,
     frame: str = "base",
 ) -> PathProblem:
     """The problem of a path on a uniform grid of num_points.
@@ -222,33 +220,27 @@ def MakePathProblem(
         raise ConfigError(f"path must be a spacebot.path.curves.Path, got {type(path).__name__}")
     if isinstance(elbow_sign, bool) or elbow_sign not in (1, -1):
         raise ConfigError(f"elbow_sign must be +1 or -1, got {elbow_sign!r}")
-    start_speed = _check_number("start_speed", start_speed, 0.0, inclusive=True)
-    end_speed = _check_number("end_speed", end_speed, 0.0, inclusive=True)
-    singularity_tolerance = _check_number(
-        "singularity_tolerance", singularity_tolerance, 0.0, inclusive=False
-    )
-    max_joint_step_rad = _check_number(
-        "max_joint_step_rad", max_joint_step_rad, 0.0, inclusive=False
-    )
-    check_mode_and_frame(mode, frame, "the problem")
-    s = uniform_grid(path.length, num_points)
+    start_speed = CheckNumber("start_speed", start_speed, low=0.0)
+    end_speed = CheckNumber("end_speed", end_speed, low=0.0)
+    singularity_tolerance = CheckPositive("singularity_tolerance", singularity_tolerance)
+    max_joint_step_rad = CheckPositive("max_joint_step_rad", max_joint_step_rad)
+    actuation = ParseActuation(mode, "the problem")
+    check_mode_and_frame(actuation.name, frame, "the problem")
+    s = UniformGrid(path.length, num_points)
     if frame == "base":
         kinematics = SolvePathKinematics(robot, path, s, elbow_sign,
                                          singularity_tolerance)
     else:
-        from spacebot.dynamics.modes import SolveInertialPathKinematics
-
-        kinematics = SolveInertialPathKinematics(robot, path, s, elbow_sign, mode,
+        kinematics = SolveInertialPathKinematics(robot, path, s, elbow_sign, actuation,
                                                  singularity_tolerance)
     CheckGridResolution(kinematics, max_joint_step_rad)
-    dynamics = CalcPathDynamics(
-        robot, kinematics, jet_force_N, motor_torque_Nm, failed_jets, mode=mode)
+    dynamics = actuation.CalcPathDynamics(
+        robot, kinematics, jet_force_N, motor_torque_Nm, failed_jets)
     return PathProblem(
         robot=robot, path=path, elbow_sign=elbow_sign, dynamics=dynamics,
         start_speed=float(start_speed), end_speed=float(end_speed),
         jet_force_N=jet_force_N, motor_torque_Nm=motor_torque_Nm, name=name,
-        singularity_tolerance=singularity_tolerance,
-        failed_jets=dynamics.jets.failed, mode=mode, frame=frame,
+        singularity_tolerance=singularity_tolerance, frame=frame,
     )
 
 
@@ -257,7 +249,7 @@ def LoadTask(
     num_points: int = 1000,
     robot: Optional[SpaceRobot] = None,
     failed_jets=(),
-    mode: Optional[str] = None,
+    mode: "Actuation | str | None" = None,
 ) -> PathProblem:
     """The problem of a task file (or TaskConfig) on num_points grid points,
     planned with failed_jets (names) giving no force, in mode (None: the
@@ -268,13 +260,13 @@ def LoadTask(
     else:
         config = load_task_config(task)
         name = os.path.splitext(os.path.basename(os.fspath(task)))[0]
-    if not isinstance(num_points, (int, np.integer)) or num_points < 2:
-        raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
+    CheckGridPoints(num_points)
     where = name if isinstance(task, TaskConfig) else os.fspath(task)
-    mode = config.mode if mode is None else mode
-    check_mode_and_frame(mode, config.frame, where)
-    # The task's jet limit is for held mode; the other modes fly jets off.
-    jet_force_N = config.limits.jet_force_N if mode == "held" else None
+    # The mode string is parsed here, once: downstream asks the actuation.
+    actuation = ParseActuation(config.mode if mode is None else mode, where)
+    check_mode_and_frame(actuation.name, config.frame, where)
+    # The task's jet limit is for the jets; the other modes fly them off.
+    jet_force_N = config.limits.jet_force_N if actuation.uses_jets else None
     try:
         if robot is None:
             robot = MakeSpaceRobot(config.system)
@@ -289,7 +281,7 @@ def LoadTask(
             end_speed=config.end_speed,
             name=name,
             failed_jets=failed_jets,
-            mode=mode,
+            mode=actuation,
             frame=config.frame,
         )
         if config.max_tip_speed_m_s is not None:
@@ -306,7 +298,7 @@ def WithTipSpeedLimit(problem: PathProblem, max_tip_speed_m_s: float) -> PathPro
     """A copy of problem whose end effector moves at most max_tip_speed_m_s
     [m/s]: the first-order bound S' <= v / |p'(S)| (`TipSpeedBounds`; v on an
     arc-length path), which every planner honours."""
-    _check_number("max_tip_speed_m_s", max_tip_speed_m_s, 0.0, inclusive=False)
+    CheckPositive("max_tip_speed_m_s", max_tip_speed_m_s)
     bounds = TipSpeedBounds(problem.path, problem.s, float(max_tip_speed_m_s))
     return dataclasses.replace(
         problem, dynamics=problem.dynamics.WithSpeedBounds(bounds))

@@ -17,9 +17,9 @@ from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection
 
 from spacebot.core.errors import ConfigError
-from spacebot.system.jets import WRENCH_AXES
 from spacebot.planning.plan import Plan
 from spacebot.plots.plans import figure_style
+from spacebot.system.jets import WRENCH_AXES
 
 _UNITS = {"M": "N·m", "F": "N"}
 

@@ -1,4 +1,4 @@
-"""Simulation of the free and wheels modes (`spacebot.dynamics.modes`).
+"""What each actuation adds to the simulation (`spacebot.dynamics.actuation`).
 
 free: the jets are off (the plan's jet forces are zero) and the plant starts
 with zero momentum: the base moves as the arm pushes it.  wheels: the
@@ -20,23 +20,22 @@ from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.errors import ConfigError
-from spacebot.dynamics.modes import HELD, WHEELS
 from spacebot.simulation.stepping import LogAtStops
 from spacebot.system.wheels import WHEEL
 
 
-def PlanMode(plan) -> str:
-    """The mode a plan was made in."""
-    return plan.problem.dynamics.mode
+def PlanActuation(plan):
+    """The actuation a plan was made for (`spacebot.dynamics.actuation`)."""
+    return plan.problem.actuation
 
 
 def CheckModeOptions(plan, options) -> None:
     """Refuses (ConfigError) jet feedback (attitude_control, as in variant
     model-error) for a plan made with the jets off."""
-    mode = PlanMode(plan)
-    if mode != HELD and options.attitude_control:
+    actuation = PlanActuation(plan)
+    if not actuation.uses_jets and options.attitude_control:
         raise ConfigError(
-            f"the plan is for mode {mode}, with the jets off; attitude control "
+            f"the plan is for mode {actuation.name}, with the jets off; attitude control "
             "through the jets (variant model-error) needs mode held")
 
 
@@ -104,7 +103,7 @@ def AddWheelDrive(builder, plan, robot, options, logs: dict) -> list:
     """In wheels mode: the wheel feedforward, its `WheelDrive` and the logs
     "wheel_torque" into the plant's wheels' actuation (a no-op otherwise).
     Returns the (TrajectorySource, trajectory) it plays ([] if none)."""
-    if PlanMode(plan) != WHEELS:
+    if not PlanActuation(plan).uses_wheels:
         return []
     plant = robot.plant
     trajectory = WheelFeedforwardTrajectory(plan, options.hold_s)
@@ -122,7 +121,7 @@ def InitialVelocities(plan, robot, v0: np.ndarray) -> np.ndarray:
     """The plant's velocities at the plan's start: in free and wheels modes
     the base moves with zero momentum from the start (its velocity per unit
     S' times S'(0), in B = W at the start pose)."""
-    if PlanMode(plan) == HELD:
+    if not PlanActuation(plan).moves_base:
         return v0
     v = v0.copy()
     v[robot.base_v_start : robot.base_v_start + 6] = (
@@ -135,11 +134,11 @@ def ModeResult(result, plan, robot, logs: dict, x: np.ndarray, p_WE: np.ndarray)
     inertial path (distance of p_WE (M, 3) from it); in wheels mode the
     wheels' applied torques and stored momentum (M, nw) (spin inertia x
     (joint speed + the base's rate about the axis))."""
-    mode = PlanMode(plan)
-    changes = {"mode": mode}
+    actuation = PlanActuation(plan)
+    changes = {"mode": actuation.name}
     if plan.problem.frame == "inertial":
         changes["path_error"] = plan.problem.path.Project(p_WE)[1]
-    if mode == WHEELS:
+    if actuation.uses_wheels:
         wheels = robot.wheels
         nq = robot.plant.num_positions()
         spin = x[:, nq + np.array([j.velocity_start() for j in robot.wheel_joints])]

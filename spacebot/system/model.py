@@ -33,8 +33,6 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import RevoluteJoint
 from pydrake.systems.framework import DiagramBuilder
 
-from spacebot.core.errors import ConfigError
-from spacebot.system.jets import JetSet, MakeJetSet
 from spacebot.config.schema import (
     DEFAULT_SYSTEM_URL,
     PACKAGE_XML,
@@ -42,6 +40,8 @@ from spacebot.config.schema import (
     load_system_config,
     resolve_url,
 )
+from spacebot.core.errors import ConfigError
+from spacebot.system.jets import JetSet, MakeJetSet
 from spacebot.system.wheels import AddWheelBodies, MakeWheelSet, WheelSet
 
 _logger = logging.getLogger(__name__)

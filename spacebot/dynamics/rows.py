@@ -1,4 +1,5 @@
-"""Path-projected dynamics: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7).
+"""The rows every planner sees: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7)
+and its limits, on a grid; how a copy changes them (limits, jets, margin).
 
 Along a path the base is held still by the jets (v_base = 0, v'_base = 0), so
 the generalized forces are Drake's floating-base inverse dynamics at
@@ -25,19 +26,12 @@ with a torque-speed line, tau_max (1 - |q'_j S'| / free_speed).
 from __future__ import annotations
 
 import dataclasses
-import logging
-from typing import Optional, Sequence
+from typing import Optional
 
 import numpy as np
-from pydrake.multibody.tree import MultibodyForces
 
+from spacebot.core.checks import CheckGridPoints, CheckPositiveLimit
 from spacebot.core.errors import ConfigError
-from spacebot.system.jets import PRUNE_ABOVE, JetSet, NearFacets
-from spacebot.kinematics.position import (
-    DEFAULT_SINGULARITY_TOLERANCE,
-    PathKinematics,
-    SolvePathKinematics,
-)
 from spacebot.core.limits import (
     JET,
     MOTOR,
@@ -45,17 +39,13 @@ from spacebot.core.limits import (
     ForceRows,
     InterpolateColumns,
     JetRows,
-    JointSpeedBounds,
-    MotorRows,
     SpeedBounds,
     StackRows,
     WithGroupLimit,
 )
-from spacebot.system.model import SpaceRobot
-from spacebot.path.curves import Path
-from spacebot.config.schema import check_positive_limit
-
-_logger = logging.getLogger(__name__)
+from spacebot.dynamics.margins import CheckMargin
+from spacebot.kinematics.common import PathKinematics
+from spacebot.system.jets import PRUNE_ABOVE, JetSet, NearFacets
 
 
 @dataclasses.dataclass
@@ -190,8 +180,9 @@ class PathDynamics(Rows):
     model_rows: bool = True
     system_file: str = ""
     model_signature: str = ""
-    # The actuation mode these forces are for (`spacebot.dynamics.modes`).
-    mode: str = "held"
+    # The actuation these forces are for (`spacebot.dynamics.actuation`): the
+    # one home of the mode.
+    actuation: object = None
     # The control margin R the rows were planned with: every force row's
     # limits (and jets) at (1 - R) of the actuators' (`WithMargin`).
     margin: float = 0.0
@@ -213,7 +204,7 @@ class PathDynamics(Rows):
                          upper_slope=along(fr.upper_slope), names=list(fr.names),
                          groups=list(fr.groups))
         return dataclasses.replace(
-            _with_force_rows(self, rows), m=self.forces_m @ fr.G.T,
+            WithForceRows(self, rows), m=self.forces_m @ fr.G.T,
             b=self.forces_b @ fr.G.T, limit_names=list(fr.names),
             num_jet_rows=other.num_jet_rows, jets=other.jets,
             jet_facets=other.jet_facets, model_rows=False, margin=other.margin,
@@ -231,8 +222,8 @@ class PathDynamics(Rows):
         A motor torque-speed line keeps its shape: its slope scales with the
         new stall torque.
         """
-        check_positive_limit("limits", "jet_force_N", jet_force_N)
-        check_positive_limit("limits", "motor_torque_Nm", motor_torque_Nm)
+        CheckPositiveLimit("limits", "jet_force_N", jet_force_N)
+        CheckPositiveLimit("limits", "motor_torque_Nm", motor_torque_Nm)
         # The limits are the actuators'; with a control margin the rows keep
         # (1 - margin) of them.
         keep = 1.0 - self.margin
@@ -243,7 +234,7 @@ class PathDynamics(Rows):
             # The facets' normals do not change with the limits: same rows.
             out = out.WithJets(self.jets.WithForceLimit(jet_force_N), self.jet_facets)
         rows = WithGroupLimit(out.force_rows, MOTOR, motor_torque_Nm)
-        return _with_force_rows(out, rows)
+        return WithForceRows(out, rows)
 
     def WithJets(self, jets: JetSet, facets: Optional[np.ndarray] = None
                  ) -> "PathDynamics":
@@ -256,7 +247,7 @@ class PathDynamics(Rows):
         new = JetRows(jets, self.num_points, self.forces_m.shape[1] - 6, facets)
         rows = StackRows([new, others])
         return dataclasses.replace(
-            _with_force_rows(self, rows), m=self.forces_m @ rows.G.T,
+            WithForceRows(self, rows), m=self.forces_m @ rows.G.T,
             b=self.forces_b @ rows.G.T, limit_names=list(rows.names),
             num_jet_rows=new.num_rows, jets=jets, jet_facets=facets,
         )
@@ -273,7 +264,7 @@ class PathDynamics(Rows):
         rows = self.force_rows.Subset(keep)
         jet_rows = rows.groups.count(JET)
         return dataclasses.replace(
-            _with_force_rows(self, rows), m=self.m[:, keep], b=self.b[:, keep],
+            WithForceRows(self, rows), m=self.m[:, keep], b=self.b[:, keep],
             limit_names=list(rows.names), num_jet_rows=jet_rows, model_rows=False,
             # Without jet rows there are no facets left to check.
             jet_facets=self.jet_facets if jet_rows else None,
@@ -288,7 +279,7 @@ class PathDynamics(Rows):
             lower_slope=self.lower_slope * factor,
             upper_slope=self.upper_slope * factor,
         )
-        return dataclasses.replace(_with_force_rows(self, rows), model_rows=False)
+        return dataclasses.replace(WithForceRows(self, rows), model_rows=False)
 
     def WithMargin(self, margin: float) -> "PathDynamics":
         """A copy planned with (1 - margin) of every actuator's limits: every
@@ -298,8 +289,6 @@ class PathDynamics(Rows):
         (1 - margin).  The rest is left for feedback.  margin in [0, 1)
         (`spacebot.dynamics.margins.CheckMargin`); it replaces the copy's own margin,
         it does not compound.  First-order bounds (speeds) are unchanged."""
-        from spacebot.dynamics.margins import CheckMargin
-
         margin = CheckMargin(margin)
         if margin == self.margin:
             return self
@@ -354,11 +343,11 @@ class ModePathDynamics(PathDynamics):
             v, list(self.speed_bounds.names)))
 
     def WithJets(self, jets: JetSet, facets=None) -> "PathDynamics":
-        raise ConfigError(f"mode {self.mode} plans with the jets off: no jet limits "
+        raise ConfigError(f"mode {self.actuation} plans with the jets off: no jet limits "
                           "to set or fail (use mode held)")
 
 
-def _with_force_rows(dyn: PathDynamics, rows: ForceRows) -> PathDynamics:
+def WithForceRows(dyn: PathDynamics, rows: ForceRows) -> PathDynamics:
     """dyn with its limits taken from rows (same G: m and b stay)."""
     return dataclasses.replace(
         dyn, force_rows=rows, lower=rows.lower, upper=rows.upper,
@@ -392,119 +381,6 @@ def IntervalConstraints(dyn: Rows) -> Rows:
     )
 
 
-def model_signature(robot: SpaceRobot) -> str:
-    """A short text that identifies the model a plan was made for."""
-    plant = robot.plant
-    # The default masses: a default context's, without making one.
-    masses = [
-        plant.get_body(i).default_mass() for i in plant.GetBodyIndices(
-            robot.base_body.model_instance()
-        )
-    ]
-    parts = [robot.system_file, ",".join(f"{m:.12g}" for m in masses)]
-    parts += [f"{x:.12g}" for x in robot.allocation.ravel()]
-    return "|".join(parts)
-
-
-def CalcPathDynamics(
-    robot: SpaceRobot,
-    kinematics: PathKinematics,
-    jet_force_N: Optional[float] = None,
-    motor_torque_Nm: Optional[float] = None,
-    failed_jets: Sequence[str] = (),
-    jet_facets: "Optional[np.ndarray] | str" = "choose",
-    mode: str = "held",
-) -> PathDynamics:
-    """m*, b* and the limits of T* at the kinematics' grid points.
-
-    mode: "held" (here), "free" or "wheels" (`spacebot.dynamics.modes`).
-
-    jet_force_N, motor_torque_Nm: limits that replace every jet's and every
-    motor's.  failed_jets: names of jets planned as giving no force (raises
-    ConfigError for an unknown name or when the rest cannot hold the base).
-    jet_facets: the jets' facet rows to keep (indices into `JetSet.Facets`),
-    None for all, "choose" for `ChooseJetFacets` on this path.
-    """
-    if mode != "held":
-        from spacebot.dynamics.modes import CalcModePathDynamics
-
-        if jet_force_N is not None or failed_jets:
-            raise ConfigError(f"mode {mode} plans with the jets off: no jet limits "
-                              "to set or fail (use mode held)")
-        return CalcModePathDynamics(robot, kinematics, mode, motor_torque_Nm)
-    plant = robot.plant
-    N, na = len(kinematics.s), robot.num_arm_joints
-    nq, nv = plant.num_positions(), plant.num_velocities()
-    arm = robot.arm_v_indices
-    # One state x = [q; v] per grid point, v = q' (the base at the identity
-    # pose, at rest): T* = M(q) q' S'' + (M(q) q'' + c(q, q')) S'^2, so b* is
-    # one inverse dynamics with vdot = q'' and m* = M(q) q' comes from the mass
-    # matrix at the same state (no second state change: measured 30 % faster
-    # than two inverse dynamics at two states).
-    terms = kinematics.PlantTerms(plant)
-    if terms is not None:
-        # The IK's passes left M(q) and ID(q, q', 0): ID is affine in vdot.
-        M, tau_v = terms
-        tau_b = np.einsum("kij,kj->ki", M[:, :, arm], kinematics.ddq) + tau_v
-    else:
-        context, forces = plant.CreateDefaultContext(), MultibodyForces(plant)
-        x = np.concatenate([robot.FullPositions(np.zeros(na)), np.zeros(nv)])
-        states = np.tile(x, (N, 1))
-        states[:, nq + arm] = kinematics.dq
-        states[:, robot.arm_q_indices] = kinematics.q
-        vdots = np.zeros((N, nv))
-        vdots[:, arm] = kinematics.ddq
-        tau_b = np.empty((N, nv))
-        M = np.empty((N, nv, nv))
-        SetState = plant.SetPositionsAndVelocities
-        InverseDynamics = plant.CalcInverseDynamics
-        MassMatrix = plant.CalcMassMatrix
-        for k in range(N):
-            SetState(context, states[k])
-            tau_b[k] = InverseDynamics(context, vdots[k], forces)
-            M[k] = MassMatrix(context)
-    dq = kinematics.dq
-    M_arm = M[:, :, arm]
-    tau_m = np.einsum("kij,kj->ki", M_arm, dq)
-    base = slice(robot.base_v_start, robot.base_v_start + 6)
-    forces = []
-    for tau in (tau_m, tau_b):
-        # Base rows (N, 6) -> wrench [M; F] about Bcm in B (6, N); then the arm.
-        wrench = robot.BaseWrenchAboutCm(tau[:, base].T, np.eye(3))
-        forces.append(np.hstack([wrench.T, tau[:, arm]]))
-    for name, value in (("jet_force_N", jet_force_N), ("motor_torque_Nm", motor_torque_Nm)):
-        check_positive_limit("limits", name, value)
-    jets = robot.jets.WithFailed(failed_jets).WithForceLimit(jet_force_N)
-    # Every actuator's rows on F; a new actuator adds its rows here.
-    if isinstance(jet_facets, str):
-        jet_facets = ChooseJetFacets(jets, forces[0][:, :6], forces[1][:, :6])
-    jet_rows = JetRows(jets, N, na, jet_facets)
-    rows = StackRows([
-        jet_rows,
-        MotorRows(robot, kinematics.dq, motor_torque_Nm),
-    ])
-    return PathDynamics(
-        s=kinematics.s,
-        m=forces[0] @ rows.G.T,
-        b=forces[1] @ rows.G.T,
-        lower=rows.lower,
-        upper=rows.upper,
-        lower_slope=rows.lower_slope,
-        upper_slope=rows.upper_slope,
-        limit_names=list(rows.names),
-        speed_bounds=JointSpeedBounds(robot, kinematics.dq),
-        kinematics=kinematics,
-        forces_m=forces[0],
-        forces_b=forces[1],
-        force_rows=rows,
-        num_jet_rows=jet_rows.num_rows,
-        jets=jets,
-        jet_facets=jet_facets,
-        system_file=robot.system_file,
-        model_signature=model_signature(robot),
-    )
-
-
 def ChooseJetFacets(jets: JetSet, wrench_m: np.ndarray, wrench_b: np.ndarray):
     """The facet rows a path keeps: all (None) for layouts of at most
     `PRUNE_ABOVE` facets, else those near binding on it (`NearFacets`)."""
@@ -513,23 +389,8 @@ def ChooseJetFacets(jets: JetSet, wrench_m: np.ndarray, wrench_b: np.ndarray):
     return NearFacets(jets, wrench_m, wrench_b)
 
 
-def uniform_grid(length: float, num_points: int) -> np.ndarray:
+def UniformGrid(length: float, num_points: int) -> np.ndarray:
     """N uniform grid points on [0, length]."""
-    if not (isinstance(num_points, (int, np.integer)) and num_points >= 2):
-        raise ConfigError(f"grid points must be an integer >= 2, got {num_points!r}")
-    return np.linspace(0.0, length, int(num_points))
+    return np.linspace(0.0, length, CheckGridPoints(num_points))
 
 
-def MakePathDynamics(
-    robot: SpaceRobot,
-    path: Path,
-    num_points: int = 1000,
-    elbow_sign: int = 1,
-    jet_force_N: Optional[float] = None,
-    motor_torque_Nm: Optional[float] = None,
-    singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE,
-) -> PathDynamics:
-    """Kinematics and dynamics of a path on a uniform grid of num_points."""
-    s = uniform_grid(path.length, num_points)
-    kinematics = SolvePathKinematics(robot, path, s, elbow_sign, singularity_tolerance)
-    return CalcPathDynamics(robot, kinematics, jet_force_N, motor_torque_Nm)

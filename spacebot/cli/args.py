@@ -1,0 +1,84 @@
+"""The command line's shared pieces: argparse types made from the library's
+checks (`spacebot.core.checks`, one message form), and every flag that
+several commands take, declared once (`AddSharedFlags`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from spacebot.config.schema import MODES
+from spacebot.core.checks import CheckGridPoints, CheckInteger, CheckPositive, CheckWorkers
+from spacebot.core.errors import ConfigError
+from spacebot.dynamics.margins import CheckMargin
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with defaults in the help, and one-line errors (exit 2)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):  # one line, exit 2, as for every other problem
+        self.exit(2, f"spacebot: error: {message}\n")
+
+
+def ArgumentType(check):
+    """An argparse type from a spacebot check that raises ConfigError."""
+    def parse(text):
+        try:
+            return check(text)
+        except ConfigError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    parse.__name__ = getattr(check, "__name__", "value")
+    return parse
+
+
+def FlagType(check, flag: str):
+    """ArgumentType of check(flag, text) for a check that takes the key first."""
+    return ArgumentType(lambda text: check(flag, text))
+
+
+GridPoints = ArgumentType(lambda text: CheckGridPoints(text, "--grid-points"))
+PositiveNumber = FlagType(CheckPositive, "value")
+Margin = ArgumentType(CheckMargin)
+Workers = ArgumentType(CheckWorkers)
+
+
+def Count(flag: str, low: int):
+    """An argparse type of an integer >= low for flag."""
+    return ArgumentType(lambda text: CheckInteger(flag, text, low))
+
+
+# The flags several commands share: each declared here, once.
+_SHARED = {
+    "grid-points": lambda p: p.add_argument(
+        "--grid-points", type=GridPoints, default=1000,
+        help="grid points along the path"),
+    "failed-jets": lambda p: p.add_argument(
+        "--failed-jets", default=None, metavar="NAME[,NAME...]",
+        help="plan as if these jets gave no force"),
+    "mode": lambda p: p.add_argument(
+        "--mode", choices=MODES, default=None,
+        help="actuation mode (default: the task's mode, else held)"),
+    "margin": lambda p: p.add_argument(
+        "--margin", type=Margin, default=0.0, metavar="R",
+        help="plan with (1 - R) of every actuator limit, keeping R for feedback "
+        "(0 <= R < 1)"),
+    "workers": lambda p: p.add_argument(
+        "--workers", type=Workers, default=None, metavar="K",
+        help="worker processes (>= 1; 1 runs every job here, in this process)"),
+    "json": lambda p: p.add_argument(
+        "--json", action="store_true", help="print one JSON object"),
+}
+
+
+def AddSharedFlags(parser: argparse.ArgumentParser, *names: str) -> None:
+    """Adds the shared flags names (keys of the table above, in that order)
+    to parser."""
+    for name in names:
+        _SHARED[name](parser)
+
+
+__all__ = ["AddSharedFlags", "ArgumentType", "Count", "GridPoints", "Margin", "Parser",
+           "PositiveNumber", "Workers"]
