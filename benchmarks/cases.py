@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from spacebot.config.schema import REFERENCE_TASK_URL, TaskConfig, load_task_config
+from spacebot.config.files import REFERENCE_TASK_URL
+from spacebot.config.task import TaskConfig, load_task_config
 from spacebot.path.curves import MakePath, Path, SplinePath
 from spacebot.path.task import MakeTaskPath
 from spacebot.planning import MakePathProblem, PathProblem

@@ -1,4 +1,4 @@
 """The Drake package ``spacebot`` (package.xml, the robot, the system, the tasks).
 
-Installed as ``spacebot.models``; ``spacebot.config.schema.MODELS_DIR`` finds it.
+Installed as ``spacebot.models``; ``spacebot.config.files.MODELS_DIR`` finds it.
 """

@@ -1,5 +1,5 @@
 # The default dispersions of `spacebot montecarlo` (schema: DispersionConfig in
-# spacebot/config/schema.py).  These are ASSUMPTIONS for illustration, typical of a
+# spacebot/config/studies.py).  These are ASSUMPTIONS for illustration, typical of a
 # preliminary design review, not data of the paper's system: replace them with
 # your own spacecraft's error budget.  Spreads are standard deviations of
 # Gaussians truncated at 3 sigma; a key left out keeps its default.

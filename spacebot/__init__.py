@@ -25,7 +25,8 @@ from spacebot.analysis.montecarlo import (
     RunMonteCarlo,
 )
 from spacebot.analysis.motion import JointMotion, LoadMotion, Motion, TimingLaw
-from spacebot.config.schema import REFERENCE_TASK_URL, load_task_config
+from spacebot.config.files import REFERENCE_TASK_URL
+from spacebot.config.task import load_task_config
 from spacebot.core.errors import (
     ConfigError,
     InfeasibleError,
@@ -47,12 +48,12 @@ from spacebot.planning import (
     PlanConvex,
     PlanPath,
 )
+from spacebot.simulation.result import SimulationResult
 from spacebot.simulation.run import (
-    SimulationOptions,
     Simulate,
+    SimulationOptions,
     VariantOptions,
 )
-from spacebot.simulation.result import SimulationResult
 from spacebot.sizing import LightestDesign, SizeTasks, SizingReport
 from spacebot.system.model import MakeSpaceRobot, SpaceRobot
 

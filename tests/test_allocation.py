@@ -17,6 +17,7 @@ from scipy import integrate
 from scipy.optimize import linprog
 
 import spacebot.system.allocation as allocation
+from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.system.allocation import (
     G0,
     AbsCubicIntegrals,
@@ -25,7 +26,6 @@ from spacebot.system.allocation import (
     PropellantOfCubics,
     PropellantWeights,
 )
-from spacebot.core.errors import ConfigError, InfeasibleError
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 RCS16 = MODELS / "rcs16_one_way.yaml"

@@ -1,4 +1,4 @@
-"""Pose paths on the 6- and 7-DOF arms (spacebot.path.orientation, spacebot.kinematics.pose).
+"""Pose paths on the 6- and 7-DOF arms (spacebot.path, spacebot.kinematics.pose).
 
 Every number is checked against an independent derivation: the pose by Drake's
 forward kinematics of q(S), q' and q'' against central differences of q(S)
@@ -19,7 +19,8 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from spacebot import cli
-from spacebot.config.schema import MODELS_DIR, load_task_config
+from spacebot.config.files import MODELS_DIR
+from spacebot.config.task import load_task_config
 from spacebot.core.errors import SingularityError, UnreachableError
 from spacebot.kinematics.pose import PoseErrors, PoseOf, ResolveArm
 from spacebot.kinematics.solve import SolvePathKinematics

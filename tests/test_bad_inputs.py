@@ -29,6 +29,10 @@ import numpy as np
 import pytest
 
 from spacebot import cli
+from spacebot.analysis.motion import LoadMotion
+from spacebot.config.files import MODELS_DIR
+from spacebot.config.studies import MassModelConfig, load_mass_model
+from spacebot.config.system import load_system_config
 from spacebot.core.errors import (
     ConfigError,
     InfeasibleError,
@@ -36,8 +40,6 @@ from spacebot.core.errors import (
     SingularityError,
     UnreachableError,
 )
-from spacebot.system.model import MakeSpaceRobot
-from spacebot.analysis.motion import LoadMotion
 from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import (
     MakePathProblem,
@@ -48,9 +50,9 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.problem import LoadTask
-from spacebot.config.schema import MODELS_DIR, MassModelConfig, load_mass_model, load_system_config
 from spacebot.simulation.run import Simulate, SimulationOptions
 from spacebot.sizing import JET, LightestDesign, MakeSizingTasks, SizeLimit
+from spacebot.system.model import MakeSpaceRobot
 
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
 REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
@@ -816,7 +818,7 @@ POSE_CASES = [
 
 
 def _dispersions(c, text):
-    from spacebot.config.schema import load_dispersion_config
+    from spacebot.config.studies import load_dispersion_config
 
     return load_dispersion_config(c.write(text, "dispersions.yaml"))
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from spacebot.simulation.base_hold import BaseHoldController, LinearBaseHoldGain
+from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.config.schema import REFERENCE_TASK_URL
+from spacebot.simulation.base_hold import BaseHoldController, LinearBaseHoldGain
 from spacebot.simulation.run import Simulate, VariantOptions
 
 GAINS = (np.array([1.0, 2.0, 3.0]), np.array([0.4, 0.5, 0.6]), 7.0, 8.0)

@@ -34,6 +34,14 @@ from typing import Optional
 import numpy as np
 import pytest
 
+from spacebot.config.task import (
+    ArcPathConfig,
+    LimitsConfig,
+    LinePathConfig,
+    PathConfig,
+    SplinePathConfig,
+    TaskConfig,
+)
 from spacebot.core.errors import (
     ConfigError,
     InfeasibleError,
@@ -43,14 +51,6 @@ from spacebot.core.errors import (
     UnreachableError,
 )
 from spacebot.planning import LoadTask, PlanPath
-from spacebot.config.schema import (
-    ArcPathConfig,
-    LimitsConfig,
-    LinePathConfig,
-    PathConfig,
-    SplinePathConfig,
-    TaskConfig,
-)
 from spacebot.simulation.run import Simulate
 
 CI_TASKS = 4

@@ -30,12 +30,8 @@ from spacebot.analysis.motion import (  # noqa: E402
     TimingLaw,
 )
 from spacebot.cli import main  # noqa: E402
-from spacebot.config.schema import (  # noqa: E402
-    DEFAULT_SYSTEM_URL,
-    MODELS_DIR,
-    MotorConfig,
-    load_system_config,
-)
+from spacebot.config.files import DEFAULT_SYSTEM_URL, MODELS_DIR  # noqa: E402
+from spacebot.config.system import MotorConfig, load_system_config  # noqa: E402
 from spacebot.core.errors import ConfigError  # noqa: E402
 from spacebot.kinematics.solve import SolvePathKinematics  # noqa: E402
 from spacebot.path.curves import LinePath, SplinePath  # noqa: E402

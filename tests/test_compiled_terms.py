@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import spacebot.system.compiled_terms as compiled_terms
-from spacebot.config.schema import MODELS_DIR
+from spacebot.config.files import MODELS_DIR
 from spacebot.kinematics.common import ArmKinematics
 from spacebot.kinematics.position import _bias_accelerations, _positions_and_jacobians
 from spacebot.kinematics.solve import SolvePathKinematics

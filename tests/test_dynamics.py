@@ -16,12 +16,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 
-from spacebot.config.schema import (
-    DEFAULT_SYSTEM_URL,
-    MotorConfig,
-    load_system_config,
-    resolve_url,
-)
+from spacebot.config.files import DEFAULT_SYSTEM_URL, resolve_url
+from spacebot.config.system import MotorConfig, load_system_config
 from spacebot.core.errors import ConfigError
 from spacebot.dynamics.actuation import CalcPathDynamics, MakePathDynamics
 from spacebot.kinematics.solve import SolvePathKinematics

@@ -21,7 +21,7 @@ from spacebot.core.errors import OutputError
 from spacebot.core.files import atomic_write_bytes, atomic_write_text
 from spacebot.path.curves import LinePath
 from spacebot.planning import MakePathProblem, Plan, PlanBdg
-from spacebot.plots.plans import SaveFigure
+from spacebot.plots.common import SaveFigure
 
 PACKAGE = Path(spacebot.core.files.__file__).resolve().parent
 

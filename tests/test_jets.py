@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from spacebot.config.files import MODELS_DIR
 from spacebot.core.errors import ConfigError
+from spacebot.planning import LoadTask, PlanBdg, PlanConvex
 from spacebot.system.jets import JetSet
 from spacebot.system.model import MakeSpaceRobot
-from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.config.schema import MODELS_DIR
 
 TWELVE = MODELS_DIR / "paper_system_12_one_way.yaml"
 GRID = 200

@@ -17,6 +17,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Sine
 
+from spacebot.config.files import MODELS_DIR
+from spacebot.config.system import load_system_config
 from spacebot.core.errors import ConfigError
 from spacebot.system.model import (
     AddSpaceRobotToBuilder,
@@ -26,7 +28,6 @@ from spacebot.system.model import (
     PaperCoordinates,
     paper_angles_from_rotation,
 )
-from spacebot.config.schema import MODELS_DIR, load_system_config
 
 PAPER_SYSTEM = MODELS_DIR / "paper_system.yaml"
 PAPER_SDF = MODELS_DIR / "space_manipulator.sdf"

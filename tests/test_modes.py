@@ -13,7 +13,8 @@ import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
-from spacebot.config.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
+from spacebot.config.files import MODELS_DIR, REFERENCE_TASK_URL
+from spacebot.config.task import load_task_config
 from spacebot.dynamics.actuation import ParseActuation
 from spacebot.dynamics.modes import BaseMotionAlongPath, CalcModeForces
 from spacebot.path.curves import LinePath, MakePath
@@ -122,7 +123,7 @@ def test_wheels_forces_reproduce_drakes_floating_dynamics(wheel_robot, seed):
 
 def _random_wheels(seed, count=4):
     """The HR16 system with count wheels on seeded random axes."""
-    from spacebot.config.schema import ReactionWheelConfig, load_system_config
+    from spacebot.config.system import ReactionWheelConfig, load_system_config
 
     rng = np.random.default_rng(seed)
     config = load_system_config(WHEELS_SYSTEM)

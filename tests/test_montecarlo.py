@@ -10,10 +10,6 @@ import pytest
 from scipy import stats
 
 from spacebot import cli
-from spacebot.simulation.base_hold import BaseHoldController, SampledBaseHoldController
-from spacebot.core.errors import ConfigError
-from spacebot.core.jobs import MakeProcessPool
-from spacebot.system.model import MakeSpaceRobot
 from spacebot.analysis.montecarlo import (
     ClopperPearsonLower,
     DrawRunOptions,
@@ -22,21 +18,21 @@ from spacebot.analysis.montecarlo import (
     RunMonteCarlo,
     RunSeed,
 )
+from spacebot.config.files import MODELS_DIR, REFERENCE_TASK_URL
+from spacebot.config.studies import DispersionConfig, load_dispersion_config
+from spacebot.config.task import load_task_config
+from spacebot.core.errors import ConfigError
+from spacebot.core.jobs import MakeProcessPool
 from spacebot.path.curves import MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanBdg
-from spacebot.config.schema import (
-    MODELS_DIR,
-    REFERENCE_TASK_URL,
-    DispersionConfig,
-    load_dispersion_config,
-    load_task_config,
-)
+from spacebot.simulation.base_hold import BaseHoldController, SampledBaseHoldController
 from spacebot.simulation.run import (
     Simulate,
     SimulationOptions,
     VariantOptions,
 )
 from spacebot.sizing import JET, MakeSizingTasks, SizeLimit
+from spacebot.system.model import MakeSpaceRobot
 
 RCS16_TASK = "package://spacebot/tasks/reference_rcs16.yaml"
 # Small campaigns on a coarse grid keep these tests to seconds a run.
@@ -478,7 +474,7 @@ def test_cli_campaign_in_fresh_pools_is_the_same(tmp_path, monkeypatch, capsys, 
 def test_joint_pd_reference_rests_after_a_plan_that_ends_moving():
     """A plan that ends at S' > 0: the joint PD's reference is q(t) during
     the plan (its trajectory, unchanged) and q(T) at rest after it."""
-    from spacebot.simulation.run import HeldJointTrajectory
+    from spacebot.simulation.controllers import HeldJointTrajectory
 
     problem = LoadTask(MODELS_DIR / "tasks" / "line.yaml", GRID)
     moving = MakePathProblem(problem.robot, problem.path, GRID,

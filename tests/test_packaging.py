@@ -30,7 +30,7 @@ CHECK_INSTALLED = textwrap.dedent("""
     import json, os, subprocess, sys
     import spacebot
     from spacebot.system.model import MakeSpaceRobot
-    from spacebot.config.schema import MODELS_DIR
+    from spacebot.config.files import MODELS_DIR
     robot = MakeSpaceRobot()
     plan = subprocess.run(
         [sys.executable, "-m", "spacebot", "plan", "package://spacebot/tasks/line.yaml",

@@ -23,8 +23,9 @@ import pytest
 
 from spacebot import sizing
 from spacebot.analysis.check import CheckMotion
+from spacebot.config.files import REFERENCE_TASK_URL
+from spacebot.config.studies import load_mass_model
 from spacebot.planning import LoadTask, PlanConvex, PlanPath
-from spacebot.config.schema import REFERENCE_TASK_URL, load_mass_model
 
 PINNED = json.loads(
     (pathlib.Path(__file__).parent / "data" / "pinned_results.json").read_text()

@@ -13,14 +13,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from spacebot.plots import plans as plotting  # noqa: E402
+from spacebot.config.files import MODELS_DIR  # noqa: E402
 from spacebot.planning import (  # noqa: E402
     CalcLimitCurve,
     LoadTask,
     PlanBdg,
     PlanConventional,
 )
-from spacebot.config.schema import MODELS_DIR  # noqa: E402
+from spacebot.plots import plans as plotting  # noqa: E402
 
 REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
 # Modest grid: the figures' content does not depend on resolution.

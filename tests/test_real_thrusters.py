@@ -15,10 +15,10 @@ import sys
 import numpy as np
 import pytest
 
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.config.files import MODELS_DIR
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.config.schema import MODELS_DIR
 from spacebot.simulation.run import Simulate, VariantOptions
+from spacebot.system.model import MakeSpaceRobot
 
 RCS16 = MODELS_DIR / "rcs16_one_way.yaml"
 TWELVE = MODELS_DIR / "paper_system_12_one_way.yaml"

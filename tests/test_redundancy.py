@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from spacebot.analysis.redundancy import CompareRedundancy, PoseTrackingErrors
+from spacebot.config.files import MODELS_DIR, REFERENCE_TASK_URL
+from spacebot.config.task import load_task_config
 from spacebot.core.errors import ConfigError
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.analysis.redundancy import CompareRedundancy, PoseTrackingErrors
-from spacebot.config.schema import MODELS_DIR, REFERENCE_TASK_URL, load_task_config
 
 ARM7_TASK = MODELS_DIR / "tasks" / "arm7_pose.yaml"
 

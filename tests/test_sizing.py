@@ -19,20 +19,14 @@ import pytest
 
 from spacebot import sizing
 from spacebot.cli import main
+from spacebot.config.files import DEFAULT_SYSTEM_URL, REFERENCE_TASK_URL, resolve_url
+from spacebot.config.studies import MassModelConfig, load_mass_model
+from spacebot.config.system import MotorConfig, load_system_config
+from spacebot.config.task import load_task_config
 from spacebot.core.errors import ConfigError, InfeasibleError, SpacebotError
-from spacebot.system.model import MakeSpaceRobot
 from spacebot.path.curves import MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanPath
-from spacebot.config.schema import (
-    DEFAULT_SYSTEM_URL,
-    REFERENCE_TASK_URL,
-    MassModelConfig,
-    MotorConfig,
-    load_mass_model,
-    load_system_config,
-    load_task_config,
-    resolve_url,
-)
+from spacebot.system.model import MakeSpaceRobot
 
 sys.path.insert(0, str(Path(__file__).parent))
 import test_campaign as campaign  # noqa: E402  (its random tasks; not its hooks)

@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacebot.dynamics.actuation import CalcPathDynamics
-from spacebot.dynamics.actuation import FreeFloating
+from spacebot.dynamics.actuation import CalcPathDynamics, FreeFloating
 from spacebot.dynamics.modes import CalcModeForces
 from spacebot.kinematics.common import PathKinematics
 from spacebot.system.model import MakeSpaceRobot

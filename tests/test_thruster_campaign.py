@@ -21,11 +21,11 @@ import numpy as np
 import pytest
 import yaml
 
+from spacebot.config.files import MODELS_DIR
 from spacebot.core.errors import ConfigError
-from spacebot.system.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.config.schema import MODELS_DIR
 from spacebot.simulation.run import Simulate
+from spacebot.system.model import MakeSpaceRobot
 
 CI_SEEDS = 2
 GRID = 600

@@ -11,7 +11,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from spacebot.config.schema import load_system_config, load_task_config
+from spacebot.config.system import load_system_config
+from spacebot.config.task import load_task_config
 from spacebot.core.errors import ConfigError
 from spacebot.dynamics.actuation import (
     FreeFloating,

@@ -45,14 +45,14 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from spacebot.config.schema import (
+from spacebot.config.studies import (
     DEFAULT_DISPERSIONS_URL,
     DispersionConfig,
     RequirementsConfig,
     check_dispersion_config,
     load_dispersion_config,
-    load_task_config,
 )
+from spacebot.config.task import load_task_config
 from spacebot.core.checks import CheckInteger, CheckNumber
 from spacebot.core.errors import ConfigError
 from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output_folder

@@ -117,7 +117,7 @@ def _reproduce(args):
 
 
 def _size(args):
-    from spacebot.config.schema import (
+    from spacebot.config.studies import (
         DEFAULT_MASS_MODEL_URL,
         check_mass_model,
         load_mass_model,
@@ -166,7 +166,7 @@ def _size(args):
         summary["grid_points"] = args.grid_points
         summary["margin"] = args.margin
         if args.chart:
-            from spacebot.plots.plans import SaveFigure
+            from spacebot.plots.common import SaveFigure
             from spacebot.plots.sizing import PlotDesignChart
 
             def progress(what):
@@ -223,7 +223,7 @@ def _check(args):
         result.SaveFeedforwardCsv(args.csv)
     if args.figure:
         from spacebot.plots.check import PlotCheckPhasePlane
-        from spacebot.plots.plans import SaveFigure
+        from spacebot.plots.common import SaveFigure
 
         stem, ext = os.path.splitext(args.figure)  # OUT or OUT.png: OUT.png, OUT.svg
         SaveFigure(PlotCheckPhasePlane(result)[0], stem if ext in (".png", ".svg")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from spacebot.config.schema import MODES
+from spacebot.config.task import MODES
 from spacebot.core.checks import CheckGridPoints, CheckInteger, CheckPositive, CheckWorkers
 from spacebot.core.errors import ConfigError
 from spacebot.dynamics.margins import CheckMargin

@@ -55,7 +55,7 @@ def _montecarlo(args):
         RerunOne,
         RunCampaign,
     )
-    from spacebot.config.schema import DEFAULT_DISPERSIONS_URL, load_dispersion_config
+    from spacebot.config.studies import DEFAULT_DISPERSIONS_URL, load_dispersion_config
     from spacebot.core.files import make_output_folder
     from spacebot.core.jobs import MakeProcessPool
     from spacebot.system.jets import ParseFailedJets
@@ -157,8 +157,8 @@ def TradeChartMain(argv=None) -> int:
     their paths."""
     import json
 
+    from spacebot.plots.common import SaveFigure
     from spacebot.plots.montecarlo import PlotMarginTrade
-    from spacebot.plots.plans import SaveFigure
 
     parser = argparse.ArgumentParser(prog="python -m spacebot.cli.montecarlo",
                                      description=TradeChartMain.__doc__.splitlines()[0])

@@ -15,16 +15,16 @@ import os
 import matplotlib.pyplot as plt
 import numpy as np
 
-from spacebot.config.schema import REFERENCE_TASK_URL
+from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.core.files import atomic_write_text, make_output_folder
 from spacebot.planning import LoadTask, PlanBdg, PlanConventional, PlanConvex
+from spacebot.plots.common import SaveFigure
 from spacebot.plots.plans import (
     PlotJetForces,
     PlotJointTorques,
     PlotLimitUse,
     PlotPath3D,
     PlotPhasePlane,
-    SaveFigure,
 )
 from spacebot.plots.simulation import (
     PlotBaseDisplacement,

@@ -24,7 +24,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from spacebot.config.schema import MODES
+from spacebot.config.task import MODES
 from spacebot.core.errors import ConfigError
 from spacebot.dynamics.held import CalcHeldPathDynamics
 from spacebot.dynamics.modes import CalcModePathDynamics, ModeSummary

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
-from spacebot.config.schema import PathConfig
+from spacebot.config.task import PathConfig
 from spacebot.core.errors import ConfigError
 
 # Gauss-Legendre rule for arc-length integrals: 16 points are exact for

@@ -33,7 +33,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from scipy.interpolate import CubicSpline
 
-from spacebot.config.schema import OrientationConfig, OrientationKeyConfig
+from spacebot.config.task import OrientationConfig, OrientationKeyConfig
 from spacebot.core.errors import ConfigError
 from spacebot.path.curves import Path, PathPoints
 from spacebot.path.rotations import (

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spacebot.config.schema import TaskConfig
+from spacebot.config.task import TaskConfig
 from spacebot.core.errors import ConfigError
 from spacebot.path.curves import MakePath, Path
 from spacebot.path.orientation import MakeOrientation, PosePath

@@ -21,10 +21,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
+from spacebot.config.files import resolve_url
 from spacebot.core.errors import ConfigError, InfeasibleError
-from spacebot.system.model import ConfigureParser, SpaceRobot
 from spacebot.path.curves import SplinePath
-from spacebot.config.schema import resolve_url
+from spacebot.system.model import ConfigureParser, SpaceRobot
 
 
 def MakeWeldedArmPlant(robot: SpaceRobot) -> MultibodyPlant:

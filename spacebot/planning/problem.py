@@ -10,7 +10,7 @@ from typing import Optional
 
 import numpy as np
 
-from spacebot.config.schema import (
+from spacebot.config.task import (
     TaskConfig,
     check_mode_and_frame,
     check_task_config,
@@ -217,7 +217,8 @@ def MakePathProblem(
     grid points (`CheckGridResolution`).
     """
     if not isinstance(path, Path):
-        raise ConfigError(f"path must be a spacebot.path.curves.Path, got {type(path).__name__}")
+        raise ConfigError(
+            f"path must be a spacebot.path.curves.Path, got {type(path).__name__}")
     if isinstance(elbow_sign, bool) or elbow_sign not in (1, -1):
         raise ConfigError(f"elbow_sign must be +1 or -1, got {elbow_sign!r}")
     start_speed = CheckNumber("start_speed", start_speed, low=0.0)

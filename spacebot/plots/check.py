@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from spacebot.analysis.check import FEASIBILITY_TOLERANCE, CheckResult
 from spacebot.core.limits import MOTOR
 from spacebot.planning.limit_curve import CalcLimitCurve
-from spacebot.plots.plans import figure_style
+from spacebot.plots.common import figure_style
 
 
 def _axes(ax, figsize):

@@ -18,7 +18,7 @@ from scipy.spatial import HalfspaceIntersection
 
 from spacebot.core.errors import ConfigError
 from spacebot.planning.plan import Plan
-from spacebot.plots.plans import figure_style
+from spacebot.plots.common import figure_style
 from spacebot.system.jets import WRENCH_AXES
 
 _UNITS = {"M": "N·m", "F": "N"}

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from spacebot.analysis.montecarlo import METRICS, MonteCarloResult
-from spacebot.plots.plans import figure_style
+from spacebot.plots.common import figure_style
 
 _LABELS = {
     "max_base_displacement_m": ("largest base displacement", "m"),

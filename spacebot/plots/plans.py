@@ -7,23 +7,14 @@ along the path, plus the use of every limit (`PlotLimitUse`).
 
 Every function takes result objects and ``ax=None`` (``axes=None`` for
 multi-panel figures), draws into new axes when none are given, and returns
-``(fig, ax)`` or ``(fig, axes)``; none calls ``plt.show()``.  `SaveFigure` writes
-PNG and SVG files that are byte-identical from run to run.
-
-Nothing here changes matplotlib's global settings: `figure_style` is a context
-for the few settings the figures use, and `SaveFigure` fixes ``svg.hashsalt``
-only while it saves.
+``(fig, ax)`` or ``(fig, axes)``; none calls ``plt.show()``; style and saving
+are `spacebot.plots.common`'s.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import os
-from pathlib import Path
-from typing import Iterator, Optional, Sequence
+from typing import Optional, Sequence
 
-import matplotlib
 import matplotlib.pyplot as plt
 import matplotlib.ticker
 import numpy as np
@@ -31,41 +22,11 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from spacebot.core.errors import ConfigError
-from spacebot.core.files import atomic_write_bytes
 from spacebot.core.limits import JET, MOTOR
 from spacebot.planning.limit_curve import CalcLimitCurve, LimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
-
-SAVE_DPI = 120
-"""Resolution of saved PNG files [dots per inch]."""
-
-SVG_HASHSALT = "spacebot"
-"""Salt of the SVG element ids, fixed so that saved SVG files are reproducible."""
-
-_STYLE = {
-    "font.size": 9.0,
-    "axes.titlesize": 10.0,
-    "legend.fontsize": 8.0,
-    "legend.framealpha": 0.9,
-    "axes.grid": True,
-    "grid.alpha": 0.35,
-    "lines.linewidth": 1.5,
-}
-
-
-@contextlib.contextmanager
-def figure_style() -> Iterator[None]:
-    """A context with spacebot's figure settings (font sizes, grid).
-
-    The plot functions create their figures inside it; wrap your own figure
-    creation in it to match.  Global rcParams are restored on exit.
-    """
-    with matplotlib.rc_context(_STYLE):
-        yield
-
-
-# --- helpers ------------------------------------------------------------------
+from spacebot.plots.common import NewAxes, NewPanels
 
 
 def _units(problem: Optional[PathProblem]) -> tuple[str, str]:
@@ -87,36 +48,6 @@ def _problem(plan: Plan) -> PathProblem:
     if plan.problem is None:
         raise ConfigError("this plan has no problem attached (load it with one)")
     return plan.problem
-
-
-def _new_axes(ax: Optional[Axes], figsize, **subplot_kw) -> tuple[Figure, Axes, bool]:
-    """(fig, ax, created): ax's figure, or a new figure with one axes."""
-    if ax is not None:
-        return ax.figure, ax, False
-    with figure_style():
-        fig, ax = plt.subplots(figsize=figsize, layout="constrained", subplot_kw=subplot_kw)
-    return fig, ax, True
-
-
-def _new_panels(
-    axes, count: int, ncols: int, panel_size
-) -> tuple[Figure, np.ndarray, bool]:
-    """(fig, axes (count,), created) for a figure with one panel per actuator."""
-    if axes is not None:
-        flat = np.asarray(axes, dtype=object).ravel()
-        if flat.size != count:
-            raise ValueError(f"need {count} axes, got {flat.size}")
-        return flat[0].figure, flat, False
-    nrows = int(np.ceil(count / ncols))
-    with figure_style():
-        fig, grid = plt.subplots(
-            nrows, ncols, sharex=True, squeeze=False, layout="constrained",
-            figsize=(panel_size[0] * ncols, panel_size[1] * nrows + 0.5),
-        )
-    flat = grid.ravel()
-    for extra in flat[count:]:
-        extra.remove()
-    return fig, flat[:count], True
 
 
 # --- Fig. 3: the path in 3-D --------------------------------------------------
@@ -192,7 +123,7 @@ def PlotPath3D(
     jet_arrow_m: drawn length of the jet arrows [m] (drawing only).
     Returns (fig, ax).
     """
-    fig, ax, created = _new_axes(ax, (8.0, 6.2), projection="3d")
+    fig, ax, created = NewAxes(ax, (8.0, 6.2), projection="3d")
     robot = problem.robot
     kin = problem.dynamics.kinematics
     s_unit = _units(problem)[0]
@@ -304,7 +235,7 @@ def PlotPhasePlane(
         limit_curve = CalcLimitCurve(_problem(plans[0]).dynamics)
     problem = plans[0].problem
     s_unit, v_unit = _units(problem)
-    fig, ax, _ = _new_axes(ax, (9.0, 4.2))
+    fig, ax, _ = NewAxes(ax, (9.0, 4.2))
 
     # Where the Limit Curve is unbounded (no limit binds) it is not drawn.
     curve = np.where(np.isfinite(limit_curve.sdot), limit_curve.sdot, np.nan)
@@ -380,7 +311,7 @@ def _plot_actuators(plan, axes, values, names, quantity, unit, ncols, panel, tit
     problem = _problem(plan)
     s_ends, T, lower, upper = values
     columns = list(range(T.shape[1]))
-    fig, axes, created = _new_panels(axes, len(columns), ncols, panel)
+    fig, axes, created = NewPanels(axes, len(columns), ncols, panel)
     for ax, col, name in zip(axes, columns, names):
         # Limits below the profile, so that a profile riding a limit shows.
         ax.plot(plan.s, upper[:, col], "--", color="tab:red", linewidth=1.0,
@@ -463,7 +394,7 @@ def PlotLimitUse(plan: Plan, ax: Optional[Axes] = None) -> tuple[Figure, Axes]:
     problem = _problem(plan)
     use = plan.LimitUse()
     groups = problem.dynamics.row_groups
-    fig, ax, _ = _new_axes(ax, (7.0, 4.0))
+    fig, ax, _ = NewAxes(ax, (7.0, 4.0))
     colors = plt.get_cmap("tab10")(np.arange(use.shape[1]) % 10)
     for k, (name, kind) in enumerate(zip(plan.limit_names, groups)):
         label = name if name.startswith(kind) else f"{kind} {name}"
@@ -487,65 +418,10 @@ def PlotLimitUse(plan: Plan, ax: Optional[Axes] = None) -> tuple[Figure, Axes]:
     return fig, ax
 
 
-# --- saving -------------------------------------------------------------------
-
-# The saved formats and their metadata: no software tag in PNG, no date in SVG.
-_FORMATS = {"png": {"Software": None}, "svg": {"Date": None}}
-
-
-def _render_settled(fig: Figure, max_cycles: int = 8) -> dict[str, bytes]:
-    """The bytes of fig in each of _FORMATS, once its layout has settled.
-
-    A layout engine (constrained layout) places the axes from the text extents
-    of the previous draw, and PNG and SVG measure text slightly differently, so
-    the first few draws of a figure differ in the last digits (and SVG clip-path
-    ids hash those digits).  Rendering both formats until the axes positions
-    repeat exactly brings a fresh figure and one saved before to the same
-    bytes.
-    """
-    previous = None
-    for _ in range(max_cycles):
-        rendered = {}
-        for fmt, metadata in _FORMATS.items():
-            buffer = io.BytesIO()
-            fig.savefig(buffer, format=fmt, dpi=SAVE_DPI, metadata=metadata)
-            rendered[fmt] = buffer.getvalue()
-        if fig.get_layout_engine() is None:
-            return rendered
-        positions = [ax.get_position().bounds for ax in fig.axes]
-        if positions == previous:
-            return rendered
-        previous = positions
-    return rendered
-
-
-def SaveFigure(fig: Figure, path_stem: "str | os.PathLike") -> tuple[Path, Path]:
-    """Writes fig to ``<path_stem>.png`` and ``<path_stem>.svg``, reproducibly.
-
-    Same figure, same bytes: the SVG has no date and fixed element ids
-    (``svg.hashsalt`` = SVG_HASHSALT while saving), the PNG no software tag,
-    both at SAVE_DPI, and the layout is settled first (a few draws).  Each file
-    is rendered into memory and then written atomically
-    (`spacebot.core.files.atomic_write_bytes`), so an interrupted save leaves no
-    half-written file.
-    fig: the matplotlib Figure.
-    path_stem: the file name without extension; folders are created.
-    Returns the (png, svg) paths.
-    """
-    stem = os.fspath(path_stem)
-    with matplotlib.rc_context({"svg.hashsalt": SVG_HASHSALT}):
-        rendered = _render_settled(fig)
-    png = atomic_write_bytes(f"{stem}.png", rendered["png"])
-    svg = atomic_write_bytes(f"{stem}.svg", rendered["svg"])
-    return png, svg
-
-
 __all__ = [
     "PlotJetForces",
     "PlotJointTorques",
     "PlotLimitUse",
     "PlotPath3D",
     "PlotPhasePlane",
-    "SaveFigure",
-    "figure_style",
 ]

@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from spacebot.plots.plans import figure_style
+from spacebot.plots.common import figure_style
 from spacebot.simulation.result import SimulationResult
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from spacebot.plots.plans import figure_style
+from spacebot.plots.common import figure_style
 from spacebot.sizing import Design, DesignChart, Frontier
 
 

@@ -7,7 +7,7 @@ a set of tasks in a specified time.  For tasks i with required times T_i:
 * the smallest motor torque limit tau (every motor, |tau_j| <= tau) with the jets
   as given,
 * the frontier F_min(tau) between the two, and the lightest pair on it for a
-  linear actuator mass model (`spacebot.config.schema.MassModelConfig`),
+  linear actuator mass model (`spacebot.config.studies.MassModelConfig`),
 * a design chart: the minimum task time over a grid of (F, tau).
 
 The package: `limits` (tasks, limits, minimum and floor times), `solve` (the

@@ -14,12 +14,12 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from spacebot.config.studies import MassModelConfig
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.limits import JET as JET_GROUP
 from spacebot.core.limits import MOTOR as MOTOR_GROUP
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.problem import PathProblem
-from spacebot.config.schema import MassModelConfig
 
 JET = "jet_force_N"
 MOTOR = "motor_torque_Nm"

@@ -26,7 +26,7 @@ from scipy.optimize import brentq
 
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.jobs import Progress, RunJobs
-from spacebot.planning.convex import (
+from spacebot.planning.convex_cone import (
     DEFAULT_SOLVER,
     AddTraversal,
     CheckSolved,

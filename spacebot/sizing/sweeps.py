@@ -16,9 +16,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from spacebot.config.studies import MassModelConfig, check_mass_model, load_mass_model
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.jobs import Progress, RunJobs
-from spacebot.config.schema import MassModelConfig, check_mass_model, load_mass_model
 from spacebot.sizing.limits import (
     JET,
     MOTOR,

@@ -288,7 +288,7 @@ def NearFacets(jets: JetSet, wrench_m: np.ndarray, wrench_b: np.ndarray,
 
 
 def MakeJetSet(config, allocation: np.ndarray, source: str = "") -> JetSet:
-    """The `JetSet` of a system file's jets (`spacebot.config.schema.JetConfig`)."""
+    """The `JetSet` of a system file's jets (`spacebot.config.system.JetConfig`)."""
     jets = config.jets
     return JetSet(
         names=tuple(j.name for j in jets),

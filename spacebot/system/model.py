@@ -1,6 +1,6 @@
 """The space manipulator as a Drake MultibodyPlant, with its reaction jets.
 
-`MakeSpaceRobot` reads a system file (`spacebot.config.schema.SystemConfig`) and the
+`MakeSpaceRobot` reads a system file (`spacebot.config.system.SystemConfig`) and the
 SDFormat robot it names, floats the base body (Drake's quaternion floating
 joint), turns gravity off, and derives the jet allocation from the jets'
 geometry.  Nothing about the paper's system is typed in here: it all comes from
@@ -33,13 +33,8 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import RevoluteJoint
 from pydrake.systems.framework import DiagramBuilder
 
-from spacebot.config.schema import (
-    DEFAULT_SYSTEM_URL,
-    PACKAGE_XML,
-    SystemConfig,
-    load_system_config,
-    resolve_url,
-)
+from spacebot.config.files import DEFAULT_SYSTEM_URL, PACKAGE_XML, resolve_url
+from spacebot.config.system import SystemConfig, load_system_config
 from spacebot.core.errors import ConfigError
 from spacebot.system.jets import JetSet, MakeJetSet
 from spacebot.system.wheels import AddWheelBodies, MakeWheelSet, WheelSet

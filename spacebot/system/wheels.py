@@ -81,7 +81,7 @@ class WheelSet:
 
 
 def MakeWheelSet(config) -> Optional[WheelSet]:
-    """The wheels of a `spacebot.config.schema.SystemConfig` (None without any)."""
+    """The wheels of a `spacebot.config.system.SystemConfig` (None without any)."""
     wheels = config.reaction_wheels
     if not wheels:
         return None

@@ -1,0 +1,193 @@
+"""The task file's schema (`TaskConfig`): the path, its orientation, the
+limits, the mode and frame, and their checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from typing import Optional
+
+from spacebot.config.files import DEFAULT_SYSTEM_URL, LoadTyped, resolve_url
+from spacebot.core.checks import CheckPositiveLimit
+from spacebot.core.errors import ConfigError
+
+_NAN = math.nan
+
+
+@dataclasses.dataclass
+class LinePathConfig:
+    """A straight line for the end effector, p_BE from start to end [m]."""
+
+    start: list[float] = dataclasses.field(default_factory=list)
+    end: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class ArcPathConfig:
+    """A circular arc: from `start`, about the axis through `center`."""
+
+    # Centre of the circle, in B [m].
+    center: list[float] = dataclasses.field(default_factory=list)
+    # First point of the arc, in B [m].
+    start: list[float] = dataclasses.field(default_factory=list)
+    # Axis of rotation (right hand), in B; normalised; must be normal to start-center.
+    axis: list[float] = dataclasses.field(default_factory=list)
+    # Swept angle [rad], > 0.
+    angle_rad: float = _NAN
+
+
+@dataclasses.dataclass
+class SplinePathConfig:
+    """A C2 cubic spline through waypoints of p_BE [m]."""
+
+    waypoints: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class JointSplinePathConfig:
+    """A C2 cubic spline through waypoints of the arm's joint angles [rad]."""
+
+    waypoints: list[list[float]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class PathConfig:
+    """Exactly one of the path kinds."""
+
+    line: Optional[LinePathConfig] = None
+    arc: Optional[ArcPathConfig] = None
+    spline: Optional[SplinePathConfig] = None
+    joint_spline: Optional[JointSplinePathConfig] = None
+    # A fixed tip position p_BE [m] for a pure rotation (needs `orientation`,
+    # slerp; S is then the rotation angle [rad]).
+    point: Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class OrientationKeyConfig:
+    """One key orientation R_BE of the end effector: exactly one of these."""
+
+    # Unit quaternion [w, x, y, z] of R_BE.
+    quaternion_wxyz: Optional[list[float]] = None
+    # The rotation matrix R_BE, three rows (orthonormal, det +1).
+    rotation_matrix: Optional[list[list[float]]] = None
+    # Drake's roll-pitch-yaw angles [rad]: R_BE = Rz(yaw) Ry(pitch) Rx(roll).
+    rpy_rad: Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class OrientationConfig:
+    """The end effector's orientation along the path (`spacebot.path.orientation`)."""
+
+    # "fixed" (one key), "slerp" (great arcs between the keys) or "spline"
+    # (a C2 spline on SO(3) through the keys).
+    interpolation: str = "fixed"
+    # The key orientations, in path order.
+    keys: list[OrientationKeyConfig] = dataclasses.field(default_factory=list)
+    # Where each key is, as fractions of the path's length in [0, 1], rising
+    # from 0 to 1 (default: evenly spaced).  Not for a pure rotation.
+    at: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class LimitsConfig:
+    """Overrides of the model's actuator limits (symmetric, magnitudes)."""
+
+    # |F_i| <= jet_force_N for every jet [N]; None keeps the system file's.
+    jet_force_N: Optional[float] = None
+    # |tau_j| <= motor_torque_Nm for every motor [N m]; None keeps the model's.
+    motor_torque_Nm: Optional[float] = None
+
+
+@dataclasses.dataclass
+class TaskConfig:
+    """A task: a path for the end effector (or the joints) and its limits."""
+
+    path: PathConfig = dataclasses.field(default_factory=PathConfig)
+    # Sign of phi6 on the inverse-kinematics branch (+1 or -1).
+    elbow_sign: int = 1
+    limits: LimitsConfig = dataclasses.field(default_factory=LimitsConfig)
+    # The system, as a package:// URL or a path relative to the task file.
+    system: str = DEFAULT_SYSTEM_URL
+    # Path speed dS/dt at the start and at the end [m/s] (>= 0).
+    start_speed: float = 0.0
+    end_speed: float = 0.0
+    # Actuation mode (`spacebot.dynamics.modes`): "held" (the jets hold the base
+    # still), "free" (jets off, zero momentum, motors only) or "wheels"
+    # (jets off, attitude held by the reaction wheels).
+    mode: str = "held"
+    # The path's frame: "base" (B) or, in free and wheels modes, "inertial"
+    # (fixed in space, given in the frame of the spacecraft's start pose).
+    frame: str = "base"
+    # The end effector's orientation along the path (a pose path); None: the
+    # position only.
+    orientation: Optional[OrientationConfig] = None
+    # How a redundant (7-joint) arm spends its extra joint along a pose path:
+    # "posture" (stay near the nominal posture) or "reaction" (least base
+    # reaction, the jets' load; Nenchev's reaction null space).  None: posture.
+    redundancy: Optional[str] = None
+    # The nominal posture [rad], one angle per arm joint; empty: the system's.
+    nominal_posture: list[float] = dataclasses.field(default_factory=list)
+    # The end effector's speed limit [m/s] (optional): S' <= v on the path.
+    max_tip_speed_m_s: Optional[float] = None
+
+
+def load_task_config(filename: "os.PathLike | str") -> TaskConfig:
+    """Loads and checks a task file (schema: `TaskConfig`)."""
+    filename = resolve_url(os.fspath(filename))
+    config = LoadTyped(TaskConfig, filename)
+    check_task_config(config, where=str(filename))
+    if not config.system.startswith("package://"):
+        config.system = os.fspath(resolve_url(config.system, filename.parent))
+    return config
+
+
+def check_task_config(config: TaskConfig, where: str = "task") -> None:
+    """Checks a task's values; raises ConfigError naming the key and value."""
+    kinds = [
+        name
+        for name in ("line", "arc", "spline", "joint_spline", "point")
+        if getattr(config.path, name) is not None
+    ]
+    if len(kinds) != 1:
+        raise ConfigError(
+            f"{where}: path must have exactly one of line, arc, spline, "
+            f"joint_spline, point; got {kinds or 'none'}"
+        )
+    if config.elbow_sign not in (1, -1):
+        raise ConfigError(
+            f"{where}: elbow_sign must be +1 or -1, got {config.elbow_sign!r}"
+        )
+    CheckPositiveLimit(where, "limits.jet_force_N", config.limits.jet_force_N)
+    CheckPositiveLimit(where, "limits.motor_torque_Nm", config.limits.motor_torque_Nm)
+    for key in ("start_speed", "end_speed"):
+        value = getattr(config, key)
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
+    check_mode_and_frame(config.mode, config.frame, where)
+    CheckPositiveLimit(where, "max_tip_speed_m_s", config.max_tip_speed_m_s)
+    if config.redundancy not in (None, "posture", "reaction"):
+        raise ConfigError(
+            f"{where}: redundancy must be 'posture' or 'reaction', got "
+            f"{config.redundancy!r}"
+        )
+
+
+MODES = ("held", "free", "wheels")
+FRAMES = ("base", "inertial")
+
+
+def check_mode_and_frame(mode: str, frame: str, where: str = "task") -> None:
+    """Refuses (ConfigError) an unknown mode or frame, and an inertial path
+    in held mode (the base does not move there: give the path in B)."""
+    if mode not in MODES:
+        raise ConfigError(
+            f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if frame not in FRAMES:
+        raise ConfigError(
+            f"{where}: frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    if frame == "inertial" and mode == "held":
+        raise ConfigError(
+            f"{where}: frame: inertial needs mode free or wheels (in held mode the "
+            "base stays still, so the path is given in the base frame B)")
