@@ -22,9 +22,11 @@ repeats, after one untimed warm-up call):
 
 Writes ``results.md`` (tables, `benchmarks.report`) and ``results.json`` (every
 number) into the output folder, atomically, with the machine they were
-measured on.  Each row of results.json is a flat dict of numbers: times [s] as
-``<name>_s`` (wall) and ``<name>_cpu_s``, optimal times as ``<name>_time_s``,
-relative differences as ``<name>_vs_<other>``.
+measured on; a full run (not ``--quick``) also writes the same tables to
+``docs/benchmarks.md`` (``--docs PATH`` elsewhere, ``--docs ""`` not at all).
+Each row of results.json is a flat dict of numbers: times [s] as ``<name>_s``
+(wall) and ``<name>_cpu_s``, optimal times as ``<name>_time_s``, relative
+differences as ``<name>_vs_<other>``.
 """
 
 from __future__ import annotations
@@ -45,14 +47,16 @@ from pathlib import Path
 
 from benchmarks import peers
 from benchmarks.cases import JointCase, PoseTaskCase, SimulationBounds, Suite, TaskCase
-from benchmarks.report import CheckTargets, Markdown
+from benchmarks.report import CheckTargets, DocsPage, Markdown
 from spacebot import sizing
-from spacebot.dynamics.path_dynamics import CalcPathDynamics, uniform_grid
 from spacebot.core.files import atomic_write_text
-from spacebot.kinematics.position import SolvePathKinematics
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.dynamics.actuation import CalcPathDynamics
+from spacebot.dynamics.rows import UniformGrid
+from spacebot.kinematics.solve import SolvePathKinematics
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.simulation.run import Simulate, VariantOptions
+from spacebot.simulation.options import VariantOptions
+from spacebot.simulation.run import Simulate
+from spacebot.system.model import MakeSpaceRobot
 
 _logger = logging.getLogger("benchmarks")
 
@@ -177,7 +181,7 @@ def BenchPathDynamics(task: TaskCase, suite: Suite) -> list[dict]:
     """Inverse kinematics and m*, b* against N."""
     rows = []
     for N in suite.dynamics_sizes:
-        s = uniform_grid(task.path.length, N)
+        s = UniformGrid(task.path.length, N)
         t_kin, _, kin = timed(
             lambda: SolvePathKinematics(task.robot, task.path, s, task.elbow_sign),
             suite.repeats,
@@ -400,7 +404,7 @@ def BenchCampaignRun(plan, suite: Suite, bounds: SimulationBounds) -> dict:
     dispersions): the sampled base hold on noisy, delayed measurements, joint
     PD, dispersed masses and jets; the same keys as the other rows."""
     from spacebot.analysis.montecarlo import DrawRunOptions, RunSeed
-    from spacebot.config.schema import load_dispersion_config
+    from spacebot.config.studies import load_dispersion_config
 
     robot = plan.problem.robot
     plant = robot.plant
@@ -537,6 +541,19 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
     return results
 
 
+# The generated docs page of a full run, from the repository root.
+DOCS_PAGE = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
+
+
+def DocsPath(docs: "str | None", quick: bool) -> "Path | None":
+    """Where the docs page goes: docs (\"\": nowhere), else DOCS_PAGE on a full
+    run and nowhere on a quick one (a smoke run's small sizes are not the
+    project's numbers)."""
+    if docs is None:
+        return None if quick else DOCS_PAGE
+    return Path(docs) if docs else None
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="benchmarks/results", help="output folder")
@@ -544,6 +561,9 @@ def main(argv=None) -> int:
                         help="timed calls per measurement (default 7; --quick: 2)")
     parser.add_argument("--quick", action="store_true",
                         help="small sizes and few repeats (a smoke run)")
+    parser.add_argument("--docs", default=None, metavar="PATH",
+                        help="also write the tables here (default: docs/benchmarks.md "
+                        "on a full run, nowhere with --quick; \"\": nowhere)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("spacebot").setLevel(logging.WARNING)
@@ -553,6 +573,9 @@ def main(argv=None) -> int:
     report = Markdown(results)
     atomic_write_text(out / "results.json", json.dumps(results, indent=2) + "\n")
     atomic_write_text(out / "results.md", report)
+    docs = DocsPath(args.docs, args.quick)
+    if docs is not None:
+        atomic_write_text(docs, DocsPage(results))
     print(report)
     return 0
 

@@ -48,12 +48,9 @@ from spacebot.planning import (
     PlanConvex,
     PlanPath,
 )
+from spacebot.simulation.options import SimulationOptions, VariantOptions
 from spacebot.simulation.result import SimulationResult
-from spacebot.simulation.run import (
-    Simulate,
-    SimulationOptions,
-    VariantOptions,
-)
+from spacebot.simulation.run import Simulate
 from spacebot.sizing import LightestDesign, SizeTasks, SizingReport
 from spacebot.system.model import MakeSpaceRobot, SpaceRobot
 

@@ -22,7 +22,8 @@ from spacebot import cli
 from spacebot.config.files import MODELS_DIR
 from spacebot.config.task import load_task_config
 from spacebot.core.errors import SingularityError, UnreachableError
-from spacebot.kinematics.pose import PoseErrors, PoseOf, ResolveArm
+from spacebot.kinematics.pose import ResolveArm
+from spacebot.kinematics.pose_terms import PoseErrors, PoseOf
 from spacebot.kinematics.solve import SolvePathKinematics
 from spacebot.path.curves import LinePath, SplinePath
 from spacebot.path.orientation import (

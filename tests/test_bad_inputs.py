@@ -50,7 +50,8 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.problem import LoadTask
-from spacebot.simulation.run import Simulate, SimulationOptions
+from spacebot.simulation.options import SimulationOptions
+from spacebot.simulation.run import Simulate
 from spacebot.sizing import JET, LightestDesign, MakeSizingTasks, SizeLimit
 from spacebot.system.model import MakeSpaceRobot
 

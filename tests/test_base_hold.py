@@ -8,7 +8,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.planning import LoadTask, PlanBdg
 from spacebot.simulation.base_hold import BaseHoldController, LinearBaseHoldGain
-from spacebot.simulation.run import Simulate, VariantOptions
+from spacebot.simulation.options import VariantOptions
+from spacebot.simulation.run import Simulate
 
 GAINS = (np.array([1.0, 2.0, 3.0]), np.array([0.4, 0.5, 0.6]), 7.0, 8.0)
 POSES = (RigidTransform(), RigidTransform(RollPitchYaw(0.3, -0.2, 1.0), [0.1, 0.2, 0.3]))

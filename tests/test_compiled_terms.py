@@ -141,7 +141,7 @@ def test_a_short_grid_keeps_drakes_calls_and_compiles_nothing():
 
 @pytest.mark.parametrize("system", ["arm6_system.yaml", "arm7_system.yaml"])
 def test_pose_terms_match_drakes_calls_on_random_states(system):
-    from spacebot.kinematics.pose import _PoseKinematics
+    from spacebot.kinematics.pose_terms import PoseKinematics
 
     robot = MakeSpaceRobot(MODELS_DIR / system)
     terms = robot.pose_terms
@@ -152,7 +152,7 @@ def test_pose_terms_match_drakes_calls_on_random_states(system):
     v = rng.uniform(-4.0, 4.0, (N, na))
     twin = _numeric(robot)
     twin.__dict__["pose_terms"] = None
-    kin = _PoseKinematics(twin)
+    kin = PoseKinematics(twin)
     expected = [*kin.poses_and_jacobians(q), kin.biases(q, v, dynamics=False)[0]]
     got = [*terms.Poses(q), terms.SpatialBias(q, v)]
     for name, e, g in zip(["p_WE", "R_WE", "J", "J'v"], expected, got):

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from spacebot.config.schema import REFERENCE_TASK_URL
+from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.limits import SpeedBounds
 from spacebot.dynamics.rows import IntervalConstraints

@@ -6,7 +6,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.config.files import DEFAULT_SYSTEM_URL
+from spacebot.config.system import MotorConfig, load_system_config
 from spacebot.path.curves import SplinePath
 from spacebot.planning import MakePathProblem
 from spacebot.planning.limit_curve import (
@@ -14,7 +15,7 @@ from spacebot.planning.limit_curve import (
     CalcBoundCoefficients,
     CalcLimitCurve,
 )
-from spacebot.config.schema import DEFAULT_SYSTEM_URL, MotorConfig, load_system_config
+from spacebot.system.model import MakeSpaceRobot
 
 REFERENCE = [[2.0, 1.0, -0.4], [2.6, 0.6, -0.9], [3.0, -0.1, -0.8], [2.9, -0.5, -0.5]]
 

@@ -413,7 +413,7 @@ def test_free_mode_variants_integrate_at_1e_9():
     """Every entry to the simulation (Simulate's default, the command line's
     VariantOptions) integrates a free-mode plan at 1e-9, the others as
     their preset; an explicit accuracy is kept."""
-    from spacebot.simulation.run import VariantOptions
+    from spacebot.simulation.options import VariantOptions
 
     for variant in ("nominal", "jets-off", "pwm"):
         assert VariantOptions(variant, "free").accuracy == 1e-9

@@ -26,11 +26,8 @@ from spacebot.core.jobs import MakeProcessPool
 from spacebot.path.curves import MakePath
 from spacebot.planning import LoadTask, MakePathProblem, PlanBdg
 from spacebot.simulation.base_hold import BaseHoldController, SampledBaseHoldController
-from spacebot.simulation.run import (
-    Simulate,
-    SimulationOptions,
-    VariantOptions,
-)
+from spacebot.simulation.options import SimulationOptions, VariantOptions
+from spacebot.simulation.run import Simulate
 from spacebot.sizing import JET, MakeSizingTasks, SizeLimit
 from spacebot.system.model import MakeSpaceRobot
 

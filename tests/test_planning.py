@@ -9,8 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacebot.core.errors import ConfigError, InfeasibleError, SpacebotError, UnreachableError
-from spacebot.system.model import MakeSpaceRobot
+from spacebot.config.files import DEFAULT_SYSTEM_URL, MODELS_DIR, REFERENCE_TASK_URL
+from spacebot.config.system import MotorConfig, load_system_config
+from spacebot.core.errors import (
+    ConfigError,
+    InfeasibleError,
+    SpacebotError,
+    UnreachableError,
+)
 from spacebot.path.curves import ArcPath, LinePath, SplinePath
 from spacebot.planning import (
     CalcLimitCurve,
@@ -23,13 +29,7 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.drake_toppra import SolveDrakeToppra
-from spacebot.config.schema import (
-    DEFAULT_SYSTEM_URL,
-    MODELS_DIR,
-    REFERENCE_TASK_URL,
-    MotorConfig,
-    load_system_config,
-)
+from spacebot.system.model import MakeSpaceRobot
 
 REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
 # Agreement the issue asks for between independent planners at N = 1000.
@@ -301,7 +301,8 @@ def test_cli_unreachable_and_zero_limit(tmp_path):
 
 
 def test_linear_recurrence_is_the_step_by_step_one():
-    from spacebot.planning.bdg import _Inexact, _LinearRecurrence
+    from spacebot.planning.bdg_curves import Inexact as _Inexact
+    from spacebot.planning.bdg_curves import LinearRecurrence as _LinearRecurrence
 
     rng = np.random.default_rng(3)
     a = 1.0 + 0.01 * rng.normal(size=500)
@@ -326,7 +327,7 @@ def test_runs_of_steps_are_the_steps_one_by_one(robot, name, monkeypatch):
     # The switching-point planner integrates long runs of steps at once (one
     # linear recurrence a run); with runs switched off it takes every step
     # alone: the same profile to rounding.
-    from spacebot.planning import bdg
+    from spacebot.planning import bdg_curves as bdg
 
     problem = _tasks(robot)[name]
     runs = PlanBdg(problem, hold_inside_intervals=False)

@@ -15,6 +15,7 @@ import re
 import numpy as np
 import pytest
 
+from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.core.errors import ConfigError, InfeasibleError, SingularityError
 from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import (
@@ -26,7 +27,6 @@ from spacebot.planning import (
     PlanConvex,
     PlanPath,
 )
-from spacebot.config.schema import REFERENCE_TASK_URL
 from spacebot.sizing import JET, MakeSizingTasks, SizeLimit
 
 # The two optimal planners solve one discrete model; they agree to the

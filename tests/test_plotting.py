@@ -21,6 +21,7 @@ from spacebot.planning import (  # noqa: E402
     PlanConventional,
 )
 from spacebot.plots import plans as plotting  # noqa: E402
+from spacebot.plots.common import SaveFigure  # noqa: E402
 
 REFERENCE_TASK = MODELS_DIR / "tasks" / "reference.yaml"
 # Modest grid: the figures' content does not depend on resolution.
@@ -199,14 +200,14 @@ def test_save_figure_is_deterministic_and_atomic(problem, bdg, conventional, kin
         return plotting.PlotPath3D(problem, bdg)[0]
 
     fig = make()
-    png, svg = plotting.SaveFigure(fig, tmp_path / kind)
+    png, svg = SaveFigure(fig, tmp_path / kind)
     assert (png.name, svg.name) == (f"{kind}.png", f"{kind}.svg")
     first = png.read_bytes(), svg.read_bytes()
     assert first[0].startswith(b"\x89PNG") and b"<svg" in first[1]
-    plotting.SaveFigure(fig, tmp_path / kind)
+    SaveFigure(fig, tmp_path / kind)
     assert (png.read_bytes(), svg.read_bytes()) == first
     # A fresh figure of the same plans gives the same bytes too.
-    png2, svg2 = plotting.SaveFigure(make(), tmp_path / "again")
+    png2, svg2 = SaveFigure(make(), tmp_path / "again")
     assert (png2.read_bytes(), svg2.read_bytes()) == first
     # Only the finished files: no temporary file is left behind.
     assert sorted(os.listdir(tmp_path)) == sorted(

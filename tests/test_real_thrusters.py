@@ -17,7 +17,8 @@ import pytest
 
 from spacebot.config.files import MODELS_DIR
 from spacebot.planning import LoadTask, PlanBdg, PlanConvex
-from spacebot.simulation.run import Simulate, VariantOptions
+from spacebot.simulation.options import VariantOptions
+from spacebot.simulation.run import Simulate
 from spacebot.system.model import MakeSpaceRobot
 
 RCS16 = MODELS_DIR / "rcs16_one_way.yaml"

@@ -6,25 +6,16 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from spacebot.simulation.base_hold import BaseHoldController
+from spacebot.config.files import DEFAULT_SYSTEM_URL, REFERENCE_TASK_URL
+from spacebot.config.system import load_system_config
+from spacebot.config.task import LimitsConfig, LinePathConfig, PathConfig, TaskConfig
 from spacebot.core.errors import ConfigError
-from spacebot.system.model import MakeSpaceRobot
 from spacebot.planning import LoadTask, PlanBdg
-from spacebot.config.schema import (
-    DEFAULT_SYSTEM_URL,
-    REFERENCE_TASK_URL,
-    LimitsConfig,
-    LinePathConfig,
-    PathConfig,
-    TaskConfig,
-    load_system_config,
-)
-from spacebot.simulation.run import (
-    MakeSimulationDiagram,
-    Simulate,
-    SimulationOptions,
-    VariantOptions,
-)
+from spacebot.simulation.base_hold import BaseHoldController
+from spacebot.simulation.diagram import MakeSimulationDiagram
+from spacebot.simulation.options import SimulationOptions, VariantOptions
+from spacebot.simulation.run import Simulate
+from spacebot.system.model import MakeSpaceRobot
 
 # A plan keeps its limits to round-off at the grid points (BDG refuses a plan
 # above 1e-7; here they hold to ~1e-13).
@@ -305,7 +296,7 @@ def test_logged_rotation_angles_are_drakes():
     """The vectorised rotation angle of the logs (`RotationAngle`) equals
     Drake's AngleAxis angle, from 1e-10 rad to near pi (absolute 1e-15 below
     1e-3 rad)."""
-    from spacebot.path.orientation import RotationAngle
+    from spacebot.path.rotations import RotationAngle
 
     rng = np.random.default_rng(11)
     rotations = [RotationMatrix(RollPitchYaw(*(scale * rng.normal(size=3))))

@@ -44,6 +44,7 @@ from spacebot.core.limits import MOTOR
 from spacebot.planning import PlanPath
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
+from spacebot.system.allocation import IspOrNone, Propellant
 
 _logger = logging.getLogger(__name__)
 
@@ -178,8 +179,6 @@ class CheckResult:
         """Total impulse [N s] and propellant [kg] of the jet forces, per jet
         and in total: the trapezoid rule on the samples (propellant None
         without every jet's Isp)."""
-        from spacebot.system.allocation import IspOrNone, Propellant
-
         return Propellant(self.t, self.jet_forces,
                           IspOrNone(self.problem.dynamics.jets.isp_s))
 

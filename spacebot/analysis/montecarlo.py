@@ -59,6 +59,9 @@ from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output
 from spacebot.core.jobs import Progress, RunJobs
 from spacebot.dynamics.actuation import ParseActuation
 from spacebot.dynamics.margins import CheckMargin
+from spacebot.planning import LoadTask, PlanPath
+from spacebot.simulation.options import SimulationOptions
+from spacebot.simulation.run import Simulate
 
 _logger = logging.getLogger(__name__)
 
@@ -144,8 +147,6 @@ def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Seq
     run_seed.  body_names: the bodies (their order fixes the draws);
     jet_names: the jets, file order; planned_failed: jets the plan already
     flies without, not drawn to fail (they give no force anyway)."""
-    from spacebot.simulation.run import SimulationOptions
-
     d = dispersions
     rng = np.random.default_rng(run_seed)
     mass, inertia, com = {}, {}, {}
@@ -193,8 +194,6 @@ def _campaign_plan(task: str, grid_points: int, method: str, margin: float,
     """The plan of a campaign, once a process (each worker plans it itself:
     Drake objects do not pickle; planning is deterministic, so every worker
     has the same plan, bit for bit)."""
-    from spacebot.planning import LoadTask, PlanPath
-
     problem = LoadTask(task, num_points=grid_points, failed_jets=failed_jets)
     return PlanPath(problem.WithMargin(margin), method)
 
@@ -216,8 +215,6 @@ def _saturation_time(result) -> float:
 
 def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
     """Run index of a campaign, drawn from run_seed (see `RunSeed`)."""
-    from spacebot.simulation.run import Simulate
-
     plan = CampaignPlan(spec)
     robot = plan.problem.robot
     plant = robot.plant

@@ -17,7 +17,7 @@ import numpy as np
 
 from spacebot.config.task import TaskConfig, load_task_config
 from spacebot.core.errors import ConfigError
-from spacebot.kinematics.pose import PoseErrors
+from spacebot.kinematics.pose_terms import PoseErrors
 from spacebot.path.orientation import REDUNDANCY_OBJECTIVES, PosePath
 from spacebot.planning import LoadTask, Plan, PlanBdg, PlanConvex
 

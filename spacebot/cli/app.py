@@ -82,7 +82,8 @@ def _plan(args):
 
 def _simulate(args):
     from spacebot.planning import PlanPath
-    from spacebot.simulation.run import DEFAULT_PWM_HZ, Simulate, VariantOptions
+    from spacebot.simulation.options import DEFAULT_PWM_HZ, VariantOptions
+    from spacebot.simulation.run import Simulate
 
     if args.pwm_hz is not None and args.variant != "pwm":
         raise ConfigError("--pwm-hz applies to --variant pwm only")
@@ -250,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     AddSharedFlags(plan, "grid-points", "failed-jets", "mode", "margin", "json")
     plan.set_defaults(run=_plan)
 
-    from spacebot.simulation.run import VARIANTS
+    from spacebot.simulation.options import VARIANTS
 
     simulate = sub.add_parser(
         "simulate", help="plan, then simulate the plan in the full nonlinear model"

@@ -31,7 +31,8 @@ from spacebot.plots.simulation import (
     PlotBaseRotation,
     PlotJetFeedforwardFeedback,
 )
-from spacebot.simulation.run import Simulate, VariantOptions
+from spacebot.simulation.options import VariantOptions
+from spacebot.simulation.run import Simulate
 
 _logger = logging.getLogger(__name__)
 

@@ -1,7 +1,8 @@
 """The schemas of studies over tasks: the actuator mass model of sizing
 (`MassModelConfig`) and the Monte Carlo dispersions (`DispersionConfig`)."""
 
-from __future__ import annotations
+# No "from __future__ import annotations" here: Drake's yaml_load_typed reads
+# the dataclasses' field types, which must be real types, not strings.
 
 import dataclasses
 import math

@@ -1,7 +1,8 @@
 """The system file's schema (`SystemConfig`): the robot's SDFormat file, its
 jets, motors and reaction wheels, and their checks."""
 
-from __future__ import annotations
+# No "from __future__ import annotations" here: Drake's yaml_load_typed reads
+# the dataclasses' field types, which must be real types, not strings.
 
 import dataclasses
 import math

@@ -1,7 +1,8 @@
 """The task file's schema (`TaskConfig`): the path, its orientation, the
 limits, the mode and frame, and their checks."""
 
-from __future__ import annotations
+# No "from __future__ import annotations" here: Drake's yaml_load_typed reads
+# the dataclasses' field types, which must be real types, not strings.
 
 import dataclasses
 import math

@@ -66,7 +66,7 @@ def CheckInteger(key: str, value, low: Optional[int] = None,
                  where: Optional[str] = None) -> int:
     """value (an integer or its text) as an int >= low; ConfigError naming
     key otherwise (2.5, True and "ten" are not integers)."""
-    requirement = "an integer" + (f" >= {low}" if low is not None else "")
+    requirement = "an integer" if low is None else f">= {low} (an integer)"
     if isinstance(value, str):
         try:
             value = int(value.strip())

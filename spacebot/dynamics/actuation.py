@@ -50,6 +50,11 @@ class Actuation:
         return np.array(self.free_base, dtype=bool)
 
     @property
+    def holds_attitude(self) -> bool:
+        """True where something (jets or wheels) holds the base's attitude."""
+        return not any(self.free_base[:3])
+
+    @property
     def moves_base(self) -> bool:
         """True where the base moves along a plan (zero momentum)."""
         return any(self.free_base)

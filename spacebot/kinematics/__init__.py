@@ -15,11 +15,8 @@ from spacebot.kinematics.inertial import (
     InertialPathKinematics,
     SolveInertialPathKinematics,
 )
-from spacebot.kinematics.pose import (
-    PoseErrors,
-    PoseOf,
-    SolvePosePathKinematics,
-)
+from spacebot.kinematics.pose import SolvePosePathKinematics
+from spacebot.kinematics.pose_terms import PoseErrors, PoseOf
 from spacebot.kinematics.solve import SolvePathKinematics
 
 __all__ = [

@@ -49,15 +49,18 @@ from typing import Optional
 import numpy as np
 from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 from scipy.interpolate import BSpline, make_interp_spline
 
 from spacebot.core.errors import ConfigError, SingularityError, UnreachableError
-from spacebot.kinematics.common import ArmKinematics, CompiledTerms, PathKinematics
+from spacebot.kinematics.common import PathKinematics
+from spacebot.kinematics.pose_terms import (
+    PoseErrorVector,
+    PoseKinematics,
+    TaskTargets,
+)
 from spacebot.path.orientation import PosePath
-from spacebot.path.rotations import RotationVector
-from spacebot.system.model import SpaceRobot, contiguous_index
+from spacebot.system.model import SpaceRobot
 
 _logger = logging.getLogger(__name__)
 
@@ -105,110 +108,6 @@ class ArmTrack:
     objective: Optional[str] = None
 
 
-class _PoseKinematics(ArmKinematics):
-    """One context for the end effector's pose, spatial Jacobian and bias."""
-
-    def __init__(self, robot: SpaceRobot):
-        super().__init__(robot)
-        self.q_full = robot.FullPositions(np.zeros(robot.num_arm_joints))
-        self.q_at = contiguous_index(robot.arm_q_indices)
-        self.cols = contiguous_index(robot.arm_v_indices)
-        nq = self.plant.num_positions()
-        self.x = np.concatenate([self.q_full, np.zeros(self.plant.num_velocities())])
-        self.v_at = contiguous_index(nq + robot.arm_v_indices)
-        base = slice(robot.base_v_start, robot.base_v_start + 6)
-        self.base = base
-        # Joint rates -> jet forces of the base reaction (the "reaction" map).
-        T = robot.BaseWrenchAboutCm(np.eye(6), np.eye(3))
-        self.jets_of_base = robot.allocation_pseudo_inverse @ T
-
-    def poses_and_jacobians(self, q: np.ndarray):
-        """p_WE (N, 3), R_WE (N, 3, 3) and J (N, 6, na) at arm angles q (N, na)."""
-        terms = CompiledTerms(self.robot, len(q), "pose_terms")
-        if terms is not None:
-            return terms.Poses(q)
-        plant, context, q_full = self.plant, self.context, self.q_full
-        N = len(q)
-        X = np.empty((N, 4, 4))
-        J = np.empty((N, 6, self.robot.num_arm_joints))
-        origin = np.zeros(3)
-        wrt = JacobianWrtVariable.kV
-        frame_W, frame_E, q_at, cols = self.frame_W, self.frame_E, self.q_at, self.cols
-        SetPositions = plant.SetPositions
-        Pose = plant.CalcRelativeTransform
-        Jacobian = plant.CalcJacobianSpatialVelocity
-        for k in range(N):
-            q_full[q_at] = q[k]
-            SetPositions(context, q_full)
-            X[k] = Pose(context, frame_W, frame_E).GetAsMatrix4()
-            J[k] = Jacobian(context, wrt, frame_E, origin, frame_W, frame_W)[:, cols]
-        return X[:, :3, 3], X[:, :3, :3], J
-
-    def biases(self, q: np.ndarray, v: np.ndarray, dynamics: bool = True):
-        """The spatial bias acceleration J'v (N, 6) [w'; a] at q, v (N, na),
-        and at the same states (the base at the identity pose, at rest) the
-        mass matrix M(q) (N, nv, nv) and the inverse dynamics at vdot = 0
-        (N, nv), for `spacebot.dynamics.held.CalcHeldPathDynamics` (with dynamics
-        False: None, None, for the track's knots, which only need J'v)."""
-        plant, context, x = self.plant, self.context, self.x
-        N, nv = len(q), plant.num_velocities()
-        # J'v in one pass of the compiled terms where they apply; M and the
-        # bias term stay Drake's calls (their trees are too big to compile
-        # for these arms).
-        terms = CompiledTerms(self.robot, N, "pose_terms")
-        out = terms.SpatialBias(q, v) if terms is not None else np.empty((N, 6))
-        if terms is not None and not dynamics:
-            return out, None, None
-        M, tau = (np.empty((N, nv, nv)), np.empty((N, nv))) if dynamics else (None, None)
-        origin = np.zeros(3)
-        wrt = JacobianWrtVariable.kV
-        frame_W, frame_E, q_at, v_at = self.frame_W, self.frame_E, self.q_at, self.v_at
-        SetState = plant.SetPositionsAndVelocities
-        Bias = plant.CalcBiasSpatialAcceleration
-        # With no applied forces the inverse dynamics at vdot = 0 is Drake's
-        # bias term C(q, v) v: the same numbers, a cheaper call.
-        MassMatrix, BiasTerm = plant.CalcMassMatrix, plant.CalcBiasTerm
-        for k in range(N):
-            x[q_at] = q[k]
-            x[v_at] = v[k]
-            SetState(context, x)
-            if terms is None:
-                out[k] = Bias(context, wrt, frame_E, origin, frame_W, frame_W).get_coeffs()
-            if dynamics:
-                M[k] = MassMatrix(context)
-                tau[k] = BiasTerm(context)
-        return out, M, tau
-
-    def jacobian_at(self, q_arm: np.ndarray, reaction: bool = False):
-        """J (6, na) at one posture q_arm (na,) and, with reaction, there the
-        reaction map G (nj, na): joint rates (per unit S) -> the jet forces
-        holding the base against the arm's acceleration q' S'' (the m rows'
-        base part), from the same context (one SetPositions: the track's
-        midpoint rule asks for both at 256 single postures)."""
-        self.q_full[self.q_at] = q_arm
-        plant, context = self.plant, self.context
-        plant.SetPositions(context, self.q_full)
-        J = plant.CalcJacobianSpatialVelocity(
-            context, JacobianWrtVariable.kV, self.frame_E, np.zeros(3), self.frame_W,
-            self.frame_W)[:, self.cols]
-        if not reaction:
-            return J, None
-        M = plant.CalcMassMatrix(context)
-        return J, self.jets_of_base @ M[self.base, self.cols]
-
-
-def _task_targets(path: PosePath, s: np.ndarray):
-    """The pose (p (N, 3), R (N, 3, 3)), x' (N, 6) and x'' (N, 6) at S."""
-    points = path.Evaluate(s)
-    R, w, dw = path.EvaluateOrientation(s)
-    return (points.p, R, np.hstack([w, points.dp]), np.hstack([dw, points.ddp]))
-
-
-def _pose_errors(p_des, R_des, p, R) -> np.ndarray:
-    """[log(R_des R^T); p_des - p] (N, 6): the spatial step to the target."""
-    return np.hstack([RotationVector(R_des @ np.transpose(R, (0, 2, 1))), p_des - p])
-
-
 def _check_pose_arm(robot: SpaceRobot, path: PosePath) -> None:
     na = robot.num_arm_joints
     if na < 6 or na > 7:
@@ -244,7 +143,7 @@ def _start_posture(robot, kin, path, q_seed, tol):
     near it, fast); where they fail, leave the joint limits or move a joint
     more than pi/2, Drake's InverseKinematics (pose constraints, joint
     limits, the least squared distance from q_seed), polished by Newton."""
-    targets = _task_targets(path, np.array([0.0]))
+    targets = TaskTargets(path, np.array([0.0]))
     p0, R0 = targets[0], targets[1]
     try:  # Newton's least-norm steps from the seed: near it, and fast.
         q = _newton(kin, targets, np.array([0.0]), np.asarray(q_seed)[None, :], None,
@@ -300,7 +199,7 @@ def _drake_ik(robot, kin, p0, R0, q_near, start):
 
 def _newton(kin, targets, s, q, track: Optional[ArmTrack], tol):
     """Newton's method on [pose; q_r = psi] at S (N,) from q (N, na);
-    targets: `_task_targets` at S.  Returns q (N, na) and, there, p_WE (N, 3)
+    targets: `TaskTargets` at S.  Returns q (N, na) and, there, p_WE (N, 3)
     and J (N, 6, na)."""
     p_des, R_des = targets[0], targets[1]
     na = q.shape[1]
@@ -309,7 +208,7 @@ def _newton(kin, targets, s, q, track: Optional[ArmTrack], tol):
     q = q.copy()
     for _ in range(20):
         p, R, J = kin.poses_and_jacobians(q)
-        e = _pose_errors(p_des, R_des, p, R)
+        e = PoseErrorVector(p_des, R_des, p, R)
         if r is not None:
             e = np.hstack([e, (psi - q[:, r])[:, None]])
         if np.max(np.abs(e)) < POSE_TOLERANCE:
@@ -363,7 +262,7 @@ def _check_conditioning(s, A, tol, A_inv=None):
 def _rates(kin, targets, s, q, J, r, psi, tol, dynamics: bool = True):
     """q' and q'' (N, na) from [J; e_r^T] with x', x'' (and psi', psi''), after
     checking [J; e_r^T] for singularities (`_check_conditioning`), and M(q)
-    and ID(q, q', 0) (`_PoseKinematics.biases`; None, None without
+    and ID(q, q', 0) (`PoseKinematics.biases`; None, None without
     dynamics)."""
     dx, ddx = targets[2], targets[3]
     A = _augmented(J, r)
@@ -419,7 +318,7 @@ def _track(robot, kin, path, q0, tol) -> ArmTrack:
     then projected back onto the pose by one batched Newton solve."""
     na = robot.num_arm_joints
     half = np.linspace(0.0, path.length, 2 * TRACK_INTERVALS + 1)
-    every = _task_targets(path, half)  # at the knots and the midpoints
+    every = TaskTargets(path, half)  # at the knots and the midpoints
     s = half[::2]
     targets = tuple(a[::2] for a in every)
     h = s[1] - s[0]
@@ -465,7 +364,7 @@ def ResolveArm(robot: SpaceRobot, path: PosePath, tol: float,
         if (robot_cached is robot and tol_cached == tol and q_guess is not None
                 and np.max(np.abs(track.q[0] - q_guess)) < 1e-9):
             return track
-    kin = _PoseKinematics(robot)
+    kin = PoseKinematics(robot)
     seed = NominalPosture(robot, path) if q_guess is None else np.asarray(q_guess)
     q0 = _start_posture(robot, kin, path, seed, tol)
     track = _track(robot, kin, path, q0, tol)
@@ -498,9 +397,9 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
     naming S."""
     track = ResolveArm(robot, path, tol, q_guess)
     s = path.CheckedCoordinates(s)
-    kin = _PoseKinematics(robot)
+    kin = PoseKinematics(robot)
     seed = _hermite(track, np.clip(s, 0.0, path.length))
-    targets = _task_targets(path, s)
+    targets = TaskTargets(path, s)
     q, p, J = _newton(kin, targets, s, seed, track, tol)
     moved = np.max(np.abs(q - seed), axis=1)
     if np.any(moved > MAX_CORRECTION_RAD):
@@ -521,19 +420,3 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
     # the joint r stops moving the self-motion).
     dq, ddq, M, tau = _rates(kin, targets, s, q, J, r, track.psi, tol)
     return PathKinematics(s, q, dq, ddq, p, M, tau, robot.plant)
-
-
-def PoseOf(robot: SpaceRobot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The end effector's pose p_BE (M, 3) [m], R_BE (M, 3, 3) at arm angles q
-    (M, na), base at the identity (forward kinematics)."""
-    p, R, _ = _PoseKinematics(robot).poses_and_jacobians(np.atleast_2d(q))
-    return p, R
-
-
-def PoseErrors(robot: SpaceRobot, path: PosePath, s: np.ndarray, q: np.ndarray):
-    """The end effector's distance from the path's pose at S (M,) with arm
-    angles q (M, na): position (M,) [m] and rotation angle (M,) [rad]."""
-    p_des, R_des, _, _ = _task_targets(path, s)
-    p, R = PoseOf(robot, q)
-    e = _pose_errors(p_des, R_des, p, R)
-    return np.linalg.norm(e[:, 3:], axis=1), np.linalg.norm(e[:, :3], axis=1)

@@ -3,12 +3,34 @@
 `PlanPath(problem, method)` dispatches to the paper's switching-point method
 ("bdg"), the convex program ("convex") or the conventional trapezoid
 ("conventional").  All share one discrete model (see `plan`).
+
+Modules, each with one job:
+
+* `problem`: the path problem (`PathProblem`, `LoadTask`, `MakePathProblem`).
+* `limit_curve`: the bounds on S'' and the Limit Curve they leave.
+* `plan`: the `Plan` (the timing law S(t), its evaluation and trajectories)
+  and `PlanDiagnostics`; its roles come from `feedforward` (the actuators'
+  commands, their allocation, propellant and peak use inside the intervals),
+  `plan_files` (saving, loading, the feedforward CSV), `cubics` (the cubics
+  of the rows inside the intervals) and `timing` (the grid's times).
+* `bdg`: the switching-point planner (`PlanBdg`) on `bdg_steps` (the
+  phase plane's one-step maps), `bdg_curves` (max-S'' and min-S'' curves,
+  their ceilings) and `bdg_sweeps` (sweeps and checks of a profile's steps).
+* `convex`: the convex planner (`PlanConvex`) on `convex_cone` (the cone
+  programs' building blocks, shared with sizing) and `convex_lp` (the linear
+  program and its certificate); `interval_sides`: the sides of the intervals'
+  rows and those that can bind.
+* `conventional`: the conventional trapezoid (`PlanConventional`).
+* `intervals`, `active_rows`: planning with the limits held inside the
+  intervals, and on the rows that can bind.
+* `drake_toppra`: Drake's TOPPRA on the same problem, for comparison.
 """
 
 from spacebot.core.errors import ConfigError
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.conventional import PlanConventional
-from spacebot.planning.convex import CONVEX_MIN_SPACING, PlanConvex
+from spacebot.planning.convex import PlanConvex
+from spacebot.planning.convex_cone import CONVEX_MIN_SPACING
 from spacebot.planning.limit_curve import CalcLimitCurve, LimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import LoadTask, MakePathProblem, PathProblem

@@ -30,8 +30,9 @@ import numpy as np
 
 from spacebot.core.errors import PlannerError, SpacebotError
 from spacebot.core.limits import JET, NearRows
+from spacebot.planning.cubics import CubicExtremes, CubicRange, CubicsThrough
 from spacebot.planning.limit_curve import LimitCurve
-from spacebot.planning.plan import CubicExtremes, CubicRange, CubicsThrough, Plan
+from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 
 _logger = logging.getLogger(__name__)
@@ -123,7 +124,7 @@ def _BrokenFacets(plan: Plan, inside_intervals: bool,
     which the plan was made with) that the plan's
     base wrench breaks: at the interval ends, and with inside_intervals
     where a cubic through an interval's four samples can reach a facet
-    (`spacebot.planning.plan.CubicRange`), at the cubic's extremes
+    (`spacebot.planning.cubics.CubicRange`), at the cubic's extremes
     (`CubicExtremes`).  At each interval the most broken facet."""
     dyn = plan.problem.dynamics
     facets = dyn.jets.Facets()

@@ -33,8 +33,8 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import AffineSystem
 
-from spacebot.system.model import SpaceRobot
 from spacebot.simulation.jets import FeedbackAllocation
+from spacebot.system.model import SpaceRobot
 
 
 class BaseHoldController(LeafSystem):

@@ -1,5 +1,5 @@
 """The simulated jets' blocks of the verification diagram
-(`spacebot.simulation.run.MakeSimulationDiagram`): the allocation of the base
+(`spacebot.simulation.diagram.AddPlanSimulation`): the allocation of the base
 hold's feedback wrench, on/off (PWM) flight and the delivered impulse."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ import numpy as np
 from pydrake.systems.primitives import Integrator, MatrixGain, Saturation
 
 from spacebot.core.errors import ConfigError
+from spacebot.simulation.pwm import PeriodFromHz, PulseWidthModulator
 
 
 class FeedbackAllocation:
@@ -71,8 +72,6 @@ def AddPulseWidthModulation(builder, forces, jets, lower, upper, options):
     subtract.  A failed jet has none.  Each channel keeps its jet's minimum
     on-time.
     """
-    from spacebot.simulation.pwm import PeriodFromHz, PulseWidthModulator
-
     period = PeriodFromHz(options.pwm_hz)
     slow = np.flatnonzero(jets.active & (jets.min_on_time_s > period))
     if slow.size:

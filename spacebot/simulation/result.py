@@ -10,16 +10,13 @@ sampled at the grid points and inside every interval.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from spacebot.system.allocation import IspOrNone, PropellantOfImpulse
 from spacebot.core.errors import ConfigError
 from spacebot.core.limits import DemandOverCapability
-
-if TYPE_CHECKING:
-    from spacebot.simulation.run import SimulationOptions
+from spacebot.simulation.options import SimulationOptions
+from spacebot.system.allocation import IspOrNone, PropellantOfImpulse
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +57,8 @@ class SimulationResult:
     feedforward_t (P,) [s], feedforward_Tstar (P, nj + na) [N, N m],
     feedforward_qdot (P, na) [rad/s]: the feedforward the simulator applies
     (the jets' zero in jets-off) and the planned joint rates, sampled at
-    FEEDFORWARD_SAMPLES_PER_INTERVAL points inside every plan interval and
-    at both of its ends (the right one from inside the interval);
+    `spacebot.simulation.run.FEEDFORWARD_SAMPLES_PER_INTERVAL` points inside
+    every plan interval and at both of its ends (the right one from inside the interval);
     feedforward_at_grid (P,): True at those ends.  actuator_names
     (nj + na): the jets', then the motors' names.
 

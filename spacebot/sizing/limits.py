@@ -18,6 +18,7 @@ from spacebot.config.studies import MassModelConfig
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.limits import JET as JET_GROUP
 from spacebot.core.limits import MOTOR as MOTOR_GROUP
+from spacebot.core.limits import JetRows
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.problem import PathProblem
 
@@ -111,8 +112,6 @@ def UnitBounds(dyn, kind: str) -> tuple[np.ndarray, np.ndarray]:
     [-1, 1]), whose facet rows scale with the limit; for the motors -1, 1.
     A row of the kind at limit L spans L (lower, upper)."""
     if kind == JET:
-        from spacebot.core.limits import JetRows
-
         # With a control margin a limit L plans with (1 - margin) L.
         rows = JetRows(dyn.jets.WithForceLimit(1.0 - dyn.margin), 1,
                        dyn.forces_m.shape[1] - 6, dyn.jet_facets)

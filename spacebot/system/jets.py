@@ -44,6 +44,7 @@ import numpy as np
 
 from spacebot.core.errors import ConfigError
 from spacebot.core.limits import NearRows
+from spacebot.system.allocation import IspOrNone, MinPropellantAllocation, PropellantWeights
 
 # Relative tolerances: a subset of 5 wrench directions spans a hyperplane when
 # its 5th singular value exceeds this fraction of its 1st; two normals are the
@@ -221,12 +222,6 @@ class JetSet:
             F = np.zeros((W.shape[0], self.num_jets))
             F[:, act] = np.linalg.solve(self.allocation[:, act], W.T).T
             return F
-        from spacebot.system.allocation import (
-            IspOrNone,
-            MinPropellantAllocation,
-            PropellantWeights,
-        )
-
         weights = PropellantWeights(IspOrNone(self.isp_s))
         # A plan keeps the facets to its planners' tolerance (1 + 1e-9): a
         # wrench that far outside the set is drawn back onto it first (a

@@ -36,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 from spacebot.config.files import DEFAULT_SYSTEM_URL, PACKAGE_XML, resolve_url
 from spacebot.config.system import SystemConfig, load_system_config
 from spacebot.core.errors import ConfigError
+from spacebot.system.compiled_terms import CompileArmTerms, CompilePoseTerms
 from spacebot.system.jets import JetSet, MakeJetSet
 from spacebot.system.wheels import AddWheelBodies, MakeWheelSet, WheelSet
 
@@ -104,8 +105,6 @@ class SpaceRobot:
         at once (`spacebot.system.compiled_terms.ArmTerms`; None where it cannot
         be).  Built on first use, 45-95 ms for the paper's arm (a few ms for
         another robot of a model compiled before in the process)."""
-        from spacebot.system.compiled_terms import CompileArmTerms
-
         return CompileArmTerms(self)
 
     @functools.cached_property
@@ -115,8 +114,6 @@ class SpaceRobot:
         for the pose-path IK; None where it cannot be).  Built on first use,
         0.08-0.14 s for the 6- and 7-DOF arms (a few ms for another robot of
         a model compiled before in the process)."""
-        from spacebot.system.compiled_terms import CompilePoseTerms
-
         return CompilePoseTerms(self)
 
     @property
