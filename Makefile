@@ -47,9 +47,12 @@ campaign: $(STAMP)
 	done
 	$(PY) -m spacebot.cli.montecarlo campaign/margin_trade campaign/margin-*/summary.json
 
-## Re-execute the notebooks in place (so the committed ones show results).
+## Re-execute the notebooks in place, so the committed ones show their results
+## and figures on a code host (the inline backend, not the headless Agg that
+## the tests use: with Agg a notebook keeps no image output).
 notebooks: $(STAMP)
-	$(PY) -m jupyter nbconvert --to notebook --execute --inplace notebooks/*.ipynb
+	MPLBACKEND=module://matplotlib_inline.backend_inline $(PY) -m jupyter nbconvert \
+	  --to notebook --execute --inplace notebooks/*.ipynb
 
 ## The paper's example end to end, figures and summary in results/.
 reproduce: $(STAMP)

@@ -357,12 +357,14 @@ def test_a_mass_model_file_with_a_negative_coefficient(tmp_path):
 # --- command line ------------------------------------------------------------
 
 
-def test_cli_size_json(capsys, jet_sizing):
+@pytest.mark.parametrize("workers", [[], ["--workers", "1"]], ids=["here", "workers-1"])
+def test_cli_size_json(capsys, jet_sizing, workers):
+    """--workers 1 runs every job here, as in montecarlo: the same sizing."""
     reference_file = resolve_url(REFERENCE_TASK_URL)
     line_file = resolve_url(LINE_TASK)
     times = [str(t) for t in jet_sizing.required_times_s]
     code = main(["size", str(reference_file), str(line_file), "--time", *times,
-                 "--grid-points", str(N), "--json"])
+                 "--grid-points", str(N), "--json", *workers])
     out = capsys.readouterr().out
     assert code == 0
     summary = json.loads(out)

@@ -116,7 +116,7 @@ def CalcHeldPathDynamics(
         jets=jets,
         jet_facets=jet_facets,
         system_file=robot.system_file,
-        model_signature=str(ModelSignature.Of(robot)),
+        model_signature=ModelSignature.Of(robot),
         actuation=actuation,
     )
 

@@ -153,7 +153,7 @@ def CalcModePathDynamics(robot, kinematics, actuation,
         speed_bounds=speed, kinematics=kinematics, forces_m=modal.forces_m,
         forces_b=modal.forces_b, force_rows=rows, num_jet_rows=0, jets=robot.jets,
         jet_facets=None, system_file=robot.system_file,
-        model_signature=str(ModelSignature.Of(robot)), actuation=actuation,
+        model_signature=ModelSignature.Of(robot), actuation=actuation,
         base_velocity=modal.base_velocity, wheel_momentum_per_speed=wheel_h,
         wheel_bound_names=wheel_bounds,
     )

@@ -46,6 +46,7 @@ from spacebot.core.limits import (
 from spacebot.dynamics.margins import CheckMargin
 from spacebot.kinematics.common import PathKinematics
 from spacebot.system.jets import PRUNE_ABOVE, JetSet, NearFacets
+from spacebot.system.signature import ModelSignature
 
 
 @dataclasses.dataclass
@@ -179,7 +180,7 @@ class PathDynamics(Rows):
     # limits); False once they were tightened, dropped or replaced.
     model_rows: bool = True
     system_file: str = ""
-    model_signature: str = ""
+    model_signature: ModelSignature = ModelSignature()
     # The actuation these forces are for (`spacebot.dynamics.actuation`): the
     # one home of the mode.
     actuation: object = None
@@ -226,7 +227,7 @@ class PathDynamics(Rows):
         CheckPositiveLimit("limits", "motor_torque_Nm", motor_torque_Nm)
         # The limits are the actuators'; with a control margin the rows keep
         # (1 - margin) of them.
-        keep = 1.0 - self.margin
+        keep = self.kept_fraction
         jet_force_N = None if jet_force_N is None else jet_force_N * keep
         motor_torque_Nm = None if motor_torque_Nm is None else motor_torque_Nm * keep
         out = self
@@ -292,7 +293,7 @@ class PathDynamics(Rows):
         margin = CheckMargin(margin)
         if margin == self.margin:
             return self
-        factor = (1.0 - margin) / (1.0 - self.margin)
+        factor = (1.0 - margin) / self.kept_fraction
         out = self.WithRowScale(np.full(self.lower.shape, factor))
         jets = dataclasses.replace(self.jets, lower=self.jets.lower * factor,
                                    upper=self.jets.upper * factor)
@@ -301,7 +302,13 @@ class PathDynamics(Rows):
     @property
     def actuator_scale(self) -> float:
         """The actuators' limits over the rows' (1 / (1 - margin))."""
-        return 1.0 / (1.0 - self.margin)
+        return 1.0 / self.kept_fraction
+
+    @property
+    def kept_fraction(self) -> float:
+        """The fraction of every actuator limit the rows plan with, 1 - margin
+        (the one place the margin becomes a factor)."""
+        return 1.0 - self.margin
 
     def WithSpeedBounds(self, bounds: SpeedBounds) -> "PathDynamics":
         """A copy with these first-order bounds (N, J) added to its own."""
@@ -334,7 +341,7 @@ class ModePathDynamics(PathDynamics):
         out = super().WithMargin(margin)
         if out is self or not self.wheel_bound_names:
             return out
-        factor = (1.0 - out.margin) / (1.0 - self.margin)
+        factor = out.kept_fraction / self.kept_fraction
         cols = [j for j, n in enumerate(self.speed_bounds.names)
                 if n in self.wheel_bound_names]
         v = self.speed_bounds.v_max.copy()

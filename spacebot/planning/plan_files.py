@@ -21,6 +21,7 @@ from spacebot.core.files import atomic_write_bytes, atomic_write_csv
 from spacebot.core.limits import MOTOR
 from spacebot.planning.problem import PathProblem
 from spacebot.planning.timing import times_from_speeds
+from spacebot.system.signature import ModelSignature
 
 _logger = logging.getLogger(__name__)
 
@@ -36,7 +37,7 @@ class PlanFiles:
             method=self.method, status=self.status,
             limit_names=np.array(self.limit_names),
             model_signature=(
-                "" if self.problem is None else self.problem.dynamics.model_signature
+                "" if self.problem is None else str(self.problem.dynamics.model_signature)
             ),
             # The limits it was made for (`Rows.LimitsText`).
             limits="" if self.problem is None else self.problem.dynamics.LimitsText(),
@@ -64,8 +65,8 @@ class PlanFiles:
                     method=str(data["method"]), status=str(data["status"]),
                     problem=None, limit_names=[str(n) for n in data["limit_names"]],
                 )
-                signature = str(data["model_signature"]) if (
-                    "model_signature" in data.files) else ""
+                signature = ModelSignature.Parse(str(data["model_signature"])) if (
+                    "model_signature" in data.files) else None
                 if "q" in data.files and data["q"].size:
                     plan.path_q = np.array(data["q"])
                 planned_for = str(data["limits"]) if "limits" in data.files else ""
@@ -73,11 +74,10 @@ class PlanFiles:
             raise ConfigError(f"{filename}: not a spacebot plan ({e})") from None
         _check_consistent(filename, plan)
         if problem is not None:
-            ours = problem.dynamics.model_signature.split("|", 1)[-1]
-            if signature and signature.split("|", 1)[-1] != ours:
+            if signature and not signature.SameModel(problem.dynamics.model_signature):
                 raise ConfigError(
                     f"{filename}: the plan was made for another model "
-                    f"({signature.split('|', 1)[0]}) than the problem's "
+                    f"({signature.system_file}) than the problem's "
                     f"({problem.dynamics.system_file})"
                 )
             if len(problem.s) != len(plan.s) or not np.allclose(problem.s, plan.s):

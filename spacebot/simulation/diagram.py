@@ -182,8 +182,7 @@ class PlanSimulation:
 def _CheckModel(plan: Plan, robot: SpaceRobot) -> None:
     """Refuses a plan made for another model than robot (masses and jet
     geometry, not the file name)."""
-    ours = str(ModelSignature.Of(robot)).split("|", 1)[1]
-    if ours != plan.problem.dynamics.model_signature.split("|", 1)[1]:
+    if not ModelSignature.Of(robot).SameModel(plan.problem.dynamics.model_signature):
         raise ConfigError(
             "the plan was made for another model than the simulated one "
             f"({plan.problem.dynamics.system_file} vs {robot.system_file})"

@@ -85,6 +85,7 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
+from spacebot.core.checks import CheckNumber, CheckPositive
 from spacebot.core.errors import ConfigError
 
 __all__ = [
@@ -97,37 +98,19 @@ def PeriodFromHz(hz: float) -> float:
 
     Refuses a frequency that is not a finite number > 0.
     """
-    try:
-        value = float(hz)
-    except (TypeError, ValueError):
-        raise ConfigError(f"--pwm-hz must be a number of Hz > 0, got {hz!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"--pwm-hz must be a finite frequency > 0 [Hz], got {hz!r}")
-    return 1.0 / value
+    return 1.0 / CheckPositive("--pwm-hz", hz)
 
 
 def _CheckParameters(max_force_N, control_period_s, min_on_time_s, carry_forward):
     """(max_force (nj,), period, min_on_time (nj,)) after validation."""
-    try:
-        period = float(control_period_s)
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"control_period_s must be a number of seconds > 0, got {control_period_s!r}"
-        ) from None
-    if not (math.isfinite(period) and period > 0):
-        raise ConfigError(
-            f"control_period_s must be a finite period > 0 [s], got {control_period_s!r}"
-        )
+    period = CheckPositive("control_period_s", control_period_s)
     F = np.atleast_1d(np.asarray(max_force_N, dtype=float))
     if F.ndim != 1 or F.size == 0:
         raise ConfigError(
             f"max_force_N must be a vector of one force per jet, got shape {F.shape}"
         )
     for j, value in enumerate(F):
-        if not (math.isfinite(value) and value > 0):
-            raise ConfigError(
-                f"max_force_N[{j}] must be a finite force > 0 [N], got {float(value)!r}"
-            )
+        CheckPositive(f"max_force_N[{j}]", float(value))
     nj = F.size
     if min_on_time_s is None:
         min_on = np.zeros(nj)
@@ -140,10 +123,7 @@ def _CheckParameters(max_force_N, control_period_s, min_on_time_s, carry_forward
                 f"min_on_time_s must have one time per jet ({nj}), got shape {min_on.shape}"
             )
     for j, value in enumerate(min_on):
-        if not (math.isfinite(value) and value >= 0):
-            raise ConfigError(
-                f"min_on_time_s[{j}] must be a finite time >= 0 [s], got {float(value)!r}"
-            )
+        CheckNumber(f"min_on_time_s[{j}]", float(value), low=0.0)
         if value > period:
             raise ConfigError(
                 f"jet {j}'s minimum on-time {float(value)!r} s is longer than the control "

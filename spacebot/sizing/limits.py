@@ -113,11 +113,11 @@ def UnitBounds(dyn, kind: str) -> tuple[np.ndarray, np.ndarray]:
     A row of the kind at limit L spans L (lower, upper)."""
     if kind == JET:
         # With a control margin a limit L plans with (1 - margin) L.
-        rows = JetRows(dyn.jets.WithForceLimit(1.0 - dyn.margin), 1,
+        rows = JetRows(dyn.jets.WithForceLimit(dyn.kept_fraction), 1,
                        dyn.forces_m.shape[1] - 6, dyn.jet_facets)
         return rows.lower[0], rows.upper[0]
     n = int(GroupMask(dyn, kind).sum())
-    return -np.ones(n) * (1.0 - dyn.margin), np.ones(n) * (1.0 - dyn.margin)
+    return -np.ones(n) * dyn.kept_fraction, np.ones(n) * dyn.kept_fraction
 
 
 def OtherKind(kind: str) -> str:

@@ -37,5 +37,8 @@ class ModelSignature:
         """True when other describes the same dynamics (wherever its file is)."""
         return self.model == other.model
 
+    def __bool__(self) -> bool:
+        return bool(self.system_file or self.model)
+
     def __str__(self) -> str:
         return f"{self.system_file}|{self.model}"
