@@ -8,9 +8,11 @@ singularity on purpose), a random elbow sign, jets of 3-20 N and motors of
 must either
 
 * plan with both optimal planners (`PlanPath(problem, "bdg")` and
-  `"convex"`) agreeing within 0.5 %, and the nominal simulation of the BDG
-  plan verify it: the base moves <= 1e-6 m and no jet or motor is ever asked
-  more than 1 + 1e-9 of what the simulated actuator gives; or
+  `"convex"`) agreeing within 0.5 %, and the nominal simulation of the
+  default BDG plan (its grid refined to the accuracy target,
+  `spacebot.planning.accuracy`) verify it: the base moves <= 1e-6 m, as the
+  plan predicted, and no jet or motor is ever asked more than 1 + 1e-9 of
+  what the simulated actuator gives; or
 * be refused with one clear spacebot error (ConfigError, UnreachableError,
   SingularityError, InfeasibleError or PlannerError).
 
@@ -50,7 +52,7 @@ from spacebot.core.errors import (
     SpacebotError,
     UnreachableError,
 )
-from spacebot.planning import LoadTask, PlanPath
+from spacebot.planning import AccuracyTarget, LoadTask, PlanPath, PredictAccuracy
 from spacebot.simulation.run import Simulate
 
 CI_TASKS = 4
@@ -141,6 +143,7 @@ class Outcome:
     motor: object = None
     jet_at_grid: float = float("nan")
     motor_at_grid: float = float("nan")
+    predicted_drift_m: float = float("nan")
 
     @property
     def gap(self) -> float:
@@ -155,7 +158,9 @@ class Outcome:
         return (
             f"{head}: N = {self.grid_points}, bdg {self.bdg_s:.6g} s, convex "
             f"{self.convex_s:.6g} s (gap {self.gap:+.2e}); base "
-            f"{s['max_base_displacement_m']:.3g} m, {s['max_base_rotation_rad']:.3g} "
+            f"{s['max_base_displacement_m']:.3g} m (predicted "
+            f"{self.predicted_drift_m:.3g}), "
+            f"{s['max_base_rotation_rad']:.3g} "
             f"rad, path {s['max_path_error_m']:.3g} m; jets {self.jet.ratio:.9f} "
             f"({self.jet.actuator}, {self.jet.source}; grid {self.jet_at_grid:.9f}), "
             f"motors {self.motor.ratio:.9f} ({self.motor.actuator}, "
@@ -176,15 +181,16 @@ def RunTask(seed: int, robot, shoulder, reach) -> Outcome:
             if not match or int(match.group(1)) > MAX_GRID_POINTS:
                 raise
             problem = LoadTask(task, int(match.group(1)), robot=robot)
-        out.grid_points = problem.dynamics.num_points
-        bdg = PlanPath(problem, "bdg")
-        convex = PlanPath(problem, "convex")
+        bdg = PlanPath(problem, "bdg", AccuracyTarget())
+        out.grid_points = len(bdg.s)
+        convex = PlanPath(bdg.problem, "convex")
     except REFUSALS as e:
         out.refusal = e
         return out
     out.bdg_s, out.convex_s = bdg.duration, convex.duration
     result = Simulate(bdg, "nominal")
     out.summary = result.Summary()
+    out.predicted_drift_m = PredictAccuracy(bdg).base_drift_m
     out.jet, out.motor = result.PeakDemand("jets"), result.PeakDemand("motors")
     out.jet_at_grid = result.PeakDemand("jets", "grid").ratio
     out.motor_at_grid = result.PeakDemand("motors", "grid").ratio
@@ -218,3 +224,4 @@ def test_random_task_plans_and_verifies_or_is_refused(robot, workspace, seed, re
     assert out.jet.ratio <= MAX_DEMAND, out.Line()
     assert out.motor.ratio <= MAX_DEMAND, out.Line()
     assert s["max_base_displacement_m"] <= MAX_DISPLACEMENT_M, out.Line()
+    assert out.predicted_drift_m <= MAX_DISPLACEMENT_M, out.Line()

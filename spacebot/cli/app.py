@@ -18,7 +18,13 @@ import sys
 
 import numpy as np
 
-from spacebot.cli.args import AddSharedFlags, Count, Parser, PositiveNumber
+from spacebot.cli.args import (
+    DEFAULT_GRID_POINTS,
+    AddSharedFlags,
+    Count,
+    Parser,
+    PositiveNumber,
+)
 from spacebot.core.errors import ConfigError, OutputError, SpacebotError
 
 _logger = logging.getLogger("spacebot")
@@ -29,10 +35,18 @@ def _load(args, task):
     from spacebot.planning import LoadTask
     from spacebot.system.jets import ParseFailedJets
 
-    problem = LoadTask(task, num_points=args.grid_points,
+    problem = LoadTask(task, num_points=args.grid_points or DEFAULT_GRID_POINTS,
                        failed_jets=ParseFailedJets(args.failed_jets),
                        mode=getattr(args, "mode", None))
     return problem.WithMargin(getattr(args, "margin", 0.0))
+
+
+def _Accuracy(args):
+    """The accuracy target of a plan without --grid-points (None with it:
+    exactly that grid)."""
+    from spacebot.planning import AccuracyTarget
+
+    return AccuracyTarget() if args.grid_points is None else None
 
 
 def _plan(args):
@@ -46,7 +60,7 @@ def _plan(args):
         MakeSolver(args.solver)  # raises ConfigError for an unknown solver
         options["solver"] = args.solver
     problem = _load(args, args.task)
-    plan = PlanPath(problem, args.method, **options)
+    plan = PlanPath(problem, args.method, _Accuracy(args), **options)
     if args.save:
         plan.Save(args.save)
     if args.csv:
@@ -93,7 +107,7 @@ def _simulate(args):
     VariantOptions(args.variant, **overrides)  # checks --pwm-hz before planning
     problem = _load(args, args.task)
     options = VariantOptions(args.variant, problem.actuation, **overrides)
-    plan = PlanPath(problem, args.method)
+    plan = PlanPath(problem, args.method, _Accuracy(args))
     result = Simulate(plan, args.variant, options)
     summary = result.Summary()
     summary["task"] = os.fspath(args.task)
@@ -248,7 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
     plan.add_argument("--save", default=None, help="write the plan to this .npz")
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
-    AddSharedFlags(plan, "grid-points", "failed-jets", "mode", "margin", "json")
+    AddSharedFlags(plan, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
+                   "json")
     plan.set_defaults(run=_plan)
 
     from spacebot.simulation.options import VARIANTS
@@ -262,7 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--method", choices=METHODS, default="bdg", help="planner")
     simulate.add_argument("--pwm-hz", type=float, default=None, metavar="F",
                           help="control rate of --variant pwm [Hz] (default 50)")
-    AddSharedFlags(simulate, "grid-points", "failed-jets", "mode", "margin", "json")
+    AddSharedFlags(simulate, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
+                   "json")
     simulate.set_defaults(run=_simulate)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")

@@ -50,11 +50,20 @@ def Count(flag: str, low: int):
     return ArgumentType(lambda text: CheckInteger(flag, text, low))
 
 
+DEFAULT_GRID_POINTS = 1000
+"""The grid of a command without --grid-points (plan and simulate start there
+and refine it to the accuracy target)."""
+
 # The flags several commands share: each declared here, once.
 _SHARED = {
     "grid-points": lambda p: p.add_argument(
-        "--grid-points", type=GridPoints, default=1000,
+        "--grid-points", type=GridPoints, default=DEFAULT_GRID_POINTS,
         help="grid points along the path"),
+    "grid-points-or-accuracy": lambda p: p.add_argument(
+        "--grid-points", type=GridPoints, default=None, metavar="N",
+        help=f"plan on exactly N uniform grid points (default: {DEFAULT_GRID_POINTS}, "
+        "refined where the plan's predicted base drift would exceed 1e-6 m or its "
+        "path error 1e-5 m)"),
     "failed-jets": lambda p: p.add_argument(
         "--failed-jets", default=None, metavar="NAME[,NAME...]",
         help="plan as if these jets gave no force"),
@@ -80,5 +89,5 @@ def AddSharedFlags(parser: argparse.ArgumentParser, *names: str) -> None:
         _SHARED[name](parser)
 
 
-__all__ = ["AddSharedFlags", "ArgumentType", "Count", "GridPoints", "Margin", "Parser",
-           "PositiveNumber", "Workers"]
+__all__ = ["AddSharedFlags", "ArgumentType", "Count", "DEFAULT_GRID_POINTS", "GridPoints",
+           "Margin", "Parser", "PositiveNumber", "Workers"]

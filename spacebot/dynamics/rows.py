@@ -177,7 +177,8 @@ class PathDynamics(Rows):
     # None, all of them; else those near binding on this path (`NearFacets`).
     jet_facets: Optional[np.ndarray] = None
     # True while the rows are the model's actuators' (with the task's symmetric
-    # limits); False once they were tightened, dropped or replaced.
+    # limits, at (1 - margin)); False once they were tightened, dropped or
+    # replaced otherwise.
     model_rows: bool = True
     system_file: str = ""
     model_signature: ModelSignature = ModelSignature()
@@ -297,7 +298,10 @@ class PathDynamics(Rows):
         out = self.WithRowScale(np.full(self.lower.shape, factor))
         jets = dataclasses.replace(self.jets, lower=self.jets.lower * factor,
                                    upper=self.jets.upper * factor)
-        return dataclasses.replace(out, jets=jets, margin=margin)
+        # Still the model's rows, at (1 - margin): a copy elsewhere on the
+        # path gets them with the same margin (`PathProblem.DynamicsAt`).
+        return dataclasses.replace(out, jets=jets, margin=margin,
+                                   model_rows=self.model_rows)
 
     @property
     def actuator_scale(self) -> float:

@@ -24,9 +24,19 @@ Modules, each with one job:
 * `intervals`, `active_rows`: planning with the limits held inside the
   intervals, and on the rows that can bind.
 * `drake_toppra`: Drake's TOPPRA on the same problem, for comparison.
+* `accuracy`: a plan's predicted discretisation error (`PredictAccuracy`)
+  and the grid refined until it meets a target (`PlanToAccuracy`).
 """
 
+from typing import Optional
+
 from spacebot.core.errors import ConfigError
+from spacebot.planning.accuracy import (
+    AccuracyTarget,
+    PlanAccuracy,
+    PlanToAccuracy,
+    PredictAccuracy,
+)
 from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.conventional import PlanConventional
 from spacebot.planning.convex import PlanConvex
@@ -37,8 +47,15 @@ from spacebot.planning.problem import LoadTask, MakePathProblem, PathProblem
 
 METHODS = ("bdg", "convex", "conventional")
 
-def PlanPath(problem: PathProblem, method: str = "bdg", **options) -> Plan:
-    """Plans the motion along problem's path with the named method."""
+def PlanPath(problem: PathProblem, method: str = "bdg",
+             accuracy: Optional[AccuracyTarget] = None, **options) -> Plan:
+    """Plans the motion along problem's path with the named method: on the
+    problem's grid, or with accuracy (an `AccuracyTarget`) on a grid refined
+    until the plan's predicted discretisation error meets it
+    (`PlanToAccuracy`; the problem's grid is the first)."""
+    if accuracy is not None:
+        return PlanToAccuracy(problem, lambda p: PlanPath(p, method, **options),
+                              accuracy)
     if method == "bdg":
         return PlanBdg(problem, **options)
     if method == "convex":
@@ -49,6 +66,7 @@ def PlanPath(problem: PathProblem, method: str = "bdg", **options) -> Plan:
 
 
 __all__ = [
+    "AccuracyTarget",
     "CONVEX_MIN_SPACING",
     "CalcLimitCurve",
     "LimitCurve",
@@ -57,8 +75,11 @@ __all__ = [
     "METHODS",
     "PathProblem",
     "Plan",
+    "PlanAccuracy",
+    "PlanToAccuracy",
     "PlanBdg",
     "PlanConventional",
     "PlanConvex",
     "PlanPath",
+    "PredictAccuracy",
 ]

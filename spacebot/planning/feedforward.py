@@ -197,6 +197,29 @@ class PlanFeedforward:
             pieces.append(out)
         return pieces
 
+    def PlayedForcesAt(self, r: float) -> np.ndarray:
+        """The generalized forces the feedforward plays at normalised time r
+        of every interval (N-1, nF): the jets' commanded forces through their
+        allocation (base wrench [M; F] about its centre of mass, in B), then
+        the joint torques; the same cubic Hermite pieces
+        `FeedforwardTrajectory` plays, evaluated here in NumPy."""
+        pieces = self._FeedforwardPieces()
+        out = []
+        for interval in pieces:
+            for ends, value, deriv in interval:
+                if ends[0] <= r <= ends[1]:
+                    break
+            h = ends[1] - ends[0]
+            u = (r - ends[0]) / h
+            out.append((2 * u**3 - 3 * u**2 + 1) * value[0]
+                       + (u**3 - 2 * u**2 + u) * h * deriv[0]
+                       + (3 * u**2 - 2 * u**3) * value[1]
+                       + (u**3 - u**2) * h * deriv[1])
+        commands = np.array(out)
+        jets = self._dyn().jets
+        nj = jets.num_jets
+        return np.hstack([commands[:, :nj] @ jets.allocation.T, commands[:, nj:]])
+
     def JetForcesAtIntervalEnds(self) -> np.ndarray:
         """The planned jet forces (N-1, 2, nj) [N] at the left and right end of
         every interval (both sides of every grid point)."""

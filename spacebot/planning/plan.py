@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.errors import ConfigError
+from spacebot.planning.accuracy import PredictAccuracy
 from spacebot.planning.cubics import PolynomialFromCoefficients
 from spacebot.planning.feedforward import PlanFeedforward
 from spacebot.planning.limit_curve import LimitCurve
@@ -265,6 +266,7 @@ class Plan(PlanFeedforward, PlanFiles):
     def Summary(self) -> dict:
         """The plan's key numbers, as plain Python (for JSON)."""
         propellant = self.Propellant()
+        accuracy = PredictAccuracy(self) if self.problem is not None else None
         return {
             "method": self.method,
             "status": self.status,
@@ -277,6 +279,10 @@ class Plan(PlanFeedforward, PlanFiles):
             "plan_time_s": self.diagnostics.plan_time_s,
             "failed_jets": list(self._dyn().jets.failed),
             "margin": self._dyn().margin,
+            # The plan's own estimate of its discretisation error (None with
+            # the jets off): what an exact simulation of its feedforward shows.
+            "predicted_base_drift_m": None if accuracy is None else accuracy.base_drift_m,
+            "predicted_path_error_m": None if accuracy is None else accuracy.path_error_m,
             **propellant,
             **self.problem.actuation.Summary(self),
         }

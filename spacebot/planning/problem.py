@@ -89,6 +89,9 @@ class PathProblem:
     name: str = "task"
     singularity_tolerance: float = DEFAULT_SINGULARITY_TOLERANCE
     frame: str = "base"
+    max_joint_step_rad: float = MAX_JOINT_STEP_RAD
+    # The tip-speed limit the problem plans with [m/s] (`WithTipSpeedLimit`).
+    max_tip_speed_m_s: Optional[float] = None
 
     @property
     def actuation(self) -> Actuation:
@@ -107,7 +110,8 @@ class PathProblem:
     def DynamicsAt(self, s: np.ndarray) -> PathDynamics:
         """Kinematics, m*, b* and limits at any path coordinates s (M,).
 
-        The model's rows are computed exactly there; rows the problem's
+        The model's rows are computed exactly there (at the problem's
+        margin); rows the problem's
         dynamics changed (tightened, dropped, replaced) keep their G and take
         their limits interpolated linearly in S between the grid points, as
         the first-order bounds always do.
@@ -121,6 +125,8 @@ class PathProblem:
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm,
             self.failed_jets, jet_facets=self.dynamics.jet_facets,
         )
+        if self.dynamics.model_rows:
+            fresh = fresh.WithMargin(self.margin)
         fresh = dataclasses.replace(
             fresh, speed_bounds=self.dynamics.speed_bounds.Interpolated(s, self.s))
         return fresh if self.dynamics.model_rows else fresh.WithRowsOf(self.dynamics)
@@ -192,6 +198,26 @@ class PathProblem:
         """The control margin the problem plans with (0: none)."""
         return self.dynamics.margin
 
+    def OnGrid(self, s: np.ndarray) -> "PathProblem":
+        """The same problem on other grid points s (N,) from 0 to the path's
+        length, rising (a refined grid): kinematics, dynamics and first-order
+        bounds computed there, with the problem's limits, failed jets,
+        actuation, tip-speed limit and margin.  Refuses (ConfigError) a
+        problem whose rows were changed by hand (`PathDynamics.model_rows`)."""
+        if not self.dynamics.model_rows:
+            raise ConfigError("this problem's rows were changed by hand: it cannot be "
+                              "moved to another grid")
+        problem = MakePathProblem(
+            self.robot, self.path, grid=s, elbow_sign=self.elbow_sign,
+            jet_force_N=self.jet_force_N, motor_torque_Nm=self.motor_torque_Nm,
+            start_speed=self.start_speed, end_speed=self.end_speed, name=self.name,
+            singularity_tolerance=self.singularity_tolerance,
+            max_joint_step_rad=self.max_joint_step_rad, failed_jets=self.failed_jets,
+            mode=self.actuation, frame=self.frame)
+        if self.max_tip_speed_m_s is not None:
+            problem = WithTipSpeedLimit(problem, self.max_tip_speed_m_s)
+        return problem.WithMargin(self.margin)
+
 
 def MakePathProblem(
     robot: SpaceRobot,
@@ -208,13 +234,16 @@ def MakePathProblem(
     failed_jets=(),
     mode: "Actuation | str" = HeldBase,
     frame: str = "base",
+    grid: Optional[np.ndarray] = None,
 ) -> PathProblem:
     """The problem of a path on a uniform grid of num_points.
 
     Refuses (ConfigError) an elbow_sign other than +1 or -1, start or end
     speeds that are not finite and >= 0, a non-positive singularity tolerance
     and a grid on which a joint moves more than max_joint_step_rad between
-    grid points (`CheckGridResolution`).
+    grid points (`CheckGridResolution`).  grid: the grid points S (N,)
+    instead of a uniform grid of num_points (rising from 0 to the path's
+    length).
     """
     if not isinstance(path, Path):
         raise ConfigError(
@@ -227,7 +256,7 @@ def MakePathProblem(
     max_joint_step_rad = CheckPositive("max_joint_step_rad", max_joint_step_rad)
     actuation = ParseActuation(mode, "the problem")
     check_mode_and_frame(actuation.name, frame, "the problem")
-    s = UniformGrid(path.length, num_points)
+    s = UniformGrid(path.length, num_points) if grid is None else _CheckGrid(grid, path)
     if frame == "base":
         kinematics = SolvePathKinematics(robot, path, s, elbow_sign,
                                          singularity_tolerance)
@@ -242,7 +271,19 @@ def MakePathProblem(
         start_speed=float(start_speed), end_speed=float(end_speed),
         jet_force_N=jet_force_N, motor_torque_Nm=motor_torque_Nm, name=name,
         singularity_tolerance=singularity_tolerance, frame=frame,
+        max_joint_step_rad=max_joint_step_rad,
     )
+
+
+def _CheckGrid(grid, path: Path) -> np.ndarray:
+    """grid as grid points (N >= 2,) rising strictly from 0 to path's length."""
+    s = np.asarray(grid, dtype=float)
+    CheckGridPoints(len(s) if s.ndim == 1 else 0)
+    if not (np.all(np.isfinite(s)) and s[0] == 0.0 and np.all(np.diff(s) > 0)
+            and abs(s[-1] - path.length) <= 1e-12 * max(1.0, path.length)):
+        raise ConfigError("grid must rise strictly from 0 to the path's length "
+                          f"({path.length:.6g})")
+    return s
 
 
 def LoadTask(
@@ -302,4 +343,5 @@ def WithTipSpeedLimit(problem: PathProblem, max_tip_speed_m_s: float) -> PathPro
     CheckPositive("max_tip_speed_m_s", max_tip_speed_m_s)
     bounds = TipSpeedBounds(problem.path, problem.s, float(max_tip_speed_m_s))
     return dataclasses.replace(
-        problem, dynamics=problem.dynamics.WithSpeedBounds(bounds))
+        problem, dynamics=problem.dynamics.WithSpeedBounds(bounds),
+        max_tip_speed_m_s=float(max_tip_speed_m_s))

@@ -20,6 +20,7 @@ import numpy as np
 
 from spacebot.core.errors import ConfigError
 from spacebot.dynamics.actuation import Actuation, HeldBase, ParseActuation
+from spacebot.planning.accuracy import HOLD_S
 from spacebot.simulation.base_hold import ATTITUDE_LAWS
 from spacebot.simulation.pwm import PeriodFromHz
 
@@ -74,7 +75,7 @@ class SimulationOptions:
     # into the next period (sigma-delta) or dropped.
     pwm_carry_forward: bool = True
     # Time simulated after the plan ends, arm at rest [s].
-    hold_s: float = 0.5
+    hold_s: float = HOLD_S
     # Integrator accuracy (Drake's error-controlled RK3).
     accuracy: float = 1e-9
     # The logs are taken at every grid time of the plan and at least every

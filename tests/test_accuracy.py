@@ -1,0 +1,180 @@
+"""A plan's own estimate of its discretisation error
+(`spacebot.planning.accuracy`), checked against the full nonlinear
+simulation of its feedforward, and the grid refined to a target.
+
+The independent derivation is Drake's simulation of the plan
+(`spacebot.simulation.run.Simulate`, error-controlled integration of the
+floating multibody plant); the prediction is a linear response to the
+feedforward's defect computed without simulating.
+"""
+
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+from spacebot.config import REFERENCE_TASK_URL
+from spacebot.core.errors import ConfigError
+from spacebot.path.curves import LinePath
+from spacebot.planning import (
+    AccuracyTarget,
+    LoadTask,
+    MakePathProblem,
+    PlanPath,
+    PredictAccuracy,
+)
+from spacebot.planning.accuracy import RefinedGrid
+from spacebot.simulation.run import Simulate
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from test_campaign import RandomTask  # noqa: E402
+
+# The prediction is first order in the defect: it and the simulation agree to
+# a factor (measured 1.03-1.6 on the cases below); the simulation's own
+# integration error is ~1e-10 m (accuracy 1e-6 with steps at the grid times).
+FACTOR = 2.0
+NOISE_M = 3e-10
+
+
+def _agree(predicted, simulated, factor=FACTOR):
+    return (predicted <= factor * simulated + NOISE_M
+            and simulated <= factor * predicted + NOISE_M)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return LoadTask(REFERENCE_TASK_URL)
+
+
+@pytest.fixture(scope="module")
+def workspace(robot):
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
+    tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
+    return shoulder, float(np.linalg.norm(tip - shoulder))
+
+
+def test_reference_prediction_matches_its_simulation(reference):
+    plan = PlanPath(reference, "bdg")
+    accuracy = PredictAccuracy(plan)
+    result = Simulate(plan, "nominal")
+    assert not accuracy.feedback  # ordinary path: the open loop suffices
+    assert _agree(accuracy.base_drift_m, result.max_base_displacement_m)
+    assert _agree(accuracy.base_rotation_rad, result.max_base_rotation_rad)
+    assert _agree(accuracy.path_error_m, result.max_path_error_m)
+    summary = plan.Summary()
+    assert summary["predicted_base_drift_m"] == accuracy.base_drift_m
+    assert summary["predicted_path_error_m"] == accuracy.path_error_m
+
+
+def test_reference_default_plan_is_not_refined(reference):
+    """The adaptive grid does not tax ordinary paths: the reference task's
+    prediction meets the target on its 1000 points, the plan is the same."""
+    plain = PlanPath(reference, "bdg")
+    default = PlanPath(reference, "bdg", AccuracyTarget())
+    assert len(default.s) == len(plain.s) == 1000
+    assert default.duration == plain.duration
+
+
+@pytest.mark.parametrize("seed", [63, 72])
+def test_campaign_seeds_near_singular_regions(robot, workspace, seed):
+    """The two seeds of the random campaign whose 1000-point plans drift
+    1.7e-6 and 5.5e-6 m (near full stretch): the linearized prediction sees
+    it (the open loop alone said 1.4e-7 and 3.7e-7 m), and the default plan,
+    refined where the defect is, predicts and simulates below 1e-6 m."""
+    problem = LoadTask(RandomTask(seed, *workspace), 1000, robot=robot)
+    plan = PlanPath(problem, "bdg")
+    accuracy = PredictAccuracy(plan)
+    result = Simulate(plan, "nominal")
+    assert accuracy.feedback
+    assert result.max_base_displacement_m > 1e-6
+    assert _agree(accuracy.base_drift_m, result.max_base_displacement_m, 1.5)
+    assert _agree(accuracy.path_error_m, result.max_path_error_m, 1.5)
+    target = AccuracyTarget()
+    refined = PlanPath(problem, "bdg", target)
+    assert len(refined.s) > len(plan.s)
+    after = PredictAccuracy(refined)
+    simulated = Simulate(refined, "nominal")
+    assert after.base_drift_m <= target.base_drift_m
+    assert after.path_error_m <= target.path_error_m
+    assert simulated.max_base_displacement_m <= 1e-6
+    assert _agree(after.base_drift_m, simulated.max_base_displacement_m)
+    # The refined plan is a plan of the same discrete model on its grid:
+    # both optimal planners agree there.
+    convex = PlanPath(refined.problem, "convex")
+    assert convex.duration == pytest.approx(refined.duration, rel=5e-3)
+
+
+def test_near_singular_line_refined_to_a_tight_target(robot):
+    """A line ending at rest at 99.4 % stretch, 0.11 m from the roll axis:
+    a tight target splits the last intervals, and the simulation follows the
+    prediction down."""
+    reach, offset = 1.987, 0.11
+    path = LinePath([2.6, 0.8, -0.8], [1.5 + np.sqrt(reach**2 - offset**2), offset, 0.0])
+    problem = MakePathProblem(robot, path, 1000)
+    plan = PlanPath(problem, "bdg")
+    before = PredictAccuracy(plan)
+    target = AccuracyTarget(base_drift_m=before.base_drift_m / 3,
+                            path_error_m=before.path_error_m / 3)
+    refined = PlanPath(problem, "bdg", target)
+    after = PredictAccuracy(refined, target=target)
+    assert after.base_drift_m <= target.base_drift_m
+    simulated = Simulate(refined, "nominal")
+    # Down there the simulation's own integration error (~2e-9 m) shows.
+    assert simulated.max_base_displacement_m <= 2.5 * target.base_drift_m + 2e-9
+    coarse = Simulate(plan, "nominal")
+    assert simulated.max_base_displacement_m < coarse.max_base_displacement_m
+    # Only where the defect is: most of the path keeps its spacing.
+    spacing = np.diff(refined.problem.s)
+    assert np.sum(spacing < 0.99 * np.diff(problem.s)[0]) < 0.2 * len(spacing)
+
+
+def test_pose_path_prediction_with_the_linearized_dynamics():
+    """The 7-DOF pose task: with the dynamics' response (feedback) the
+    prediction matches the simulation (measured 1.03x on the tool, 0.8x on
+    the base); its default (open loop) stays below it (the arm's coupling
+    is not small there, both are far below 1e-5 m)."""
+    problem = LoadTask("package://spacebot/tasks/arm7_pose.yaml", 400)
+    plan = PlanPath(problem, "bdg")
+    result = Simulate(plan, "nominal")
+    full = PredictAccuracy(plan, feedback=True)
+    assert _agree(full.path_error_m, result.max_path_error_m)
+    assert _agree(full.base_drift_m, result.max_base_displacement_m)
+    assert PredictAccuracy(plan).path_error_m <= full.path_error_m
+    assert result.max_path_error_m <= 1e-5
+
+
+def test_on_grid_keeps_the_problem(reference):
+    """A problem moved onto its own grid is the same problem; with a margin
+    and a tip-speed limit it keeps both."""
+    same = reference.OnGrid(reference.s)
+    np.testing.assert_allclose(same.dynamics.m, reference.dynamics.m, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(same.dynamics.b, reference.dynamics.b, rtol=0, atol=1e-12)
+    from spacebot.planning.problem import WithTipSpeedLimit
+
+    limited = WithTipSpeedLimit(reference, 0.5).WithMargin(0.1)
+    grid = np.linspace(0.0, reference.path.length, 777)
+    moved = limited.OnGrid(grid)
+    assert moved.margin == 0.1 and moved.max_tip_speed_m_s == 0.5
+    assert PlanPath(moved, "bdg").duration == pytest.approx(
+        PlanPath(limited, "bdg").duration, rel=2e-3)
+
+
+def test_refined_grid_splits_by_the_fourth_root_rule():
+    s = np.linspace(0.0, 1.0, 5)
+    share = np.array([0.0, 1.0, 16.0, 0.0])
+    grid = RefinedGrid(s, share, allowed=1.0, max_points=100)
+    splits = np.array([np.sum((grid > a) & (grid < b)) + 1 for a, b in zip(s[:-1], s[1:])])
+    assert np.sum(share / splits**2) <= 1.0
+    assert splits[0] == splits[3] == 1 and splits[2] >= 4
+    assert grid[0] == 0.0 and grid[-1] == 1.0 and np.all(np.diff(grid) > 0)
+    with pytest.raises(ConfigError, match="grid points"):
+        RefinedGrid(s, share * 1e12, allowed=1.0, max_points=100)
+
+
+def test_bad_grid_is_refused(robot):
+    path = LinePath([2.0, 0.5, -0.6], [2.6, -0.5, -0.8])
+    with pytest.raises(ConfigError, match="rise strictly"):
+        MakePathProblem(robot, path, grid=[0.0, 0.5, 0.4, path.length])
