@@ -41,6 +41,9 @@ class Targets:
     # Smallest speed-up over toppra end to end (same problem), at these N.
     toppra_speedup: float = 3.0
     toppra_speedup_sizes: tuple[int, ...] = (1000, 10000)
+    # Largest cost of the default plan (grid refined to the accuracy target)
+    # over a 1000-point plan on the reference task, both with their summary.
+    accuracy_overhead: float = 1.20
     # Smallest real-time factors of the simulation by variant, at the default
     # accuracy, of the integration and of the whole Simulate call.
     variant_real_time_factor: tuple[tuple[str, float], ...] = (

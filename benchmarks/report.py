@@ -153,6 +153,14 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 f"{_ms(thrusters[0][planner + '_s'])} ms wall)",
                 row[planner + "_vs_6_jets"] <= targets.thruster_layout_ratio,
             ))
+    for row in results.get("accuracy", [])[:1]:  # the reference task
+        out.append(Target(
+            "default plan (grid to the accuracy target) on the reference task within "
+            f"{100 * (targets.accuracy_overhead - 1):.0f} % of a 1000-point plan",
+            f"{row['overhead']:.2f}x ({_ms(row['default_s'])} vs {_ms(row['fixed_s'])} ms "
+            f"wall, {row['grid_points']} points)",
+            row["overhead"] <= targets.accuracy_overhead,
+        ))
     for row in results.get("arms", []):
         out.append(Target(
             f"7-DOF pose task end to end at N = {row['N']} <= "
@@ -502,6 +510,19 @@ ARMS_INTRO = ("The 7-DOF servicing arm's pose task (models/tasks/arm7_pose.yaml,
               "its inverse kinematics with the redundancy resolution, m*, b* and "
               "BDG (the task file read once).")
 SECTIONS.append(Section("Arms: the 7-DOF pose task", "arms", ARMS_COLUMNS, ARMS_INTRO))
+
+ACCURACY_COLUMNS = [
+    Value("task", "task"), WallCpu("1000 points", "fixed"), WallCpu("default", "default"),
+    Value("cost", "overhead", ".2f"), Value("grid points", "grid_points"),
+    Value("predicted drift, 1000 points [m]", "fixed_predicted_drift_m", ".3g"),
+    Value("predicted drift, default [m]", "default_predicted_drift_m", ".3g"),
+]
+ACCURACY_INTRO = ("The default plan (no --grid-points: 1000 points, refined where the "
+                  "plan's predicted base drift would exceed 1e-6 m or its path error "
+                  "1e-5 m) against a plan on exactly 1000 points, each with its summary "
+                  "(which predicts the errors), measured in turn.")
+SECTIONS.append(Section("Accuracy: the default grid", "accuracy", ACCURACY_COLUMNS,
+                        ACCURACY_INTRO))
 
 
 def _body(results: dict) -> list[str]:

@@ -45,15 +45,25 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from benchmarks import peers
 from benchmarks.cases import JointCase, PoseTaskCase, SimulationBounds, Suite, TaskCase
 from benchmarks.report import CheckTargets, DocsPage, Markdown
 from spacebot import sizing
+from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.core.files import atomic_write_text
 from spacebot.dynamics.actuation import CalcPathDynamics
 from spacebot.dynamics.rows import UniformGrid
 from spacebot.kinematics.solve import SolvePathKinematics
-from spacebot.planning import LoadTask, PlanBdg, PlanConvex
+from spacebot.planning import (
+    AccuracyTarget,
+    LoadTask,
+    PlanBdg,
+    PlanConvex,
+    PlanPath,
+    PredictAccuracy,
+)
 from spacebot.simulation.options import VariantOptions
 from spacebot.simulation.run import Simulate
 from spacebot.system.model import MakeSpaceRobot
@@ -490,6 +500,52 @@ def BenchArms(suite: Suite, num_points: int = 1000) -> list[dict]:
     return [row]
 
 
+def BenchAccuracy(suite: Suite) -> list[dict]:
+    """The default plan (its grid refined to the accuracy target,
+    `spacebot.planning.accuracy`, with its summary and predicted errors)
+    against a plan on exactly 1000 points with its summary as before the
+    prediction (its predicted drift taken outside the timing): on the reference task
+    (no refinement: the cost of the prediction) and on the random campaign's
+    two seeds that drift near full stretch (tests/test_campaign.py)."""
+    # The campaign's seeded task generator lives with its test.
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from test_campaign import RandomTask
+
+    robot = MakeSpaceRobot()
+    context = robot.plant.CreateDefaultContext()
+    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
+    tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
+    reach = float(np.linalg.norm(tip - shoulder))
+    tasks = [("reference", REFERENCE_TASK_URL)] + [
+        (f"campaign seed {seed}", RandomTask(seed, shoulder, reach)) for seed in (63, 72)]
+    rows = []
+    for name, task in tasks:
+        repeats = suite.repeats if name == "reference" else max(1, suite.repeats // 3)
+
+        def fixed():  # as before the accuracy: no prediction, no refinement
+            plan = PlanPath(LoadTask(task, 1000, robot=robot), "bdg")
+            return plan, plan.Summary(predict=False)
+
+        def default():
+            plan = PlanPath(LoadTask(task, 1000, robot=robot), "bdg", AccuracyTarget())
+            return plan, plan.Summary()
+
+        t_fixed, t_default, (plan, _), (refined, after) = timed_pair(
+            fixed, default, repeats)
+        rows.append({
+            "task": name, **timing_row("fixed", t_fixed),
+            **timing_row("default", t_default),
+            "overhead": float(t_default) / float(t_fixed),
+            "grid_points": len(refined.s), "fixed_time_s": plan.duration,
+            "default_time_s": refined.duration,
+            "fixed_predicted_drift_m": PredictAccuracy(plan).base_drift_m,
+            "default_predicted_drift_m": after["predicted_base_drift_m"],
+        })
+        _logger.info("accuracy %s: %d points, %.3g -> %.3g m", name, len(refined.s),
+                     rows[-1]["fixed_predicted_drift_m"], after["predicted_base_drift_m"])
+    return rows
+
+
 # Plant derivative evaluations of the machine-speed probe (`MachineSpeed`).
 PROBE_EVALUATIONS = 1000
 
@@ -529,6 +585,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
         ("thrusters", lambda: BenchThrusters(suite, 300 if suite.quick else 1000)),
         ("sizing", lambda: BenchSizing(suite, 300 if suite.quick else 1000)),
         ("arms", lambda: BenchArms(suite)),
+        ("accuracy", lambda: BenchAccuracy(suite)),
     ]
     results["machine_speed_s"] = {}
     for name, bench in sections:

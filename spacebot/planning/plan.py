@@ -263,10 +263,11 @@ class Plan(PlanFeedforward, PlanFiles):
         t, q, qdot = self._cache[key]
         return PiecewisePolynomial.CubicHermite(t, q, qdot)
 
-    def Summary(self) -> dict:
-        """The plan's key numbers, as plain Python (for JSON)."""
+    def Summary(self, predict: bool = True) -> dict:
+        """The plan's key numbers, as plain Python (for JSON); predict: with
+        the plan's predicted errors (`PredictAccuracy`; else None)."""
         propellant = self.Propellant()
-        accuracy = PredictAccuracy(self) if self.problem is not None else None
+        accuracy = PredictAccuracy(self) if predict else None
         return {
             "method": self.method,
             "status": self.status,
