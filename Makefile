@@ -35,6 +35,7 @@ test-long: $(STAMP)
 	HYPOTHESIS_PROFILE=long $(PY) -m pytest -q -rxX tests/test_properties.py \
 	  --hypothesis-show-statistics
 	$(PY) -m pytest -q -rxX tests/test_campaign.py tests/test_thruster_campaign.py \
+	  tests/test_check_campaign.py \
 	  --campaign-tasks 120
 
 ## The README's Monte Carlo table: 852 closed-loop runs of the reference task at

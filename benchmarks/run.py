@@ -517,7 +517,8 @@ def BenchAccuracy(suite: Suite) -> list[dict]:
     tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
     reach = float(np.linalg.norm(tip - shoulder))
     tasks = [("reference", REFERENCE_TASK_URL)] + [
-        (f"campaign seed {seed}", RandomTask(seed, shoulder, reach)) for seed in (63, 72)]
+        (f"campaign seed {seed}", RandomTask(seed, shoulder, reach))
+        for seed in (() if suite.quick else (63, 72))]
     rows = []
     for name, task in tasks:
         repeats = suite.repeats if name == "reference" else max(1, suite.repeats // 3)

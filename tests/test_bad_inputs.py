@@ -42,6 +42,7 @@ from spacebot.core.errors import (
 )
 from spacebot.path.curves import LinePath, SplinePath
 from spacebot.planning import (
+    AccuracyTarget,
     MakePathProblem,
     Plan,
     PlanBdg,
@@ -435,6 +436,14 @@ API_CASES = [
          lambda c: c.line_problem(1), ConfigError, ("grid points", ">= 2", "1")),
     Case("api-grid-fraction", "API", "num_points = 2.5",
          lambda c: c.line_problem(2.5), ConfigError, ("grid points", "2.5")),
+    Case("api-grid-not-rising", "API", "MakePathProblem(grid=...) not rising",
+         lambda c: c.line_problem(grid=[0.0, 0.5, 0.4, 1.1832159566199232]), ConfigError,
+         ("grid must rise strictly", "path's length")),
+    Case("api-accuracy-out-of-points", "API",
+         "PlanPath with an accuracy target no grid of 250 points meets",
+         lambda c: PlanPath(c.line_problem(200), "bdg", AccuracyTarget(
+             base_drift_m=1e-16, path_error_m=1e-16, max_grid_points=250)),
+         ConfigError, ("accuracy target", "more than 250", "--grid-points")),
     Case("api-grid-too-coarse", "API", "num_points = 3 on a 1.2 m line",
          lambda c: c.line_problem(3), ConfigError, ("too coarse", "grid points")),
     Case("api-elbow-two", "API", "elbow_sign = 2",

@@ -20,14 +20,14 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
     table = (tmp_path / "results.md").read_text()
     for heading in ("## Targets", "## End to end", "## Path dynamics against N",
                     "## Planning against N", "## Drake's Toppra", "## Simulation",
-                    "## Reaction control systems", "## Sizing"):
+                    "## Reaction control systems", "## Sizing", "## Accuracy"):
         assert heading in table
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["machine"]["cpu"] and data["machine"]["versions"]["drake"]
     # The machine-speed probe before every section (and at the end), and its line.
     speed = data["machine_speed_s"]
     assert set(speed) == {"path_dynamics", "planning", "end_to_end", "drake_toppra",
-                          "simulation", "thrusters", "sizing", "arms", "end"}
+                          "simulation", "thrusters", "sizing", "arms", "accuracy", "end"}
     assert all(0 < t < 10 for t in speed.values())
     assert "Machine speed before each section" in table
     assert {row["N"] for row in data["end_to_end"]} == {100, 1000}
@@ -41,6 +41,10 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
     size = data["sizing"][0]
     assert 0 < size["min_jet_force_N"] <= size["lightest_jet_force_N"]
     assert 0 < size["min_motor_torque_Nm"] <= size["lightest_motor_torque_Nm"]
+    # The reference task's default plan is its 1000-point plan (no refinement).
+    reference = data["accuracy"][0]
+    assert reference["grid_points"] == 1000
+    assert reference["default_time_s"] == reference["fixed_time_s"]
     nominal = [r for r in data["simulation"] if r["variant"] == "nominal"]
     assert nominal and all(r["meets_bounds"] for r in nominal)
     if data["machine"]["versions"]["toppra"]:

@@ -401,3 +401,60 @@ def test_a_saved_plan_of_another_path_of_the_same_length_is_refused(robot, tmp_p
         CheckMotion(other, LoadMotion(plan_file, other))
     # Its own task accepts it.
     assert CheckMotion(line, LoadMotion(plan_file, line)).feasible
+
+
+# --- plans as CSV, the jets' summary (issue: check refuses what it judges) ----------
+
+
+def test_timing_law_with_speeds_is_the_plan(problem, optimal, tmp_path):
+    """Samples (t, S, S', S'') of a plan read as its piecewise-quadratic
+    S(t): the plan's own verdict, where a spline through S alone rounds off
+    the jumps of S'' and asks more of the limits."""
+    law = TimingLaw(optimal.t, optimal.s, sdot=optimal.sdot, sddot=optimal.sddot_at_grid)
+    result = CheckMotion(problem, law, optimal_plan=optimal)
+    assert result.feasible
+    assert result.worst_ratio == pytest.approx(1.0, abs=RATIO_TOLERANCE)
+    spline = CheckMotion(problem, TimingLaw(optimal.t, optimal.s), compute_optimal=False)
+    assert spline.worst_ratio > 1 + 1e-3
+    # The feedforward CSV of the plan reads the same way; its S, S', S''
+    # saved again by a scaled motion read back as the scaled plan.
+    optimal.SaveFeedforwardCsv(tmp_path / "plan.csv")
+    motion = LoadMotion(tmp_path / "plan.csv", problem)
+    assert motion.columns == ["t_s", "S", "Sdot", "Sddot"]
+    fast = ScaleMotion(motion, 1 / 1.01)
+    fast.Save(tmp_path / "fast.csv")
+    again = CheckMotion(problem, LoadMotion(tmp_path / "fast.csv", problem),
+                        compute_optimal=False)
+    assert again.worst_ratio == pytest.approx(1.0201, abs=RATIO_TOLERANCE)
+    assert again.duration == pytest.approx(optimal.duration / 1.01, rel=1e-12)
+
+
+def test_inconsistent_speeds(problem, optimal, tmp_path):
+    sdot = optimal.sdot * 1.001
+    with pytest.raises(ConfigError, match="do not describe a motion of constant S''"):
+        TimingLaw(optimal.t, optimal.s, sdot=sdot, sddot=optimal.sddot_at_grid)
+    with pytest.raises(ConfigError, match="both sdot and sddot"):
+        TimingLaw(optimal.t, optimal.s, sdot=sdot)
+    # In a file such columns are not the motion's: S alone is fitted.
+    path = _csv(tmp_path / "m.csv", ["t", "S", "Sdot", "Sddot"],
+                np.c_[optimal.t, optimal.s, sdot, optimal.sddot_at_grid])
+    motion = LoadMotion(path, problem)
+    assert motion.columns == ["t", "S"] and motion.values.shape[1] == 1
+
+
+def test_six_two_way_jets_keep_their_forces_beyond_the_limits(problem, optimal):
+    """The paper's six two-way jets: 1 % faster uses 1.0201 of the binding
+    jet; the unique forces A^-1 W stay in the feedforward (beyond the limit
+    there) and the summary says where the wrench is out of reach."""
+    result = CheckMotion(problem, optimal.WithTimeScale(1 / 1.01), optimal_plan=optimal)
+    assert not result.feasible
+    assert result.worst_ratio == pytest.approx(1.0201, abs=RATIO_TOLERANCE)
+    jets = problem.dynamics.jets
+    assert np.isfinite(result.jet_forces).all()
+    assert np.abs(result.jet_forces).max() == pytest.approx(1.0201 * jets.upper.max(),
+                                                            rel=RATIO_TOLERANCE)
+    summary = json.loads(json.dumps(result.Summary(), allow_nan=False))
+    out = summary["unachievable_wrench"]
+    assert out["samples"] >= 1 and out["worst_use"] == pytest.approx(result.worst_ratio)
+    assert summary["total_impulse_Ns"] > 0
+    assert summary["mode"] == "held" and "peak_wheel_torque_Nm" not in summary

@@ -23,6 +23,22 @@ quadratic, solved in closed form per sample); a first-order bound is met when
 c >= S' / v_max.  min_time_scale is the largest
 of these over samples and limits (< 1: the motion could run faster), rounded
 up by SCALE_MARGIN so that the scaled motion checks <= 1 in floating point.
+
+**Every facet.**  A redundant layout's planning problem may keep only the
+facets of the achievable base wrenches that come near binding on its path
+(`spacebot.dynamics.rows.ChooseJetFacets`); a motion that is not the plan
+can break another one, so the check judges the jets on every facet.
+
+**Feedforward and propellant.**  The verdict comes from the rows alone.  The
+jet forces are the minimum-propellant allocation of the base wrench
+(`JetSet.Allocate`) at the samples where the wrench is achievable (every jet
+row's use <= 1 + FEASIBILITY_TOLERANCE); where it is not, a redundant
+layout has no such forces (NaN) and the summary says where
+(``unachievable_wrench``), with the impulse and propellant None; six two-way
+jets have their unique forces A^-1 W everywhere, beyond their limits where
+the wrench is out of reach.  An actuation without jets (`Actuation.uses_jets`
+false: free floating, reaction wheels) charges them nothing; with wheels
+(`Actuation.uses_wheels`) the base's moment is the wheels' torque.
 """
 
 from __future__ import annotations
@@ -38,9 +54,9 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.analysis.motion import Motion, MotionFromTrajectory, ScaleMotion
 from spacebot.analysis.sampling import SampleMotion
-from spacebot.core.errors import ConfigError
+from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.files import atomic_write_csv
-from spacebot.core.limits import MOTOR
+from spacebot.core.limits import JET, MOTOR
 from spacebot.planning import PlanPath
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
@@ -104,7 +120,10 @@ class CheckResult:
     use: (M, K + J) demand over capability (<= 1 within the limit) of the K
     rows, then S' over each of the J first-order bounds.
     time_scale: (M, K + J) the smallest slow-down meeting each limit at each
-    sample.  limit_names: (K + J,) jet rows, motors, first-order bounds.
+    sample.  limit_names: (K + J,) jet rows (for a redundant layout every
+    facet of its wrench set), motors, wheels, first-order bounds;
+    limit_groups: (K + J,) their actuator groups ("jet", "motor", "wheel",
+    and "bound" for a first-order bound).
     worst: the largest use (a Violation even when it is <= 1); first_violation:
     the earliest sample above 1 + FEASIBILITY_TOLERANCE, or None.
     min_time_scale: the smallest c with which the motion slowed by c meets
@@ -114,6 +133,9 @@ class CheckResult:
     or None.  motion: the Motion checked; problem: the task.
     q: (M, na) the arm's angles [rad] at the samples: the task's inverse
     kinematics at S, with which T* is computed.
+    jet_use: (M,) the largest use of the jets' rows at each sample (zeros
+    without jet rows): the base wrench is achievable where it is
+    <= 1 + FEASIBILITY_TOLERANCE.
     """
 
     motion: Motion
@@ -134,6 +156,8 @@ class CheckResult:
     scaled_motion: Motion
     optimal_plan: Optional[Plan] = None
     q: Optional[np.ndarray] = None
+    jet_use: Optional[np.ndarray] = None
+    limit_groups: Optional[list[str]] = None
 
     @property
     def feasible(self) -> bool:
@@ -164,11 +188,58 @@ class CheckResult:
     def optimal_time_s(self) -> Optional[float]:
         return None if self.optimal_plan is None else self.optimal_plan.duration
 
+    @property
+    def jet_wrench_achievable(self) -> np.ndarray:
+        """(M,) True where the jets can make the base wrench (every jet row's
+        use <= 1 + FEASIBILITY_TOLERANCE; everywhere for an actuation
+        without jets, which asks them for nothing)."""
+        if not self.problem.actuation.uses_jets or self.jet_use is None:
+            return np.ones(len(self.t), dtype=bool)
+        return self.jet_use <= 1 + FEASIBILITY_TOLERANCE
+
     @functools.cached_property
     def jet_forces(self) -> np.ndarray:
-        """Feedforward jet forces (M, nj) [N] at the samples t: the
-        minimum-propellant allocation of the base wrench (file order)."""
-        return self.problem.dynamics.jets.Allocate(self.forces[:, :6])
+        """Feedforward jet forces (M, nj) [N] at the samples t (file order).
+
+        Zero for an actuation without jets.  Else the minimum-propellant
+        allocation of the base wrench where it is achievable (a wrench
+        within FEASIBILITY_TOLERANCE outside the set drawn back onto it);
+        where it is not, NaN, except for six two-way jets, whose forces
+        A^-1 W are unique (and there beyond their limits)."""
+        jets = self.problem.dynamics.jets
+        M = len(self.t)
+        if not self.problem.actuation.uses_jets:
+            return np.zeros((M, jets.num_jets))
+        W = self.forces[:, :6]
+        if jets.linear_allocation:
+            return jets.Allocate(W)
+        F = np.full((M, jets.num_jets), np.nan)
+        ok = self.jet_wrench_achievable
+        if ok.any():
+            over = np.maximum(self.jet_use[ok], 1.0)[:, None]
+            F[ok] = _allocate(jets, W[ok] / over)
+        return F
+
+    @property
+    def wheel_torques(self) -> Optional[np.ndarray]:
+        """Feedforward wheel torques (M, nw) [N m] at the samples t: the
+        base's moment (None for an actuation without wheels)."""
+        if not self.problem.actuation.uses_wheels:
+            return None
+        return self.problem.robot.wheels.TorquesFromMoment(self.forces[:, :3])
+
+    @property
+    def wheel_momenta(self) -> Optional[np.ndarray]:
+        """The wheels' stored momentum (M, nw) [N m s] at the samples, |h'(S)|
+        S' (h' interpolated linearly in S between grid points; None for an
+        actuation without wheels)."""
+        if not self.problem.actuation.uses_wheels:
+            return None
+        h = np.abs(self.problem.dynamics.wheel_momentum_per_speed)
+        grid = self.problem.s
+        per_speed = np.column_stack([np.interp(self.s, grid, h[:, k])
+                                     for k in range(h.shape[1])])
+        return per_speed * np.abs(self.sdot)[:, None]
 
     @property
     def joint_torques(self) -> np.ndarray:
@@ -178,9 +249,28 @@ class CheckResult:
     def Propellant(self) -> dict:
         """Total impulse [N s] and propellant [kg] of the jet forces, per jet
         and in total: the trapezoid rule on the samples (propellant None
-        without every jet's Isp)."""
-        return Propellant(self.t, self.jet_forces,
-                          IspOrNone(self.problem.dynamics.jets.isp_s))
+        without every jet's Isp).  Every entry None where some sample has
+        no jet forces (its wrench is out of the jets' reach): see
+        `UnachievableWrench`."""
+        F = self.jet_forces
+        isp = IspOrNone(self.problem.dynamics.jets.isp_s)
+        if np.isnan(F).any():
+            return dict.fromkeys(("total_impulse_Ns", "impulse_per_jet_Ns",
+                                  "propellant_kg", "propellant_per_jet_kg"))
+        return Propellant(self.t, F, isp)
+
+    def UnachievableWrench(self) -> Optional[dict]:
+        """Where the jets cannot make the base wrench: None when they can at
+        every sample, else the number of samples, the first and last of
+        them (time [s], S) and the largest jet row's use there."""
+        bad = np.flatnonzero(~self.jet_wrench_achievable)
+        if not bad.size:
+            return None
+        i, k = int(bad[0]), int(bad[-1])
+        return {"samples": int(bad.size), "first_time_s": float(self.t[i]),
+                "first_s": float(self.s[i]), "last_time_s": float(self.t[k]),
+                "last_s": float(self.s[k]),
+                "worst_use": float(self.jet_use[bad].max())}
 
     @property
     def status(self) -> str:
@@ -234,12 +324,25 @@ class CheckResult:
             "s_range": [float(self.s.min()), float(self.s.max())],
             "path_length": float(self.problem.path.length),
             "peak_use": self.PeakUse(),
-            "peak_jet_force_N": np.abs(self.jet_forces).max(axis=0).tolist(),
+            "peak_jet_force_N": _peaks(self.jet_forces),
             "peak_joint_torque_Nm": np.abs(self.joint_torques).max(axis=0).tolist(),
             "samples": int(len(self.t)),
             "status": self.status,
+            "unachievable_wrench": self.UnachievableWrench(),
             **self.Propellant(),
+            **self._ActuationSummary(),
         }
+
+    def _ActuationSummary(self) -> dict:
+        """The actuation's entries, as in a plan's summary (`ModeSummary`):
+        mode, and with wheels each wheel's peak torque [N m] and stored
+        momentum [N m s]."""
+        actuation = self.problem.actuation
+        out = {"mode": actuation.name}
+        if actuation.uses_wheels:
+            out["peak_wheel_torque_Nm"] = _peaks(self.wheel_torques)
+            out["peak_wheel_momentum_Nms"] = _peaks(self.wheel_momenta)
+        return out
 
     def SaveFeedforwardCsv(self, filename: "str | os.PathLike") -> None:
         """Writes t, S, S', S'', jet forces, motor torques and the arm's angles
@@ -251,11 +354,38 @@ class CheckResult:
         names += [f"F_{n}_N" for n in dyn.jets.names]
         names += [f"tau_{n}_Nm" for n in motors]
         names += [f"q_{n}_rad" for n in motors]
-        table = np.column_stack(
-            [self.t, self.s, self.sdot, self.sddot, self.jet_forces,
-             self.joint_torques, self.q]
-        )
-        atomic_write_csv(filename, names, table)
+        columns = [self.t, self.s, self.sdot, self.sddot, self.jet_forces,
+                   self.joint_torques, self.q]
+        if self.wheel_torques is not None:
+            columns.append(self.wheel_torques)
+            names += [f"tau_{n}_Nm" for n in self.problem.robot.wheels.names]
+        atomic_write_csv(filename, names, np.column_stack(columns))
+
+
+def _peaks(values: np.ndarray) -> list:
+    """The largest |value| of every column, None for a column with no value
+    (all NaN)."""
+    values = np.abs(np.asarray(values, dtype=float))
+    known = ~np.isnan(values)
+    return [float(values[known[:, k], k].max()) if known[:, k].any() else None
+            for k in range(values.shape[1])]
+
+
+def _allocate(jets, W: np.ndarray) -> np.ndarray:
+    """`JetSet.Allocate` of achievable wrenches W (M, 6); a sample it still
+    refuses (a wrench on the set's boundary beyond the allocation's
+    precision) is allocated alone, and left NaN if refused again."""
+    try:
+        return jets.Allocate(W)
+    except InfeasibleError:
+        pass
+    F = np.full((W.shape[0], jets.num_jets), np.nan)
+    for i, w in enumerate(W):
+        try:
+            F[i] = jets.Allocate(w[None, :])[0]
+        except InfeasibleError:
+            _logger.info("check: no jet forces for the wrench of sample %d", i)
+    return F
 
 
 def _use_and_scale(rows, sdot, sddot):
@@ -287,6 +417,17 @@ def _use_and_scale(rows, sdot, sddot):
             np.hstack([np.where(positive, cap, -cap), v]), np.hstack([scale, speed_use]))
 
 
+def _EveryFacet(problem: PathProblem) -> PathProblem:
+    """problem with a jet row on every facet of the achievable base wrenches
+    (problem itself when it keeps them all or has no jet rows)."""
+    dyn = problem.dynamics
+    if not problem.actuation.uses_jets or dyn.num_jet_rows == 0 or dyn.jet_facets is None:
+        return problem
+    if len(dyn.jet_facets) == dyn.jets.Facets().num_rows:
+        return problem
+    return problem.WithJetFacets(None)
+
+
 def CheckMotion(
     problem: PathProblem,
     motion: Union[Motion, Plan, PiecewisePolynomial],
@@ -314,7 +455,8 @@ def CheckMotion(
     if not (np.isfinite(path_tolerance) and path_tolerance > 0):
         raise ConfigError(f"path tolerance must be positive, got {path_tolerance!r}")
     samples = SampleMotion(problem, motion, path_tolerance)
-    rows, q_task, (forces_m, forces_b) = problem.RowsAt(samples.s)
+    rows_problem = _EveryFacet(problem)
+    rows, q_task, (forces_m, forces_b) = rows_problem.RowsAt(samples.s)
     if samples.q is not None:
         gap = np.abs((samples.q - q_task + np.pi) % (2 * np.pi) - np.pi).max(axis=1)
         off = np.flatnonzero(gap > BRANCH_TOLERANCE_RAD)
@@ -349,6 +491,11 @@ def CheckMotion(
             f"t = {samples.t[i]:.6g} s (its capability is zero on the side demanded)"
         )
     scaled = ScaleMotion(motion, min_scale) if min_scale > 0 else motion
+    groups = list(rows_problem.dynamics.row_groups)
+    groups += ["bound"] * (len(names) - len(groups))
+    jet_cols = [k for k, g in enumerate(groups) if g == JET]
+    jet_use = (use[:, jet_cols].max(axis=1) if jet_cols
+               else np.zeros(len(samples.t)))
     if optimal_plan is None and compute_optimal:
         optimal_plan = PlanPath(problem, "bdg")
     result = CheckResult(
@@ -358,7 +505,7 @@ def CheckMotion(
         forces=forces_m * samples.sddot[:, None] + forces_b * (samples.sdot**2)[:, None],
         worst=worst, first_violation=first,
         min_time_scale=min_scale, time_scale_limit=names[j], scaled_motion=scaled,
-        optimal_plan=optimal_plan, q=q_task,
+        optimal_plan=optimal_plan, q=q_task, jet_use=jet_use, limit_groups=groups,
     )
     _logger.info("check: %s", result.status)
     return result

@@ -3,7 +3,9 @@
 A motion is one of
 
 - a timing law S(t): a `PiecewisePolynomial` with one row, or samples (t, S)
-  fitted by `TimingLaw`;
+  fitted by `TimingLaw` -- or samples (t, S, S', S'') of a motion of constant
+  S'' between them (a plan's feedforward CSV), which `TimingLaw` reads
+  exactly;
 - a joint trajectory q(t) of the arm: a `PiecewisePolynomial` with na rows, or
   samples (t, q) fitted by `JointMotion`; it is projected onto the path;
 - a `Plan` (from any planner or setting, on any grid of the same path).
@@ -12,6 +14,14 @@ Samples are fitted by Drake's
 ``PiecewisePolynomial.CubicWithContinuousSecondDerivatives`` with its
 not-a-knot end conditions: the C2 cubic spline through the rows, so S'' (or
 q'') is continuous and piecewise linear, and no end speed is imposed.
+A plan is not such a spline: its S'' is constant on every interval and
+jumps at the grid points (at switching points from one limit to another),
+which a spline through its S rounds off, asking more of the limits there.
+So samples that also give S' and S'' (the columns ``Sdot`` and ``Sddot``
+of ``spacebot plan --csv``) are read as the piecewise-quadratic S(t) they
+describe: on [t_k, t_k+1], S_k + S'_k tau + S''_k tau^2 / 2 (each row's S''
+that of the interval starting there), when every interval's quadratic
+meets the next row's S and S' within QUADRATIC_TOLERANCE.
 
 **Time scale.**  Running the motion slower by c (t -> t0 + c (t - t0)) gives
 S' -> S'/c and S'' -> S''/c^2 (`ScaleMotion`, `Plan.WithTimeScale`).
@@ -21,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import logging
 import os
 from typing import Optional
 
@@ -32,11 +43,25 @@ from spacebot.core.files import atomic_write_csv
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 
+_logger = logging.getLogger(__name__)
+
 TIME_COLUMNS = ("t", "t_s")
 """Accepted names of a motion file's time column [s]."""
 
 PATH_COLUMN = "S"
 """Name of a motion file's path-coordinate column [m, or rad on joint paths]."""
+
+SPEED_COLUMN = "Sdot"
+"""Name of a motion file's path-speed column S' [m/s, or rad/s]."""
+
+ACCELERATION_COLUMN = "Sddot"
+"""Name of a motion file's path-acceleration column S'' [m/s^2, or rad/s^2]."""
+
+QUADRATIC_TOLERANCE = 1e-8
+"""Relative mismatch (of the largest |S|, and of the largest |S'|) allowed
+between an interval's quadratic at its end and the next sample's S and S'
+for samples (t, S, S', S'') to read as a piecewise-quadratic timing law.  A
+plan's CSV, written to 12 digits, meets it with room (~1e-11)."""
 
 
 @dataclasses.dataclass
@@ -50,7 +75,8 @@ class Motion:
     source: where it came from (a file name or "API"), for messages.
     columns: the column names of its samples (CSV header), if any.
     t_samples: (M,) [s] and values (M, d): the samples it was fitted to (None
-    for a trajectory given as such).
+    for a trajectory given as such); a piecewise-quadratic timing law's
+    values are S, S', S'' (columns t, S, Sdot, Sddot).
     """
 
     kind: str
@@ -175,18 +201,64 @@ def _spline(t: np.ndarray, values: np.ndarray) -> PiecewisePolynomial:
     )
 
 
-def TimingLaw(t, s, source: str = "API") -> Motion:
+def _quadratic_mismatch(t, values) -> tuple[int, float]:
+    """The interval k whose quadratic (S_k, S'_k, S''_k over [t_k, t_k+1])
+    misses the next sample's S or S' by the most, relative to the largest
+    |S| or |S'|, and that mismatch."""
+    s, v, a = values.T
+    h = np.diff(t)
+    miss_s = np.abs(s[:-1] + v[:-1] * h + 0.5 * a[:-1] * h**2 - s[1:])
+    miss_v = np.abs(v[:-1] + a[:-1] * h - v[1:])
+    tiny = np.finfo(float).tiny
+    rel = np.maximum(miss_s / max(np.abs(s).max(), tiny),
+                     miss_v / max(np.abs(v).max(), tiny))
+    k = int(np.argmax(rel))
+    return k, float(rel[k])
+
+
+def _quadratics(t: np.ndarray, values: np.ndarray) -> PiecewisePolynomial:
+    """The piecewise-quadratic S(t) of samples (M,) t and (M, 3) S, S', S''."""
+    from spacebot.planning.cubics import PolynomialFromCoefficients
+
+    coeffs = [np.array([[s, v, 0.5 * a]]) for s, v, a in values[:-1]]
+    return PolynomialFromCoefficients(t, coeffs)
+
+
+def TimingLaw(t, s, source: str = "API", sdot=None, sddot=None) -> Motion:
     """A timing law S(t) fitted to samples t (M,) [s], s (M,) [m or rad].
 
     The C2 not-a-knot cubic spline through the samples (Drake's
     CubicWithContinuousSecondDerivatives); times must increase, M >= 3.
+    With sdot (M,) [m/s] and sddot (M,) [m/s^2] too: the piecewise-quadratic
+    S(t) with S'' = sddot[k] on [t_k, t_k+1] from s[k], sdot[k] (the last
+    sddot is not used), as a plan's samples describe it; ConfigError unless
+    each interval's quadratic meets the next sample's S and S' within
+    QUADRATIC_TOLERANCE.
     source: a name for messages (a file name).
     """
-    t, values = _check_samples(source, t, s)
-    return Motion(
-        "timing", _spline(t, values), source=source, columns=["t", PATH_COLUMN],
-        t_samples=t, values=values,
-    )
+    if (sdot is None) != (sddot is None):
+        raise ConfigError(f"{source}: give both sdot and sddot, or neither")
+    if sdot is None:
+        t, values = _check_samples(source, t, s)
+        return Motion(
+            "timing", _spline(t, values), source=source, columns=["t", PATH_COLUMN],
+            t_samples=t, values=values,
+        )
+    t, values = _check_samples(source, t, np.column_stack([
+        np.ravel(s), np.ravel(sdot), np.ravel(sddot)]))
+    k, miss = _quadratic_mismatch(t, values)
+    if miss > QUADRATIC_TOLERANCE:
+        raise ConfigError(
+            f"{source}: S, S' and S'' do not describe a motion of constant S'' "
+            f"between samples {k} and {k + 1} (t = {t[k]:.9g}..{t[k + 1]:.9g} s): "
+            f"it misses the next sample's S or S' by {miss:.3g} of the largest")
+    return _quadratic_law(t, values, source,
+                          ["t", PATH_COLUMN, SPEED_COLUMN, ACCELERATION_COLUMN])
+
+
+def _quadratic_law(t, values, source, columns) -> Motion:
+    return Motion("timing", _quadratics(t, values), source=source, columns=columns,
+                  t_samples=t, values=values)
 
 
 def JointMotion(t, q, source: str = "API", joint_names=None) -> Motion:
@@ -228,9 +300,13 @@ def LoadMotion(filename: "str | os.PathLike", problem: PathProblem) -> Motion:
     Otherwise CSV with a header row; ``#`` lines are comments.  A time column
     ``t`` (or ``t_s``) [s], then either ``S`` (a timing law, S in m; rad on a
     joint-space path) or one column per arm joint named as in the model
-    (``phi4,phi5,phi6`` for the paper's arm) [rad].  Other columns are
-    ignored, so the feedforward CSV of ``spacebot plan --csv`` reads as a
-    timing law.  Rows are numbered as lines of the file in messages.
+    (``phi4,phi5,phi6`` for the paper's arm) [rad].  A timing law that also
+    has columns ``Sdot`` and ``Sddot`` consistent with constant S'' between
+    rows (within QUADRATIC_TOLERANCE) reads as that piecewise-quadratic S(t)
+    (see the module text; otherwise they are ignored and S is fitted by the
+    spline).  Other columns are ignored, so the feedforward CSV of
+    ``spacebot plan --csv`` reads as the plan's own timing law.  Rows are
+    numbered as lines of the file in messages.
     filename: the file; problem: the task (its arm's joint names).
     """
     name = os.fspath(filename)
@@ -258,6 +334,8 @@ def LoadMotion(filename: "str | os.PathLike", problem: PathProblem) -> Motion:
         )
     if PATH_COLUMN in header:
         kind, wanted = "timing", [PATH_COLUMN]
+        if SPEED_COLUMN in header and ACCELERATION_COLUMN in header:
+            wanted += [SPEED_COLUMN, ACCELERATION_COLUMN]
     elif all(j in header for j in joints):
         kind, wanted = "joints", joints
     else:
@@ -290,6 +368,14 @@ def LoadMotion(filename: "str | os.PathLike", problem: PathProblem) -> Motion:
                     "; values must be finite"
                 )
     t, values = _check_samples(name, table[:, 0], table[:, 1:], row_numbers=rows)
+    if kind == "timing" and values.shape[1] == 3:  # t, S, S', S'': a plan's S(t)?
+        k, miss = _quadratic_mismatch(t, values)
+        if miss <= QUADRATIC_TOLERANCE:
+            return _quadratic_law(t, values, name, [time_col] + wanted)
+        _logger.info("%s: its %s and %s columns miss constant S'' between rows %d "
+                     "and %d by %.3g; fitting S alone", name, SPEED_COLUMN,
+                     ACCELERATION_COLUMN, rows[k], rows[k + 1], miss)
+        values, wanted = values[:, :1], wanted[:1]
     return Motion(
         kind, _spline(t, values), source=name, columns=[time_col] + wanted,
         t_samples=t, values=values,
@@ -301,7 +387,9 @@ def ScaleMotion(motion: Motion, scale: float) -> Motion:
     t -> t0 + scale (t - t0), with t0 the motion's start time.
 
     S' becomes S'/scale and S'' becomes S''/scale^2.  A plan keeps its grid
-    (t, S', S'' scaled exactly); a trajectory is Drake's ScaleTime of it.
+    (t, S', S'' scaled exactly); a trajectory is Drake's ScaleTime of it (the
+    samples of a piecewise-quadratic timing law keep their S, their S' and
+    S'' scaled).
     """
     if not (np.isfinite(scale) and scale > 0):
         raise ConfigError(f"a time scale must be finite and positive, got {scale!r}")
@@ -312,7 +400,11 @@ def ScaleMotion(motion: Motion, scale: float) -> Motion:
     trajectory.ScaleTime(scale)
     trajectory.shiftRight(t0 - scale * t0)
     t_samples = None if motion.t_samples is None else t0 + scale * (motion.t_samples - t0)
-    return dataclasses.replace(motion, trajectory=trajectory, t_samples=t_samples)
+    values = motion.values
+    if motion.kind == "timing" and values is not None and values.shape[1] == 3:
+        values = values / np.array([1.0, scale, scale**2])
+    return dataclasses.replace(motion, trajectory=trajectory, t_samples=t_samples,
+                               values=values)
 
 
 __all__ = [
@@ -320,7 +412,10 @@ __all__ = [
     "LoadMotion",
     "Motion",
     "MotionFromTrajectory",
+    "ACCELERATION_COLUMN",
     "PATH_COLUMN",
+    "QUADRATIC_TOLERANCE",
+    "SPEED_COLUMN",
     "ScaleMotion",
     "TIME_COLUMNS",
     "TimingLaw",

@@ -64,12 +64,14 @@ HOLD_S = 0.5
 at rest, the feedforward zero, the velocity errors left drifting): the
 simulation's default hold (`spacebot.simulation.options.SimulationOptions`)."""
 
-FEEDBACK_ABOVE = 0.05
+FEEDBACK_ABOVE = 0.005
 """Above this fraction of the target, the open-loop prediction (the defect's
 acceleration integrated on its own) is redone with the linearized dynamics:
 there the arm's own error changes the forces on the base (on the campaign's
 worst seed the open loop says 3.7e-7 m, the linearized dynamics 5.9e-6 m, the
-simulation 5.5e-6 m)."""
+simulation 5.5e-6 m; on the 7-DOF pose task the tool 9.4e-8, 1.0e-6 and
+9.7e-7 m).  The reference task's open loop, 0.1 % of the base's target and
+0.2 % of the path's, stays below it (and costs nothing more)."""
 
 CONVERGENCE_ORDER = 2.0
 """The order in the interval length assumed when an interval is split."""
@@ -144,7 +146,9 @@ def PredictAccuracy(plan, hold_s: float = HOLD_S, feedback: Optional[bool] = Non
     [s] after it (see the module docstring), or None where it is not made
     (the jets off).  feedback: with the linearized dynamics' own response to
     the errors (`_LinearizedErrors`), None: where the open-loop prediction
-    exceeds FEEDBACK_ABOVE of target.  Cached on the plan."""
+    exceeds FEEDBACK_ABOVE of target, and for arms of more than three joints
+    (on the shipped 6- and 7-DOF pose tasks the open loop says 2.4x and 10x
+    less than the simulation).  Cached on the plan."""
     problem = plan.problem
     if problem is None:
         raise ConfigError("this plan has no problem attached (load it with one)")
@@ -182,7 +186,8 @@ def PredictAccuracy(plan, hold_s: float = HOLD_S, feedback: Optional[bool] = Non
     x = _OpenLoopErrors(np.vstack([acc, np.zeros((1, nv))]), steps)
     open_loop = _Errors(x, robot, dyn.kinematics.p_BE, J_arm)
     if feedback is None:  # the coupling matters where the open loop is not small
-        feedback = (open_loop[0] > FEEDBACK_ABOVE * target.base_drift_m
+        feedback = (robot.num_arm_joints > 3
+                    or open_loop[0] > FEEDBACK_ABOVE * target.base_drift_m
                     or open_loop[2] > FEEDBACK_ABOVE * target.path_error_m)
     if feedback:
         x = _LinearizedErrors(plan, gen, M, steps)
@@ -233,6 +238,11 @@ _STEP = 1e-6
 # Each interval's linearized step on 2^_HALVINGS trapezoidal substeps.
 _HALVINGS = 3
 
+JACOBIAN_SAMPLES = 250
+"""At most this many intervals get the inverse dynamics' Jacobians of the
+linearized prediction (finite differences, nq_arm + nv calls each); between
+them they are linear in the interval's index."""
+
 
 def _LinearizedErrors(plan, gen: np.ndarray, M: np.ndarray, steps: np.ndarray):
     """The generalized position errors (N + 1, nv) of the linearized
@@ -257,10 +267,9 @@ def _LinearizedErrors(plan, gen: np.ndarray, M: np.ndarray, steps: np.ndarray):
     n = len(plan.s) - 1
     x0 = np.concatenate([robot.FullPositions(np.zeros(robot.num_arm_joints)),
                          np.zeros(nv)])
-    A = np.zeros((n + 1, 2 * nv + 1, 2 * nv + 1))
-    A[:, :nv, nv:2 * nv] = np.eye(nv)
     shifts = [(v, i) for v, i in zip(arm_v, arm_q)] + [(nv + j, nq + j) for j in range(nv)]
-    for k in range(n + 1):
+
+    def jacobian(k):  # (d ID/dq, d ID/dv) at interval k's start (nv, 2 nv)
         state = x0.copy()
         state[arm_q] = kin.q[min(k, n)]
         vdot = np.zeros(nv)
@@ -275,9 +284,21 @@ def _LinearizedErrors(plan, gen: np.ndarray, M: np.ndarray, steps: np.ndarray):
             shifted[index] += _STEP
             plant.SetPositionsAndVelocities(context, shifted)
             K[:, column] = (plant.CalcInverseDynamics(context, vdot, forces) - tau0) / _STEP
-        A[k, nv:2 * nv, :2 * nv] = -np.linalg.solve(M[min(k, n)], K)
-        if k < n:
-            A[k, nv:2 * nv, -1] = np.linalg.solve(M[k], gen[k])
+        return K
+
+    # The coefficients at up to JACOBIAN_SAMPLES intervals (every one on
+    # short grids), linear in the interval index between them.
+    at = np.unique(np.round(np.linspace(0, n - 1, min(n, JACOBIAN_SAMPLES))).astype(int))
+    sampled = np.array([jacobian(k) for k in at])
+    K = np.empty((n, nv, 2 * nv))
+    for i in range(nv):
+        for j in range(2 * nv):
+            K[:, i, j] = np.interp(np.arange(n), at, sampled[:, i, j])
+    K = np.concatenate([K, jacobian(n)[None]])
+    A = np.zeros((n + 1, 2 * nv + 1, 2 * nv + 1))
+    A[:, :nv, nv:2 * nv] = np.eye(nv)
+    A[:, nv:2 * nv, :2 * nv] = -np.linalg.solve(M[:n + 1], K)
+    A[:n, nv:2 * nv, -1] = np.linalg.solve(M[:n], gen[:, :, None])[:, :, 0]
     # Every interval's step for its constant coefficients, in one batch: the
     # trapezoidal rule (A-stable, second order) on 2^_HALVINGS substeps.
     h = (steps / 2**_HALVINGS)[:, None, None] * A

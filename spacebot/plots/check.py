@@ -2,9 +2,10 @@
 
 `PlotCheckPhasePlane`: the motion, and the motion slowed to fit, over the
 Limit Curve and the time-optimal profile.  `PlotCheckLimitUse`: every limit's
-use over time.  `PlotCheckFeedforward`: the jet forces and motor torques the
-motion needs, over time.  Each takes the result and ``ax=None`` (``axes=None``),
-returns ``(fig, ax)`` and never calls ``plt.show()``; save with
+use over time.  `PlotCheckFeedforward`: the jet forces (with reaction
+wheels: the wheels' torques) and motor torques the motion needs, over time.
+Each takes the result and ``ax=None`` (``axes=None``), returns
+``(fig, ax)`` and never calls ``plt.show()``; save with
 `spacebot.plots.plans.SaveFigure`.
 """
 
@@ -21,6 +22,10 @@ from spacebot.analysis.check import FEASIBILITY_TOLERANCE, CheckResult
 from spacebot.core.limits import MOTOR
 from spacebot.planning.limit_curve import CalcLimitCurve
 from spacebot.plots.common import figure_style
+
+MAX_TRACES = 12
+"""Most limits `PlotCheckLimitUse` draws: those of the largest peak use (a
+redundant layout's wrench set has hundreds or thousands of facets)."""
 
 
 def _axes(ax, figsize):
@@ -101,20 +106,27 @@ def PlotCheckLimitUse(
 ) -> tuple[Figure, Axes]:
     """Every limit's use (demand over capability) against time t [s].
 
-    1 is the capability; jets solid, motors dashed; values above 10 are drawn
-    at 10; the first violation is marked.
+    1 is the capability; jets solid, the others dashed; values above 10 are
+    drawn at 10; the first violation is marked.  Of more than MAX_TRACES
+    limits, the MAX_TRACES of the largest peak use are drawn.
     result: the CheckResult.
     ax: a matplotlib Axes to draw into, or None.
     Returns (fig, ax).
     """
     fig, ax = _axes(ax, (7.5, 4.0))
     use = np.minimum(result.use, 10.0)
-    colors = plt.get_cmap("tab10")(np.arange(use.shape[1]) % 10)
-    groups = result.problem.dynamics.row_groups
-    groups += ["bound"] * (len(result.limit_names) - len(groups))
-    for k, (name, kind) in enumerate(zip(result.limit_names, groups)):
+    groups = result.limit_groups
+    if groups is None:
+        groups = list(result.problem.dynamics.row_groups)
+        groups += ["bound"] * (len(result.limit_names) - len(groups))
+    shown = np.arange(use.shape[1])
+    if shown.size > MAX_TRACES:
+        shown = np.sort(np.argsort(-result.use.max(axis=0), kind="stable")[:MAX_TRACES])
+    colors = plt.get_cmap("tab10")(np.arange(shown.size) % 10)
+    for color, k in zip(colors, shown):
+        name, kind = result.limit_names[k], groups[k]
         label = name if name.startswith(kind) else f"{kind} {name}"
-        ax.plot(result.t, use[:, k], "-" if kind == "jet" else "--", color=colors[k],
+        ax.plot(result.t, use[:, k], "-" if kind == "jet" else "--", color=color,
                 linewidth=1.3, label=label)
     # On top of the traces (a saturated jet runs along it), dotted so that
     # the trace under it still shows.
@@ -128,15 +140,19 @@ def PlotCheckLimitUse(
     ax.set_xlim(result.t[0], result.t[-1])
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("demand / capability [-]")
-    ax.set_title(f"Use of each limit: {_verdict(result)}")
+    what = ("each limit" if shown.size == use.shape[1]
+            else f"the {shown.size} most used of {use.shape[1]} limits")
+    ax.set_title(f"Use of {what}: {_verdict(result)}")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     return fig, ax
 
 
 def PlotCheckFeedforward(result: CheckResult, axes=None) -> tuple[Figure, np.ndarray]:
-    """The feedforward the motion needs: jet forces [N] (top) and motor
-    torques [N·m] (bottom) against time t [s], with the largest limits as
-    dashed lines.
+    """The feedforward the motion needs: jet forces [N] (top; with reaction
+    wheels, their torques [N·m]) and motor torques [N·m] (bottom) against
+    time t [s], with the largest limits as dashed lines.  Jet forces are
+    missing where the jets cannot make the base wrench, and zero where the
+    actuation flies no jets.
     result: the CheckResult.
     axes: a sequence of two matplotlib Axes, or None.
     Returns (fig, axes) with axes an array (2,).
@@ -152,9 +168,16 @@ def PlotCheckFeedforward(result: CheckResult, axes=None) -> tuple[Figure, np.nda
     dyn = result.problem.dynamics
     motor = np.array([g == MOTOR for g in dyn.row_groups])
     motor_names = [n for n, m in zip(dyn.limit_names, motor) if m]
+    if result.problem.actuation.uses_wheels:
+        wheels = result.problem.robot.wheels
+        top = (axes[0], result.wheel_torques, wheels.names,
+               (-wheels.max_torque_Nm.max(), wheels.max_torque_Nm.max()),
+               "wheel torque", "N·m")
+    else:
+        top = (axes[0], result.jet_forces, dyn.jets.names,
+               (dyn.jets.lower.min(), dyn.jets.upper.max()), "jet force", "N")
     for ax, values, names, (lo, hi), quantity, unit in (
-        (axes[0], result.jet_forces, dyn.jets.names,
-         (dyn.jets.lower.min(), dyn.jets.upper.max()), "jet force", "N"),
+        top,
         (axes[1], result.joint_torques, motor_names,
          (dyn.lower[:, motor].min(), dyn.upper[:, motor].max()), "motor torque",
          "N·m"),

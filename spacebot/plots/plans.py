@@ -23,6 +23,7 @@ from matplotlib.figure import Figure
 
 from spacebot.core.errors import ConfigError
 from spacebot.core.limits import JET, MOTOR
+from spacebot.planning.accuracy import PredictAccuracy
 from spacebot.planning.limit_curve import CalcLimitCurve, LimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
@@ -418,7 +419,28 @@ def PlotLimitUse(plan: Plan, ax: Optional[Axes] = None) -> tuple[Figure, Axes]:
     return fig, ax
 
 
+def PlotAccuracyShares(plan: Plan, ax: Optional[Axes] = None) -> tuple[Figure, Axes]:
+    """Each interval's share of the plan's predicted errors [m] against S
+    (`spacebot.planning.accuracy.PredictAccuracy`; log scale): where the
+    feedforward misses the forces the motion needs, and where a refined grid
+    splits.  Returns (fig, ax)."""
+    accuracy = PredictAccuracy(plan)
+    if accuracy is None:
+        raise ConfigError("no accuracy prediction with the jets off")
+    fig, ax, _ = NewAxes(ax, (7.0, 3.4))
+    middle = 0.5 * (plan.s[1:] + plan.s[:-1])
+    ax.semilogy(middle, np.maximum(accuracy.share, 1e-18), linewidth=1.0,
+                label=f"{len(plan.s)} points: predicted drift "
+                f"{accuracy.base_drift_m:.2g} m, path {accuracy.path_error_m:.2g} m")
+    ax.set_xlabel(_s_label(plan.problem))
+    ax.set_ylabel("share of the predicted error [m]")
+    ax.set_title("Where the plan's feedforward misses the motion")
+    ax.legend(fontsize=8)
+    return fig, ax
+
+
 __all__ = [
+    "PlotAccuracyShares",
     "PlotJetForces",
     "PlotJointTorques",
     "PlotLimitUse",
