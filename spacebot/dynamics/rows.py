@@ -1,16 +1,9 @@
 """The rows every planner sees: m*(S) S'' + b*(S) S'^2 = T* (the paper's eqs. 5-7)
 and its limits, on a grid; how a copy changes them (limits, jets, margin).
 
-Along a path the base is held still by the jets (v_base = 0, v'_base = 0), so
-the generalized forces are Drake's floating-base inverse dynamics at
-v = [0, q' S'] and v' = [0, q'' S'^2 + q' S''] (the paper's eq. 3).  Inverse
-dynamics is linear in v' and, at fixed q, quadratic in v, so
-
-    m = ID(q, v = 0, v' = [0, q'])          (the mass matrix times q')
-    b = ID(q, v = [0, q'], v' = [0, q''])   (M q'' plus the Coriolis terms)
-
-give the required generalized forces F = F_m S'' + F_b S'^2 exactly: the
-wrench on the base about its centre of mass, in B, and the joint torques.
+The actuation (`spacebot.dynamics.actuation`) gives the required generalized
+forces F = F_m S'' + F_b S'^2 (for the held base, `spacebot.dynamics.held`):
+the wrench on the base about its centre of mass, in B, and the joint torques.
 
 Every actuator limits F through named rows (`spacebot.core.limits`); substituted,
 they are the canonical arrays (toppra style) every planner sees (`Rows`): at

@@ -2,19 +2,11 @@
 
 Two programs solve the shared grid's discrete model (`spacebot.planning.plan`):
 
-The cone program ("socp").  Variables x_k = S'^2 (N), a_k = S'' (N-1),
-c_k <= sqrt(x_k) (N) and t_k (N-1), with
-
-    minimise   sum_k t_k
-    subject to x_{k+1} - x_k = 2 ds_k a_k                        (kinematics)
-               lo <= m_k a_k + b_k x_k <= hi               (interval k, left end)
-               lo <= m_{k+1} a_k + b_{k+1} x_{k+1} <= hi   (interval k, right end)
-               c_k^2 <= x_k                                   (rotated cones)
-               t_k (c_k + c_{k+1}) >= 2 ds_k                  (rotated cones)
-               x_0, x_{N-1} given
-
-t_k >= 2 ds_k / (sqrt x_k + sqrt x_{k+1}) is the interval's time at constant
-S'', so the optimum equals the switching-point profile on the same grid.
+The cone program ("socp"): the traversal time sum_k t_k over x_k = S'^2,
+a_k = S'' and rotated cones t_k (sqrt x_k + sqrt x_{k+1}) >= 2 ds_k, the
+limits at both ends of every interval (written out in
+`spacebot.planning.convex_cone`); its optimum equals the switching-point
+profile on the same grid.
 
 The linear program ("lp").  With a_k = (x_{k+1} - x_k) / (2 ds_k) substituted,
 every side of every row is a half-plane alpha x_k + beta x_{k+1} <= c in the
