@@ -44,7 +44,7 @@ class _InertialPathOde:
     def __init__(self, robot, path, actuation, tolerance):
         from pydrake.multibody.tree import JacobianWrtVariable
 
-        self.robot, self.path, self.mode, self.tol = robot, path, actuation, tolerance
+        self.robot, self.path, self.actuation, self.tol = robot, path, actuation, tolerance
         self.plant = robot.plant
         self.context = self.plant.CreateDefaultContext()
         self.na = robot.num_arm_joints
@@ -76,7 +76,7 @@ class _InertialPathOde:
         sv = np.linalg.svd(J, compute_uv=False)
         if sv[-1] < self.tol * max(sv[0], 1.0):
             raise SingularityError(
-                f"mode {self.mode}: the inertial path passes a dynamic singularity "
+                f"mode {self.actuation}: the inertial path passes a dynamic singularity "
                 f"at S = {float(s):.6g} (the Generalized Jacobian loses rank: "
                 f"smallest singular value {sv[-1]:.3g})")
         dP = self.path.Evaluate(np.array([float(np.clip(s, 0.0, self.path.length))])).dp[0]
@@ -92,7 +92,7 @@ class _InertialPathOde:
         self.solution = solve_ivp(self, (0.0, self.path.length), y0, method="DOP853",
                                   rtol=1e-12, atol=1e-12, dense_output=True)
         if not self.solution.success:
-            raise SingularityError(f"mode {self.mode}: the inertial path could not be "
+            raise SingularityError(f"mode {self.actuation}: the inertial path could not be "
                                    f"followed: {self.solution.message}")
 
     def Evaluate(self, s) -> InertialPathKinematics:
