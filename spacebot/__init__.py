@@ -16,7 +16,8 @@ The stages are packages (`spacebot.config`, `system`, `path`, `kinematics`,
 each exports its public names.
 """
 
-from spacebot.analysis.check import CheckMotion, CheckResult
+from spacebot.analysis.check import CheckMotion
+from spacebot.analysis.check_result import CheckResult
 from spacebot.analysis.compare import CompareModes
 from spacebot.analysis.montecarlo import (
     MakeCampaignSpec,
@@ -37,16 +38,19 @@ from spacebot.core.errors import (
     UnreachableError,
 )
 from spacebot.planning import (
+    AccuracyTarget,
     CalcLimitCurve,
     LimitCurve,
     LoadTask,
     MakePathProblem,
     PathProblem,
     Plan,
+    PlanAccuracy,
     PlanBdg,
     PlanConventional,
     PlanConvex,
     PlanPath,
+    PredictAccuracy,
 )
 from spacebot.simulation.options import SimulationOptions, VariantOptions
 from spacebot.simulation.result import SimulationResult
@@ -57,6 +61,7 @@ from spacebot.system.model import MakeSpaceRobot, SpaceRobot
 __version__ = "0.1.0"
 
 __all__ = [
+    "AccuracyTarget",
     "CalcLimitCurve",
     "CheckMotion",
     "CheckResult",
@@ -79,8 +84,10 @@ __all__ = [
     "PlanBdg",
     "PlanConventional",
     "PlanConvex",
+    "PlanAccuracy",
     "PlanPath",
     "PlannerError",
+    "PredictAccuracy",
     "REFERENCE_TASK_URL",
     "RunCampaign",
     "RunMonteCarlo",

@@ -17,10 +17,10 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from spacebot.analysis.check import (  # noqa: E402
+from spacebot.analysis.check import CheckMotion  # noqa: E402
+from spacebot.analysis.check_result import (  # noqa: E402
     DEFAULT_PATH_TOLERANCE,
     FEASIBILITY_TOLERANCE,
-    CheckMotion,
 )
 from spacebot.analysis.motion import (  # noqa: E402
     JointMotion,

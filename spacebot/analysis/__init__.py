@@ -4,10 +4,8 @@
 which redundancy objective is faster (`redundancy`).
 """
 
-from spacebot.analysis.check import (
-    CheckMotion,
-    CheckResult,
-)
+from spacebot.analysis.check import CheckMotion
+from spacebot.analysis.check_result import CheckResult
 from spacebot.analysis.compare import CompareModes
 from spacebot.analysis.montecarlo import (
     MakeCampaignSpec,

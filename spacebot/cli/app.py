@@ -1,4 +1,4 @@
-"""The command line: ``python -m spacebot plan|simulate|size|check|reproduce ...``.
+"""spacebot on the command line: plan, simulate, check, size, compare, montecarlo, reproduce.
 
 The contract: ``--json`` prints one JSON object on stdout; any problem exits
 with code 2 and one line on stderr naming it (usage errors included), no
@@ -306,7 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     AddSharedFlags(size, "grid-points", "failed-jets", "mode", "margin", "workers", "json")
     size.set_defaults(run=_size)
 
-    from spacebot.analysis.check import DEFAULT_PATH_TOLERANCE
+    from spacebot.analysis.check_result import DEFAULT_PATH_TOLERANCE
 
     check = sub.add_parser(
         "check", help="check a given motion against the limits, and scale it to fit"

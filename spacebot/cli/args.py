@@ -61,7 +61,7 @@ _SHARED = {
         help="grid points along the path"),
     "grid-points-or-accuracy": lambda p: p.add_argument(
         "--grid-points", type=GridPoints, default=None, metavar="N",
-        help=f"plan on exactly N uniform grid points (default: {DEFAULT_GRID_POINTS}, "
+        help=f"plan on exactly N uniform grid points (none: {DEFAULT_GRID_POINTS}, "
         "refined where the plan's predicted base drift would exceed 1e-6 m or its "
         "path error 1e-5 m)"),
     "failed-jets": lambda p: p.add_argument(

@@ -101,7 +101,7 @@ class PlanAccuracy:
     base_drift_m: float
     base_rotation_rad: float
     path_error_m: float
-    share: np.ndarray
+    share: np.ndarray = dataclasses.field(repr=False)
     # True when the prediction took in the dynamics' response to the errors.
     feedback: bool = False
 

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from spacebot.analysis.check import FEASIBILITY_TOLERANCE, CheckResult
+from spacebot.analysis.check_result import FEASIBILITY_TOLERANCE, CheckResult
 from spacebot.core.limits import MOTOR
 from spacebot.planning.limit_curve import CalcLimitCurve
 from spacebot.plots.common import figure_style
