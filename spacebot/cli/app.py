@@ -1,4 +1,4 @@
-"""spacebot on the command line: plan, simulate, check, size, compare, montecarlo, reproduce.
+"""The command line: plan, simulate, check, size, compare, montecarlo, reproduce.
 
 The contract: ``--json`` prints one JSON object on stdout; any problem exits
 with code 2 and one line on stderr naming it (usage errors included), no
