@@ -529,7 +529,7 @@ def BenchAccuracy(suite: Suite) -> list[dict]:
 
         def default():
             plan = PlanPath(LoadTask(task, 1000, robot=robot), "bdg", AccuracyTarget())
-            return plan, plan.Summary()
+            return plan, plan.Summary(predict=True)
 
         t_fixed, t_default, (plan, _), (refined, after) = timed_pair(
             fixed, default, repeats)

@@ -72,7 +72,7 @@ def test_reference_prediction_matches_its_simulation(reference):
         assert _agree(prediction.base_drift_m, result.max_base_displacement_m, factor)
         assert _agree(prediction.base_rotation_rad, result.max_base_rotation_rad, factor)
         assert _agree(prediction.path_error_m, result.max_path_error_m, factor)
-    summary = plan.Summary()
+    summary = plan.Summary(predict=True)
     assert summary["predicted_base_drift_m"] == accuracy.base_drift_m
     assert summary["predicted_path_error_m"] == accuracy.path_error_m
 

@@ -65,7 +65,7 @@ def _plan(args):
         plan.Save(args.save)
     if args.csv:
         plan.SaveFeedforwardCsv(args.csv)
-    summary = plan.Summary()
+    summary = plan.Summary(predict=True)
     summary["task"] = os.fspath(args.task)
     if args.json:
         return summary

@@ -263,9 +263,10 @@ class Plan(PlanFeedforward, PlanFiles):
         t, q, qdot = self._cache[key]
         return PiecewisePolynomial.CubicHermite(t, q, qdot)
 
-    def Summary(self, predict: bool = True) -> dict:
+    def Summary(self, predict: bool = False) -> dict:
         """The plan's key numbers, as plain Python (for JSON); predict: with
-        the plan's predicted errors (`PredictAccuracy`; else None)."""
+        the plan's predicted errors (`PredictAccuracy`, as `plan --json`
+        reports them; else None, at no cost)."""
         propellant = self.Propellant()
         accuracy = PredictAccuracy(self) if predict else None
         return {
