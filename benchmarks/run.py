@@ -51,7 +51,9 @@ from benchmarks import peers
 from benchmarks.cases import JointCase, PoseTaskCase, SimulationBounds, Suite, TaskCase
 from benchmarks.report import CheckTargets, DocsPage, Markdown
 from spacebot import sizing
+from spacebot.analysis.montecarlo import DrawRunOptions, RunSeed
 from spacebot.config.files import REFERENCE_TASK_URL
+from spacebot.config.studies import load_dispersion_config
 from spacebot.core.files import atomic_write_text
 from spacebot.dynamics.actuation import CalcPathDynamics
 from spacebot.dynamics.rows import UniformGrid
@@ -413,9 +415,6 @@ def BenchCampaignRun(plan, suite: Suite, bounds: SimulationBounds) -> dict:
     """Run 0 of a Monte Carlo campaign (`spacebot.analysis.montecarlo`, the default
     dispersions): the sampled base hold on noisy, delayed measurements, joint
     PD, dispersed masses and jets; the same keys as the other rows."""
-    from spacebot.analysis.montecarlo import DrawRunOptions, RunSeed
-    from spacebot.config.studies import load_dispersion_config
-
     robot = plan.problem.robot
     plant = robot.plant
     bodies = [plant.get_body(i).name()

@@ -601,3 +601,21 @@ def test_paper_angles_single_axis(angle):
 def test_models_dir_is_the_repository_models():
     assert (MODELS_DIR / "package.xml").is_file()
     assert Path(PAPER_SYSTEM).is_file() and Path(PAPER_SDF).is_file()
+
+
+def test_base_generalized_forces_invert_the_wrench_about_the_cm(robot):
+    """`BaseGeneralizedForces` is `BaseWrenchAboutCm`'s inverse at the
+    identity pose, and the moment about Bo is the cm's plus p_BoBcm x F
+    (checked by Drake's SpatialForce shift)."""
+    from pydrake.multibody.math import SpatialForce
+
+    rng = np.random.default_rng(7)
+    wrenches = rng.normal(size=(6, 5))
+    generalized = robot.BaseGeneralizedForces(wrenches)
+    np.testing.assert_allclose(robot.BaseWrenchAboutCm(generalized, np.eye(3)), wrenches,
+                               rtol=0, atol=1e-14)
+    for k in range(5):
+        at_cm = SpatialForce(wrenches[:3, k], wrenches[3:, k])
+        at_origin = at_cm.Shift(-robot.p_BBcm_B)  # from Bcm to Bo
+        np.testing.assert_allclose(generalized[:, k], at_origin.get_coeffs(),
+                                   rtol=0, atol=1e-14)

@@ -40,6 +40,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.errors import ConfigError
 from spacebot.core.files import atomic_write_csv
+from spacebot.planning.cubics import PolynomialFromCoefficients
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 
@@ -218,8 +219,6 @@ def _quadratic_mismatch(t, values) -> tuple[int, float]:
 
 def _quadratics(t: np.ndarray, values: np.ndarray) -> PiecewisePolynomial:
     """The piecewise-quadratic S(t) of samples (M,) t and (M, 3) S, S', S''."""
-    from spacebot.planning.cubics import PolynomialFromCoefficients
-
     coeffs = [np.array([[s, v, 0.5 * a]]) for s, v, a in values[:-1]]
     return PolynomialFromCoefficients(t, coeffs)
 

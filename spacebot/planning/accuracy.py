@@ -168,14 +168,12 @@ def PredictAccuracy(plan, hold_s: float = HOLD_S, feedback: Optional[bool] = Non
     needed = inner.forces_m * a[:, None] + inner.forces_b * (sdot_in**2)[:, None]
     played = plan.PlayedForcesAt(SAMPLE_FRACTION)  # (n, nF)
     mean = MEAN_OVER_MIDPOINT * (played - needed)
-    # The defect as Drake's generalized forces: the base's moment about its
-    # origin (M_Bo = M_Bcm + p_BoBcm x F, B = W at the identity pose).
+    # The defect as Drake's generalized forces.
     p_cm = robot.p_BBcm_B
     nv = robot.plant.num_velocities()
     base = robot.base_v_start + np.arange(6)
     gen = np.zeros((n, nv))
-    gen[:, base[:3]] = mean[:, :3] + np.cross(p_cm, mean[:, 3:6])
-    gen[:, base[3:]] = mean[:, 3:6]
+    gen[:, base] = robot.BaseGeneralizedForces(mean[:, :6].T).T
     gen[:, robot.arm_v_indices] = mean[:, 6:]
     q = dyn.kinematics.q
     J_arm, M = _arm_terms(robot, q, dyn.kinematics)

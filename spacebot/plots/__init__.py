@@ -1,4 +1,4 @@
-"""Static figures (matplotlib; no Meshcat, no browser), one module per topic
+"""Static figures (matplotlib, saved as PNG and SVG files), one module per topic
 over one common module (`common`: style, axes, reproducible saving): plans
 (`plans`), checks (`check`), jets (`jets`), modes (`modes`), Monte Carlo
 (`montecarlo`), pose paths (`poses`), simulations (`simulation`), sizing

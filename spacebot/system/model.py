@@ -193,6 +193,16 @@ class SpaceRobot:
         M_Bcm = M_B - np.cross(self.p_BBcm_B, F_B, axis=0)
         return np.concatenate([M_Bcm, F_B])
 
+    def BaseGeneralizedForces(self, wrench_Bcm_B: np.ndarray) -> np.ndarray:
+        """Wrench [M; F] about Bcm, in B -> the base's 6 entries of Drake's
+        generalized forces [M_Bo; F] with the base at the identity pose
+        (W = B): the inverse of `BaseWrenchAboutCm` there.  Shape (6,) or
+        (6, K)."""
+        wrench = np.asarray(wrench_Bcm_B)
+        M_Bcm, F = wrench[:3], wrench[3:]
+        # Shift the moment from Bcm to Bo: M_Bo = M_Bcm + p_BoBcm x F.
+        return np.concatenate([M_Bcm + np.cross(self.p_BBcm_B, F, axis=0), F])
+
     def JetForcesFromBaseWrench(self, wrench_Bcm_B: np.ndarray) -> np.ndarray:
         """Jet forces (nj,) or (nj, K) that produce a base wrench [M; F]."""
         return self.allocation_pseudo_inverse @ wrench_Bcm_B
