@@ -44,6 +44,9 @@ class Targets:
     # Largest cost of the default plan (grid refined to the accuracy target)
     # over a 1000-point plan on the reference task, both with their summary.
     accuracy_overhead: float = 1.20
+    # Largest cost of `plan` with the path's clearance check over the plan
+    # alone, at N = 1000 on the reference task.
+    clearance_overhead: float = 1.25
     # Smallest real-time factors of the simulation by variant, at the default
     # accuracy, of the integration and of the whole Simulate call.
     variant_real_time_factor: tuple[tuple[str, float], ...] = (

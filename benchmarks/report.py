@@ -161,6 +161,15 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
             f"wall, {row['grid_points']} points)",
             row["overhead"] <= targets.accuracy_overhead,
         ))
+    for row in results.get("clearance", [])[:1]:  # the reference task
+        out.append(Target(
+            "clearance check adds at most "
+            f"{100 * (targets.clearance_overhead - 1):.0f} % to plan at N = 1000 on the "
+            "reference task",
+            f"{row['overhead']:.2f}x ({_ms(row['plan_checked_s'])} vs "
+            f"{_ms(row['plan_s'])} ms wall, {row['samples']} samples)",
+            row["overhead"] <= targets.clearance_overhead,
+        ))
     for row in results.get("arms", []):
         out.append(Target(
             f"7-DOF pose task end to end at N = {row['N']} <= "
@@ -523,6 +532,22 @@ ACCURACY_INTRO = ("The default plan (no --grid-points: 1000 points, refined wher
                   "(which predicts the errors), measured in turn.")
 SECTIONS.append(Section("Accuracy: the default grid", "accuracy", ACCURACY_COLUMNS,
                         ACCURACY_INTRO))
+
+CLEARANCE_COLUMNS = [
+    Value("task", "task"), WallCpu("plan", "plan"),
+    WallCpu("plan + clearance", "plan_checked"),
+    Value("cost", "overhead", ".2f"), Value("check [s]", "check_s", ".2g"),
+    Value("scene build [s]", "scene_build_s", ".2g"), Value("samples", "samples"),
+    Value("least distance [m]", "min_clearance_m", ".4g"),
+    Value("certified [m]", "lower_bound_m", ".4g"), Value("closest pair", "closest_pair"),
+]
+CLEARANCE_INTRO = ("`plan` at N = 1000 (the problem made and planned with BDG) with "
+                   "and without the path's clearance check (SceneGraph signed distances "
+                   "at adaptively chosen samples, with the bound between them; "
+                   "docs/payloads.md), measured in turn; the robot and its scene are "
+                   "built once (the scene's build is a one-off per robot).")
+SECTIONS.append(Section("Clearance along the path", "clearance", CLEARANCE_COLUMNS,
+                        CLEARANCE_INTRO))
 
 
 def _body(results: dict) -> list[str]:

@@ -64,6 +64,7 @@ from spacebot.planning import (
     PlanBdg,
     PlanConvex,
     PlanPath,
+    PlanToAccuracy,
     PredictAccuracy,
 )
 from spacebot.simulation.options import VariantOptions
@@ -522,12 +523,15 @@ def BenchAccuracy(suite: Suite) -> list[dict]:
     for name, task in tasks:
         repeats = suite.repeats if name == "reference" else max(1, suite.repeats // 3)
 
+        # The planner alone (both campaign seeds sweep link 1 into the bus,
+        # which `PlanPath` refuses: the prediction is measured here).
         def fixed():  # as before the accuracy: no prediction, no refinement
-            plan = PlanPath(LoadTask(task, 1000, robot=robot), "bdg")
+            plan = PlanBdg(LoadTask(task, 1000, robot=robot))
             return plan, plan.Summary(predict=False)
 
         def default():
-            plan = PlanPath(LoadTask(task, 1000, robot=robot), "bdg", AccuracyTarget())
+            plan = PlanToAccuracy(LoadTask(task, 1000, robot=robot), PlanBdg,
+                                  AccuracyTarget())
             return plan, plan.Summary(predict=True)
 
         t_fixed, t_default, (plan, _), (refined, after) = timed_pair(
@@ -543,6 +547,58 @@ def BenchAccuracy(suite: Suite) -> list[dict]:
         })
         _logger.info("accuracy %s: %d points, %.3g -> %.3g m", name, len(refined.s),
                      rows[-1]["fixed_predicted_drift_m"], after["predicted_base_drift_m"])
+    return rows
+
+
+def BenchClearance(suite: Suite) -> list[dict]:
+    """`plan` at N = 1000 with and without the path's clearance check
+    (`spacebot.planning.clearance`), on the reference task (with and without
+    a 20 kg payload) and the 6- and 7-DOF pose tasks: the problem made and
+    planned (BDG) each time, the robot and its clearance scene built once
+    (the scene's build, a one-off per robot, is its own column)."""
+    from spacebot.config.task import PayloadConfig, ShapeConfig, load_task_config
+    from spacebot.planning.clearance import PathClearance, SceneOf
+
+    with_payload = load_task_config(REFERENCE_TASK_URL)
+    with_payload.payload = PayloadConfig(
+        mass_kg=20.0, com_E_m=[0.1, 0.0, 0.0],
+        inertia_kgm2=[[0.5, 0, 0], [0, 0.5, 0], [0, 0, 0.5]],
+        shape=ShapeConfig(box=[0.4, 0.3, 0.3]), name="oru")
+    tasks = [("reference", REFERENCE_TASK_URL), ("reference, 20 kg payload", with_payload)]
+    if not suite.quick:
+        tasks += [(f"arm{n} pose", f"package://spacebot/tasks/arm{n}_pose.yaml")
+                  for n in (6, 7)]
+    rows = []
+    for name, task in tasks:
+        robot = LoadTask(task, 200).robot
+        started = time.perf_counter()
+        SceneOf(robot)
+        scene_s = time.perf_counter() - started
+
+        def without():  # the planner alone, as `PlanPath` calls it
+            return PlanBdg(LoadTask(task, 1000, robot=robot))
+
+        def with_check():
+            return PlanPath(LoadTask(task, 1000, robot=robot), "bdg")
+
+        t_without, t_with, _, plan = timed_pair(without, with_check, suite.repeats)
+        clearance = plan.clearance
+        started = time.perf_counter()
+        for _ in range(suite.repeats):
+            plan.problem.dynamics.__dict__.pop("_clearance_cache", None)
+            PathClearance(plan.problem)
+        check_s = (time.perf_counter() - started) / suite.repeats
+        rows.append({
+            "task": name, **timing_row("plan", t_without),
+            **timing_row("plan_checked", t_with),
+            "overhead": float(t_with) / float(t_without), "check_s": check_s,
+            "scene_build_s": scene_s, "samples": int(len(clearance.x)),
+            "min_clearance_m": clearance.min_clearance_m,
+            "lower_bound_m": clearance.lower_bound_m,
+            "closest_pair": " / ".join(clearance.closest_pair),
+        })
+        _logger.info("clearance %s: %.2fx, %d samples", name, rows[-1]["overhead"],
+                     rows[-1]["samples"])
     return rows
 
 
@@ -586,6 +642,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
         ("sizing", lambda: BenchSizing(suite, 300 if suite.quick else 1000)),
         ("arms", lambda: BenchArms(suite)),
         ("accuracy", lambda: BenchAccuracy(suite)),
+        ("clearance", lambda: BenchClearance(suite)),
     ]
     results["machine_speed_s"] = {}
     for name, bench in sections:

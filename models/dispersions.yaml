@@ -6,6 +6,9 @@
 mass_fraction: 0.03            # each body's mass, relative
 inertia_fraction: 0.05         # each body's rotational inertia, relative
 com_offset_m: 0.005            # each body's centre of mass, per axis [m]
+payload_mass_fraction: 0.03    # a task's payload's mass, relative, not mass_fraction
+                               # (its inertia scales with it, times inertia_fraction)
+payload_com_m: 0.01            # its centre of mass, per axis of E [m], not com_offset_m
 jet_misalignment_rad: 0.0087   # each jet's direction (0.5 degrees)
 jet_thrust_fraction: 0.02      # each jet's thrust per unit command, relative
 failed_jet_probability: 0.0    # one jet silent in a run, unknown to the plan

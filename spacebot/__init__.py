@@ -11,7 +11,7 @@ The public API, in the order data flows::
     verdict = spacebot.CheckMotion(problem, motion)   # any given motion
     report = spacebot.SizeTasks([...], times)         # the smallest actuators
 
-The stages are packages (`spacebot.config`, `system`, `path`, `kinematics`,
+The stages are packages (`spacebot.config`, `system`, `geometry`, `path`, `kinematics`,
 `dynamics`, `planning`, `simulation`, `sizing`, `analysis`, `plots`, `cli`);
 each exports its public names.
 """
@@ -29,6 +29,7 @@ from spacebot.analysis.motion import JointMotion, LoadMotion, Motion, TimingLaw
 from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.config.task import load_task_config
 from spacebot.core.errors import (
+    CollisionError,
     ConfigError,
     InfeasibleError,
     OutputError,
@@ -37,12 +38,14 @@ from spacebot.core.errors import (
     SpacebotError,
     UnreachableError,
 )
+from spacebot.geometry import Clearance, RobotScene
 from spacebot.planning import (
     AccuracyTarget,
     CalcLimitCurve,
     LimitCurve,
     LoadTask,
     MakePathProblem,
+    PathClearance,
     PathProblem,
     Plan,
     PlanAccuracy,
@@ -64,8 +67,10 @@ __all__ = [
     "AccuracyTarget",
     "CalcLimitCurve",
     "CheckMotion",
+    "Clearance",
     "CheckResult",
     "CompareModes",
+    "CollisionError",
     "ConfigError",
     "InfeasibleError",
     "JointMotion",
@@ -79,6 +84,7 @@ __all__ = [
     "MonteCarloResult",
     "Motion",
     "OutputError",
+    "PathClearance",
     "PathProblem",
     "Plan",
     "PlanBdg",
@@ -89,6 +95,7 @@ __all__ = [
     "PlannerError",
     "PredictAccuracy",
     "REFERENCE_TASK_URL",
+    "RobotScene",
     "RunCampaign",
     "RunMonteCarlo",
     "SimulationOptions",

@@ -21,7 +21,10 @@ from spacebot.planning import (
     AccuracyTarget,
     LoadTask,
     MakePathProblem,
+    PlanBdg,
+    PlanConvex,
     PlanPath,
+    PlanToAccuracy,
     PredictAccuracy,
 )
 from spacebot.planning.accuracy import RefinedGrid
@@ -91,9 +94,11 @@ def test_campaign_seeds_near_singular_regions(robot, workspace, seed):
     """The two seeds of the random campaign whose 1000-point plans drift
     1.7e-6 and 5.5e-6 m (near full stretch): the linearized prediction sees
     it (the open loop alone said 1.4e-7 and 3.7e-7 m), and the default plan,
-    refined where the defect is, predicts and simulates below 1e-6 m."""
+    refined where the defect is, predicts and simulates below 1e-6 m.
+    (Planned by the planners alone: both seeds' paths sweep link 1 into the
+    bus, which `PlanPath` refuses; the prediction is what is tested here.)"""
     problem = LoadTask(RandomTask(seed, *workspace), 1000, robot=robot)
-    plan = PlanPath(problem, "bdg")
+    plan = PlanBdg(problem)
     accuracy = PredictAccuracy(plan)
     result = Simulate(plan, "nominal")
     assert accuracy.feedback
@@ -101,7 +106,7 @@ def test_campaign_seeds_near_singular_regions(robot, workspace, seed):
     assert _agree(accuracy.base_drift_m, result.max_base_displacement_m, 1.5)
     assert _agree(accuracy.path_error_m, result.max_path_error_m, 1.5)
     target = AccuracyTarget()
-    refined = PlanPath(problem, "bdg", target)
+    refined = PlanToAccuracy(problem, PlanBdg, target)
     assert len(refined.s) > len(plan.s)
     after = PredictAccuracy(refined)
     simulated = Simulate(refined, "nominal")
@@ -111,7 +116,7 @@ def test_campaign_seeds_near_singular_regions(robot, workspace, seed):
     assert _agree(after.base_drift_m, simulated.max_base_displacement_m)
     # The refined plan is a plan of the same discrete model on its grid:
     # both optimal planners agree there.
-    convex = PlanPath(refined.problem, "convex")
+    convex = PlanConvex(refined.problem)
     assert convex.duration == pytest.approx(refined.duration, rel=5e-3)
 
 

@@ -34,6 +34,7 @@ from spacebot.config.files import MODELS_DIR
 from spacebot.config.studies import MassModelConfig, load_mass_model
 from spacebot.config.system import load_system_config
 from spacebot.core.errors import (
+    CollisionError,
     ConfigError,
     InfeasibleError,
     OutputError,
@@ -920,6 +921,12 @@ MONTECARLO_CASES = [
     _dispersion_case("dispersions-zero-requirement", "a requirement of 0",
                      "requirements: {max_path_error_m: 0.0}",
                      "requirements.max_path_error_m", "> 0"),
+    _dispersion_case("dispersions-huge-payload-mass-spread", "a payload mass spread "
+                     "whose 3 sigma is -100 %", "payload_mass_fraction: 0.5",
+                     "payload_mass_fraction", "< 1/3", "0.5"),
+    _dispersion_case("dispersions-negative-payload-com-spread", "a negative payload "
+                     "centre-of-mass spread", "payload_com_m: -0.02", "payload_com_m",
+                     ">= 0", "-0.02"),
     Case("cli-montecarlo-bad-dispersions", "CLI",
          "montecarlo --dispersions with a negative spread",
          lambda c: _montecarlo(c, "--dispersions", os.fspath(
@@ -949,8 +956,91 @@ MONTECARLO_CASES = [
          ConfigError, ("silent jet 'jet9'", "jet1")),
 ]
 
+# --- payloads and clearance (spacebot.system.payload, spacebot.geometry) -------
+def _payload(fields: str) -> str:
+    return LINE + f"payload: {{{fields}}}\n"
+
+
+INERTIA = "inertia_kgm2: [0.5, 0.5, 0.5]"
+# The tool through the bus: the elbow folds link 2 back onto the spacecraft.
+INTO_BUS = ("path:\n  joint_spline:\n    waypoints: [[0.0, 0.8, 0.5], [0.0, 0.8, 1.6], "
+            "[0.0, 0.8, 2.6]]\n")
+NO_SHAPES_SDF = MODELS_DIR / "space_manipulator.sdf"
+
+
+def _shapeless_system(c: Context) -> Path:
+    """The paper's system on a copy of its SDFormat robot without shapes."""
+    text = re.sub(r"\s*<(collision|visual) name=.*?</\1>", "", NO_SHAPES_SDF.read_text(),
+                  flags=re.S)
+    sdf = c.write(text, "robot.sdf")
+    return c.write(c.paper_system("package://spacebot/space_manipulator.sdf",
+                                  os.fspath(sdf)), "system.yaml")
+
+
+PAYLOAD_CASES = [
+    _task_case("payload-negative-mass", "a payload of negative mass",
+               _payload(f"mass_kg: -5.0, {INERTIA}"), ConfigError, "payload.mass_kg",
+               ">= 0", "-5"),
+    _task_case("payload-nan-mass", "a payload mass that is not a number",
+               _payload(f"mass_kg: .nan, {INERTIA}"), ConfigError, "payload.mass_kg",
+               "nan"),
+    _task_case("payload-no-mass", "a payload without its mass", _payload(INERTIA),
+               ConfigError, "payload.mass_kg is required"),
+    _task_case("payload-inertia-not-symmetric", "a payload inertia that is not symmetric",
+               _payload("mass_kg: 20, inertia_kgm2: [[0.5, 0.1, 0], [0, 0.5, 0], "
+                        "[0, 0, 0.5]]"), ConfigError, "payload.inertia_kgm2",
+               "symmetric"),
+    _task_case("payload-inertia-not-positive", "a payload inertia with a negative moment",
+               _payload("mass_kg: 20, inertia_kgm2: [0.5, -0.5, 0.5]"), ConfigError,
+               "payload.inertia_kgm2", "positive definite"),
+    _task_case("payload-inertia-triangle", "a payload inertia no body has (the triangle "
+               "inequality)", _payload("mass_kg: 20, inertia_kgm2: [0.1, 0.1, 0.5]"),
+               ConfigError, "payload.inertia_kgm2", "triangle inequality"),
+    _task_case("payload-inertia-shape", "a payload inertia of two numbers",
+               _payload("mass_kg: 20, inertia_kgm2: [0.5, 0.5]"), ConfigError,
+               "payload.inertia_kgm2", "three principal moments or a 3x3 list"),
+    _task_case("payload-com-far", "a payload centre of mass 12 m from the tool",
+               _payload(f"mass_kg: 20, com_E_m: [12.0, 0, 0], {INERTIA}"), ConfigError,
+               "payload.com_E_m", "within 10 m", "12"),
+    _task_case("payload-unknown-shape", "a payload shape of an unknown kind",
+               _payload(f"mass_kg: 20, {INERTIA}, shape: {{cone: 0.2}}"), ConfigError,
+               "payload.shape", "unknown key 'cone'"),
+    _task_case("payload-two-shapes", "a payload with two shapes",
+               _payload(f"mass_kg: 20, {INERTIA}, shape: {{sphere: 0.2, box: [1, 1, 1]}}"),
+               ConfigError, "payload.shape must have exactly one", "box", "sphere"),
+    _task_case("payload-zero-size", "a payload shape of zero size",
+               _payload(f"mass_kg: 20, {INERTIA}, shape: {{box: [0.3, 0.0, 0.3]}}"),
+               ConfigError, "payload.shape.box", "> 0"),
+    _task_case("task-negative-clearance", "a negative required clearance",
+               LINE + "clearance_m: -0.01\n", ConfigError, "clearance_m", ">= 0", "-0.01"),
+    _task_case("payload-into-last-link", "a payload whose shape reaches into the last "
+               "link", _payload(f"mass_kg: 20, com_E_m: [-0.5, 0, 0], {INERTIA}, shape: "
+                                "{box: [0.3, 0.3, 0.3]}"), ConfigError,
+               "payload", "last link", "'link2'", "com_E_m"),
+    Case("task-path-collides", "task file", "a path that drives the tool through the bus",
+         lambda c: PlanPath(c.task(INTO_BUS)), CollisionError,
+         ("the path is refused", "'bus' and 'tool' collide", "S = ", "rad")),
+    Case("task-path-too-close", "task file", "a path closer than its clearance_m",
+         lambda c: PlanPath(c.task(LINE + "clearance_m: 0.5\n")), CollisionError,
+         ("the path is refused", "closer than clearance_m = 0.5 m", "S = ")),
+    Case("cli-plan-path-collides", "CLI", "plan of a path through the bus",
+         lambda c: ["plan", os.fspath(c.write(INTO_BUS)), "--grid-points", "200"],
+         CollisionError, ("task.yaml: the path is refused", "'bus' and 'tool' collide")),
+    Case("task-clearance-without-shapes", "task file",
+         "a required clearance on a model without shapes",
+         lambda c: PlanPath(LoadTask(c.write(
+             LINE + f"system: {_shapeless_system(c)}\nclearance_m: 0.01\n"), GRID)),
+         ConfigError, ("clearance_m = 0.01 m needs collision shapes", "has none")),
+    Case("api-negative-payload-mass", "API", "LoadTask with a negative payload mass",
+         lambda c: LoadTask(REFERENCE_TASK, GRID, payload_mass_kg=-1.0), ConfigError,
+         ("payload mass (kg)", ">= 0", "-1")),
+    Case("cli-negative-payload-mass", "CLI", "plan --payload-mass -1",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--payload-mass", "-1"], USAGE,
+         ("--payload-mass", ">= 0", "-1")),
+]
+
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
-         + MODE_CASES + POSE_CASES + MONTECARLO_CASES)
+         + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

@@ -20,14 +20,16 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
     table = (tmp_path / "results.md").read_text()
     for heading in ("## Targets", "## End to end", "## Path dynamics against N",
                     "## Planning against N", "## Drake's Toppra", "## Simulation",
-                    "## Reaction control systems", "## Sizing", "## Accuracy"):
+                    "## Reaction control systems", "## Sizing", "## Accuracy",
+                    "## Clearance"):
         assert heading in table
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["machine"]["cpu"] and data["machine"]["versions"]["drake"]
     # The machine-speed probe before every section (and at the end), and its line.
     speed = data["machine_speed_s"]
     assert set(speed) == {"path_dynamics", "planning", "end_to_end", "drake_toppra",
-                          "simulation", "thrusters", "sizing", "arms", "accuracy", "end"}
+                          "simulation", "thrusters", "sizing", "arms", "accuracy",
+                          "clearance", "end"}
     assert all(0 < t < 10 for t in speed.values())
     assert "Machine speed before each section" in table
     assert {row["N"] for row in data["end_to_end"]} == {100, 1000}

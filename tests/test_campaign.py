@@ -45,6 +45,7 @@ from spacebot.config.task import (
     TaskConfig,
 )
 from spacebot.core.errors import (
+    CollisionError,
     ConfigError,
     InfeasibleError,
     PlannerError,
@@ -69,7 +70,7 @@ MAX_DEMAND = 1.0 + 1e-9
 GRID_POINTS = 1000
 MAX_GRID_POINTS = 4000
 REFUSALS = (ConfigError, UnreachableError, SingularityError, InfeasibleError,
-            PlannerError)
+            PlannerError, CollisionError)
 
 
 def pytest_generate_tests(metafunc):

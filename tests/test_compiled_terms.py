@@ -18,7 +18,7 @@ from spacebot.config.files import MODELS_DIR
 from spacebot.kinematics.common import ArmKinematics
 from spacebot.kinematics.position import _bias_accelerations, _positions_and_jacobians
 from spacebot.kinematics.solve import SolvePathKinematics
-from spacebot.planning import LoadTask, PlanPath
+from spacebot.planning import LoadTask, PlanBdg, PlanPath
 from spacebot.system.model import MakeSpaceRobot
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -59,7 +59,10 @@ def test_terms_match_drakes_calls_on_random_states(system):
 
 def test_plans_with_and_without_the_compiled_terms_agree(robot):
     """The reference task and 20 seeded random tasks: the same optimal
-    times (to rounding) and the same refusals by either route."""
+    times (to rounding) and the same refusals by either route (planned with
+    BDG alone: some of the random paths sweep the arm through the
+    spacecraft, which `PlanPath` refuses before planning; the terms are
+    what is compared here)."""
     numeric = _numeric(robot)
     assert robot.arm_terms is not None and numeric.arm_terms is None
     context = robot.plant.CreateDefaultContext()
@@ -72,7 +75,7 @@ def test_plans_with_and_without_the_compiled_terms_agree(robot):
         outcomes = []
         for which in (robot, numeric):
             try:
-                outcomes.append(PlanPath(LoadTask(task, 300, robot=which), "bdg").duration)
+                outcomes.append(PlanBdg(LoadTask(task, 300, robot=which)).duration)
             except Exception as e:  # the same refusal, whichever route
                 outcomes.append(f"{type(e).__name__}: {e}")
         if isinstance(outcomes[0], float):

@@ -485,3 +485,141 @@ def test_joint_pd_reference_rests_after_a_plan_that_ends_moving():
     for t in (T + 1e-3, T + 0.5, T + 5.0):
         np.testing.assert_array_equal(held.value(t), plan.JointTrajectory().value(T))
         np.testing.assert_array_equal(held.EvalDerivative(t, 1), np.zeros((3, 1)))
+
+
+# --- a payload at the end effector --------------------------------------------
+
+PAYLOAD = ("payload: {name: oru, mass_kg: 20.0, com_E_m: [0.1, 0.0, 0.0], "
+           "inertia_kgm2: [0.5, 0.5, 0.5], shape: {box: [0.4, 0.3, 0.3]}}\n")
+
+
+@pytest.fixture(scope="module")
+def payload_task(tmp_path_factory):
+    """The reference task holding a 20 kg payload (an 8.2 s plan)."""
+    task = tmp_path_factory.mktemp("payload") / "payload.yaml"
+    task.write_text((MODELS_DIR / "tasks" / "reference.yaml").read_text()
+                    + "system: package://spacebot/paper_system.yaml\n" + PAYLOAD)
+    return task
+
+
+def test_payload_dispersion_keys(tmp_path):
+    """The payload's spreads: documented defaults, read from a file, and a
+    negative, non-finite or (mass) >= 1/3 spread refused, the key and value
+    named."""
+    d = DispersionConfig()
+    assert (d.payload_mass_fraction, d.payload_com_m) == (0.03, 0.01)
+    file = tmp_path / "dispersions.yaml"
+    file.write_text("payload_mass_fraction: 0.05\npayload_com_m: 0.02\n")
+    loaded = load_dispersion_config(file)
+    assert (loaded.payload_mass_fraction, loaded.payload_com_m) == (0.05, 0.02)
+    assert loaded.mass_fraction == d.mass_fraction
+    for key, value, message in (
+            ("payload_mass_fraction", "-0.01", ">= 0, got -0.01"),
+            ("payload_mass_fraction", ".inf", ">= 0, got inf"),
+            ("payload_mass_fraction", "0.34", "< 1/3.*got 0.34"),
+            ("payload_com_m", "-0.5", ">= 0, got -0.5"),
+            ("payload_com_m", ".nan", ">= 0, got nan")):
+        file.write_text(f"{key}: {value}\n")
+        match = f"dispersions.yaml: {key} must be .*{message}"
+        with pytest.raises(ConfigError, match=match):
+            load_dispersion_config(file)
+
+
+def test_payload_draws_are_its_own():
+    """The payload body is drawn from its own stream and spreads: every other
+    body's, jet's and the delay's draws are those without it, bit for bit;
+    its mass has payload_mass_fraction's spread (not mass_fraction's), its
+    inertia scales with the drawn mass times its shape's inertia_fraction
+    error, its centre of mass has payload_com_m's spread (2000 draws, within
+    5 %)."""
+    d = dataclasses.replace(DispersionConfig(), failed_jet_probability=0.3,
+                            mass_fraction=0.1, payload_mass_fraction=0.02)
+    jets = [f"j{i}" for i in range(6)]
+    truncated_std = stats.truncnorm(-3, 3).std()
+    plain, held = [], []
+    for i in range(2000):
+        plain.append(DrawRunOptions(d, RunSeed(1, i), ["a", "b"], jets))
+        held.append(DrawRunOptions(d, RunSeed(1, i), ["a", "oru", "b"], jets,
+                                   payload_body="oru"))
+    for (o, f), (p, g) in zip(plain, held):
+        assert f == g and o.sensor_delay_s == p.sensor_delay_s
+        assert o.jet_tilts_rad == p.jet_tilts_rad
+        assert o.jet_thrust_scales == p.jet_thrust_scales
+        for name in ("a", "b"):
+            assert o.body_mass_errors[name] == p.body_mass_errors[name]
+            assert o.body_inertia_errors[name] == p.body_inertia_errors[name]
+            np.testing.assert_array_equal(o.body_com_offsets_m[name],
+                                          p.body_com_offsets_m[name])
+    mass = np.array([p.body_mass_errors["oru"] for p, _ in held])
+    inertia = np.array([p.body_inertia_errors["oru"] for p, _ in held])
+    com = np.array([p.body_com_offsets_m["oru"] for p, _ in held])
+    assert np.std(mass) == pytest.approx(truncated_std * 0.02, rel=0.05)
+    assert np.max(np.abs(mass)) <= 3 * 0.02
+    shape = (1 + inertia) / (1 + mass) - 1
+    assert np.std(shape) == pytest.approx(truncated_std * d.inertia_fraction, rel=0.05)
+    assert np.std(com) == pytest.approx(truncated_std * d.payload_com_m, rel=0.05)
+    # A payload of known mass stays at it, the other bodies dispersed.
+    exact = dataclasses.replace(d, payload_mass_fraction=0.0)
+    options, _ = DrawRunOptions(exact, RunSeed(1, 0), ["a", "oru"], jets,
+                                payload_body="oru")
+    assert options.body_mass_errors["oru"] == 0.0 and options.body_mass_errors["a"] != 0
+
+
+def test_payload_campaign_disperses_the_payload(payload_task):
+    """A seeded campaign of a payload task: each run's payload mass is
+    drawn about the nominal 20 kg with payload_mass_fraction (within its 3
+    sigma, not the generic mass_fraction's 30 %), and reruns bit for bit;
+    with payload_mass_fraction 0 it is the nominal exactly while the other
+    bodies are still dispersed with mass_fraction."""
+    from spacebot.analysis.montecarlo import CampaignPlan
+    d = dataclasses.replace(DispersionConfig(), mass_fraction=0.1)
+    result = RunMonteCarlo(payload_task, runs=2, seed=5, grid_points=GRID, dispersions=d)
+    summary = result.Summary()
+    assert summary["payload_mass_kg"] == 20.0
+    assert summary["plan_time_s"] == pytest.approx(8.2, abs=0.1)
+    masses = result.Column("payload_mass_kg")
+    assert np.all(masses != 20.0) and np.all(np.abs(masses / 20.0 - 1) <= 3 * 0.03)
+    again = RerunOne(result.spec, result.runs[1].seed, index=1)
+    row = lambda run: np.array(dataclasses.astuple(run), dtype=float)  # noqa: E731
+    np.testing.assert_array_equal(row(again), row(result.runs[1]))
+    known = dataclasses.replace(d, payload_mass_fraction=0.0)
+    exact = RunMonteCarlo(payload_task, runs=1, seed=5, grid_points=GRID,
+                          dispersions=known)
+    assert exact.Column("payload_mass_kg")[0] == 20.0
+    robot = CampaignPlan(exact.spec).problem.robot
+    bodies = [robot.plant.get_body(i).name()
+              for i in robot.plant.GetBodyIndices(robot.base_body.model_instance())]
+    assert "oru" in bodies and "spacecraft" in bodies
+    options, _ = DrawRunOptions(known, exact.runs[0].seed, bodies, list(robot.jets.names),
+                                payload_body="oru")
+    assert options.body_mass_errors["oru"] == 0.0
+    assert 0 < abs(options.body_mass_errors["spacecraft"]) <= 3 * 0.1
+
+
+def test_cli_payload_mass_zero_is_the_task_without_it(payload_task, serial, tmp_path,
+                                                      capsys):
+    """montecarlo --payload-mass 0 on a payload task plans and flies the task
+    without the payload: the same plan time and run 0, bit for bit, as the
+    reference task's campaign of the same seed; the summary records the mass
+    (null on a task without a payload)."""
+    assert serial.Summary()["payload_mass_kg"] is None
+    assert np.all(np.isnan(serial.Column("payload_mass_kg")))
+    out = tmp_path / "campaign"
+    code = cli.main(["montecarlo", str(payload_task), "--payload-mass", "0", "--runs",
+                     "1", "--seed", str(serial.seed), "--workers", "1", "--grid-points",
+                     str(GRID), "--json", "--no-progress", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads(captured.out)
+    assert summary["payload_mass_kg"] == 0.0
+    assert summary["plan_time_s"] == serial.plan_time_s
+    assert json.loads((out / "summary.json").read_text())["payload_mass_kg"] == 0.0
+    rows = np.genfromtxt(out / "runs.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(np.array(rows.tolist(), dtype=float),
+                                  np.array(dataclasses.astuple(serial.runs[0]),
+                                           dtype=float))
+    with pytest.raises(SystemExit) as exit:
+        cli.main(["montecarlo", str(payload_task), "--payload-mass", "-1", "--runs", "1",
+                  "--seed", "1"])
+    assert exit.value.code == 2
+    assert "--payload-mass" in capsys.readouterr().err

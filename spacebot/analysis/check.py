@@ -61,7 +61,7 @@ from spacebot.analysis.motion import Motion, MotionFromTrajectory, ScaleMotion
 from spacebot.analysis.sampling import SampleMotion
 from spacebot.core.errors import ConfigError
 from spacebot.core.limits import JET
-from spacebot.planning import PlanPath
+from spacebot.planning import PathClearance, PlanBdg
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 
@@ -175,8 +175,12 @@ def CheckMotion(
     jet_cols = [k for k, g in enumerate(groups) if g == JET]
     jet_use = (use[:, jet_cols].max(axis=1) if jet_cols
                else np.zeros(len(samples.t)))
+    # The path's clearance: reported, not refused (the optimal plan on a
+    # path that collides is still the comparison asked for).
+    clearance = PathClearance(problem)
     if optimal_plan is None and compute_optimal:
-        optimal_plan = PlanPath(problem, "bdg")
+        optimal_plan = PlanBdg(problem)
+        optimal_plan.clearance = clearance
     result = CheckResult(
         motion=motion, problem=problem, t=samples.t, s=samples.s, sdot=samples.sdot,
         sddot=samples.sddot, Tstar=T[:, :rows.num_rows], use=use, time_scale=scale,
@@ -185,6 +189,7 @@ def CheckMotion(
         worst=worst, first_violation=first,
         min_time_scale=min_scale, time_scale_limit=names[j], scaled_motion=scaled,
         optimal_plan=optimal_plan, q=q_task, jet_use=jet_use, limit_groups=groups,
+        clearance=clearance,
     )
     _logger.info("check: %s", result.status)
     return result

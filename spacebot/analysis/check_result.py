@@ -19,6 +19,7 @@ from spacebot.analysis.motion import Motion
 from spacebot.core.errors import InfeasibleError
 from spacebot.core.files import atomic_write_csv
 from spacebot.core.limits import MOTOR
+from spacebot.geometry.clearance import Clearance
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
 from spacebot.system.allocation import IspOrNone, Propellant
@@ -120,6 +121,19 @@ class CheckResult:
     q: Optional[np.ndarray] = None
     jet_use: Optional[np.ndarray] = None
     limit_groups: Optional[list[str]] = None
+    # The path's clearance (`spacebot.geometry.clearance.Clearance`; None: not
+    # checked).  A motion closer than the task's clearance_m is a violation
+    # of its own (`clearance_violation`), beside the limits' verdict.
+    clearance: Optional[Clearance] = None
+
+    @property
+    def clearance_violation(self) -> Optional[str]:
+        """One line naming the pair and S where the motion comes closer than
+        the task's clearance_m (or collides), or None."""
+        c = self.clearance
+        if c is None or (c.ok and not c.collides):
+            return None
+        return c.Violation(unit=self.problem.s_unit)
 
     @property
     def feasible(self) -> bool:
@@ -247,17 +261,19 @@ class CheckResult:
             "" if self.optimal_plan is None
             else f" (time-optimal on this path: {self.optimal_time_s:.4g} s)"
         )
+        clash = ("" if self.clearance_violation is None
+                 else f"; clearance violated: {self.clearance_violation}")
         if self.feasible:
             return (
                 f"feasible: worst use {w.ratio:.6g} of {where}; the motion takes "
-                f"{self.duration:.4g} s, {scaled}{optimal}"
+                f"{self.duration:.4g} s, {scaled}{optimal}{clash}"
             )
         f = self.first_violation
         return (
             f"infeasible: {f.limit} first exceeded at t = {f.time_s:.4g} s, "
             f"S = {f.s:.4g} (use {f.ratio:.6g}); worst use {w.ratio:.6g} of "
             f"{where} (demand {w.demand:.4g}, capability {w.capability:.4g}); "
-            f"{scaled}{optimal}"
+            f"{scaled}{optimal}{clash}"
         )
 
     def PeakUse(self) -> dict:
@@ -293,6 +309,9 @@ class CheckResult:
             "unachievable_wrench": self.UnachievableWrench(),
             **self.Propellant(),
             **self._ActuationSummary(),
+            **(Clearance(checked=False).Summary() if self.clearance is None
+               else self.clearance.Summary()),
+            "clearance_violation": self.clearance_violation,
         }
 
     def _ActuationSummary(self) -> dict:

@@ -94,15 +94,19 @@ def DefaultModes(task) -> list:
 
 def CompareModes(task: "str | os.PathLike", modes: Optional[Sequence[str]] = None,
                  num_points: int = 1000, method: str = "bdg",
-                 margin: float = 0.0) -> ModeComparison:
+                 margin: float = 0.0,
+                 payload_mass_kg: Optional[float] = None) -> ModeComparison:
     """Plans and simulates (nominal) task in each of modes (None:
     `DefaultModes`; names or actuations), each planned with the control
-    margin (`WithMargin`)."""
+    margin (`WithMargin`) and the task's payload (its mass payload_mass_kg
+    when given; 0: none)."""
     modes = (DefaultModes(task) if modes is None
              else [ParseActuation(m, "modes") for m in modes])
     plans, sims = [], []
     for mode in modes:
-        plan = PlanPath(LoadTask(task, num_points, mode=mode).WithMargin(margin), method)
+        plan = PlanPath(LoadTask(task, num_points, mode=mode,
+                                 payload_mass_kg=payload_mass_kg).WithMargin(margin),
+                        method)
         plans.append(plan)
         sims.append(Simulate(plan, "nominal"))
     return ModeComparison(os.fspath(task), modes, plans, sims)

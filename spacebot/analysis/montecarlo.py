@@ -3,14 +3,17 @@
 A campaign plans a task once (with a control margin R, `spacebot.dynamics.margins`),
 then simulates the plan in closed loop (`spacebot.simulation.run.Simulate`, a
 sampled base hold on noisy, delayed measurements) on N dispersed plants:
-every body's mass, inertia and centre of mass, every jet's direction and
-thrust, possibly a jet that fails unknown to the plan (`DispersionConfig`).
+every body's mass, inertia and centre of mass (a payload held at the end
+effector with spreads of its own), every jet's direction and thrust, possibly
+a jet that fails unknown to the plan (`DispersionConfig`).
 Each run is judged against named requirements (`RequirementsConfig`).
 
 Seeds.  Run i draws everything from its own seed, ``RunSeed(seed, i)`` (a
 `numpy.random.SeedSequence` of (seed, i)), so a run does not depend on the
 others, on the number of workers or on the order runs finish:
 ``RerunOne(spec, RunSeed(seed, i))`` reproduces run i bit for bit, alone.
+A payload's draws come from a stream of their own (`PAYLOAD_STREAM`), so a task
+with a payload draws every other body, jet and delay as the task without it.
 
 Statistics.  With k successes in n runs the success rate's one-sided lower
 confidence bound at confidence C is the exact binomial (Clopper-Pearson)
@@ -75,6 +78,9 @@ DEFAULT_CONFIDENCE = 0.9
 TRUNCATE_SIGMA = 3.0
 # A jet saturates where its demand exceeds its limit by more than rounding.
 _SATURATED = 1.0 + 1e-9
+PAYLOAD_STREAM = 1
+"""The payload's draws: numpy's default_rng of SeedSequence(run_seed,
+spawn_key=(PAYLOAD_STREAM,)), a stream independent of the run's own."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,7 +90,8 @@ class CampaignSpec:
     task: the task file (path or package:// URL).  grid_points, method:
     the plan's.  margin: the control margin R in [0, 1).  failed_jets: jets
     the plan knows are off (names).  dispersions: the spreads and the
-    requirements.
+    requirements.  payload_mass_kg: the payload's mass instead of the task's
+    (`LoadTask`; 0: none; None: the task's).
     """
 
     task: str
@@ -93,6 +100,7 @@ class CampaignSpec:
     grid_points: int = 1000
     method: str = "bdg"
     failed_jets: tuple = ()
+    payload_mass_kg: Optional[float] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,7 +110,8 @@ class RunResult:
     some jet was saturated [s], the impulse [N s] and propellant [kg] (nan
     without Isp) the jets spent, the jet that failed (-1: none) and the
     sensor delay [s]; on a pose path the tool's orientation error [rad]
-    (nan on a position path)."""
+    (nan on a position path); the simulated payload's mass [kg] (nan: no
+    payload)."""
 
     index: int
     seed: int
@@ -118,6 +127,7 @@ class RunResult:
     sensor_delay_s: float
     requirement_use: float
     max_orientation_error_rad: float = math.nan
+    payload_mass_kg: float = math.nan
 
 
 CSV_COLUMNS = tuple(f.name for f in dataclasses.fields(RunResult))
@@ -139,21 +149,40 @@ def _truncated(rng: np.random.Generator, sigma: float, size=None) -> np.ndarray:
 
 def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Sequence[str],
                    jet_names: Sequence[str], plan_duration_s: float = 0.0,
-                   planned_failed: Sequence[str] = ()):
+                   planned_failed: Sequence[str] = (), payload_body: Optional[str] = None):
     """The `SimulationOptions` of one run: everything drawn from
     numpy's default_rng(run_seed) in a fixed order (per body: mass,
     inertia, centre of mass; per jet: tilt, thrust; the failed jet; the
     delay), then the simulation's own seeded draws (tilt axes, noise) from
     run_seed.  body_names: the bodies (their order fixes the draws);
     jet_names: the jets, file order; planned_failed: jets the plan already
-    flies without, not drawn to fail (they give no force anyway)."""
+    flies without, not drawn to fail (they give no force anyway).
+
+    payload_body: the name of the payload's body (None: none), left out of
+    the bodies' draws and drawn from its own stream (`PAYLOAD_STREAM`; mass,
+    inertia, centre of mass), so the other draws are those of the same
+    bodies without it."""
     d = dispersions
     rng = np.random.default_rng(run_seed)
     mass, inertia, com = {}, {}, {}
     for name in body_names:
+        if name == payload_body:
+            continue
         mass[name] = float(_truncated(rng, d.mass_fraction))
         inertia[name] = float(_truncated(rng, d.inertia_fraction))
         com[name] = _truncated(rng, d.com_offset_m, 3)
+    if payload_body is not None:
+        payload = np.random.default_rng(
+            np.random.SeedSequence(int(run_seed), spawn_key=(PAYLOAD_STREAM,)))
+        f_mass = float(_truncated(payload, d.payload_mass_fraction))
+        f_shape = float(_truncated(payload, d.inertia_fraction))
+        mass[payload_body] = f_mass
+        # Its inertia is its mass times its shape's: it scales with the drawn
+        # mass, and inertia_fraction stays for the shape's (the mass
+        # distribution's) own uncertainty, as on every other body.
+        inertia[payload_body] = (1.0 + f_mass) * (1.0 + f_shape) - 1.0
+        # Its body frame has E's axes: the offset is per axis of E.
+        com[payload_body] = _truncated(payload, d.payload_com_m, 3)
     nj = len(jet_names)
     tilts = np.abs(_truncated(rng, d.jet_misalignment_rad, nj))
     thrust = 1.0 + _truncated(rng, d.jet_thrust_fraction, nj)
@@ -190,18 +219,29 @@ def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Seq
 
 @functools.lru_cache(maxsize=4)
 def _campaign_plan(task: str, grid_points: int, method: str, margin: float,
-                   failed_jets: tuple):
+                   failed_jets: tuple, payload_mass_kg: Optional[float] = None):
     """The plan of a campaign, once a process (each worker plans it itself:
     Drake objects do not pickle; planning is deterministic, so every worker
-    has the same plan, bit for bit)."""
-    problem = LoadTask(task, num_points=grid_points, failed_jets=failed_jets)
+    has the same plan, bit for bit).  payload_mass_kg: `LoadTask`'s."""
+    problem = LoadTask(task, num_points=grid_points, failed_jets=failed_jets,
+                       payload_mass_kg=payload_mass_kg)
     return PlanPath(problem.WithMargin(margin), method)
 
 
 def CampaignPlan(spec: CampaignSpec):
     """The `Plan` every run of spec simulates."""
     return _campaign_plan(spec.task, spec.grid_points, spec.method, spec.margin,
-                          tuple(spec.failed_jets))
+                          tuple(spec.failed_jets), spec.payload_mass_kg)
+
+
+def CampaignPayloadMass(spec: CampaignSpec) -> Optional[float]:
+    """The payload's nominal mass a campaign plans with [kg]: spec's
+    payload_mass_kg when given, else the task's payload's, None when the task
+    has none."""
+    if spec.payload_mass_kg is not None:
+        return float(spec.payload_mass_kg)
+    payload = load_task_config(spec.task).payload
+    return None if payload is None else float(payload.mass_kg)
 
 
 def _saturation_time(result) -> float:
@@ -220,9 +260,11 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
     plant = robot.plant
     bodies = [plant.get_body(i).name()
               for i in plant.GetBodyIndices(robot.base_body.model_instance())]
+    payload = robot.payload
     options, failed = DrawRunOptions(spec.dispersions, run_seed, bodies,
                                      list(robot.jets.names), plan.duration,
-                                     planned_failed=spec.failed_jets)
+                                     planned_failed=spec.failed_jets,
+                                     payload_body=None if payload is None else payload.name)
     result = Simulate(plan, "model-error", options)
     req = spec.dispersions.requirements
     metrics = METRICS if result.orientation_error is None else METRICS + (POSE_METRIC,)
@@ -237,6 +279,8 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
         propellant_kg=math.nan if propellant is None else float(propellant),
         failed_jet=failed, sensor_delay_s=float(options.sensor_delay_s),
         requirement_use=float(use),
+        payload_mass_kg=math.nan if payload is None else float(
+            payload.mass_kg * (1.0 + options.body_mass_errors[payload.name])),
     )
 
 
@@ -332,6 +376,7 @@ class MonteCarloResult:
             "runs": n,
             "seed": int(self.seed),
             "margin": float(self.spec.margin),
+            "payload_mass_kg": CampaignPayloadMass(self.spec),
             "plan_time_s": float(self.plan_time_s),
             "confidence": float(self.confidence),
             "successes": self.successes,
@@ -383,11 +428,15 @@ def _plain(value):
 def MakeCampaignSpec(task: "str | os.PathLike", margin: float = 0.0,
                      dispersions: "DispersionConfig | str | os.PathLike | None" = None,
                      grid_points: int = 1000, method: str = "bdg",
-                     failed_jets: Sequence[str] = ()) -> CampaignSpec:
+                     failed_jets: Sequence[str] = (),
+                     payload_mass_kg: Optional[float] = None) -> CampaignSpec:
     """What every run of a campaign shares, checked: margin in [0, 1);
     dispersions a `DispersionConfig`, a dispersion file, or None for
-    models/dispersions.yaml."""
+    models/dispersions.yaml; payload_mass_kg >= 0 the payload's mass instead
+    of the task's (0: none; None: the task's)."""
     margin = CheckMargin(margin)
+    if payload_mass_kg is not None:
+        payload_mass_kg = CheckNumber("--payload-mass", payload_mass_kg, low=0.0)
     task = os.fspath(task)
     actuation = ParseActuation(load_task_config(task).mode, task)
     if not actuation.uses_jets:
@@ -402,7 +451,7 @@ def MakeCampaignSpec(task: "str | os.PathLike", margin: float = 0.0,
         check_dispersion_config(dispersions)
     return CampaignSpec(task=task, margin=margin, dispersions=dispersions,
                         grid_points=int(grid_points), method=method,
-                        failed_jets=tuple(failed_jets))
+                        failed_jets=tuple(failed_jets), payload_mass_kg=payload_mass_kg)
 
 
 def RunCampaign(spec: CampaignSpec, seed: int, indices: Sequence[int], executor=None,
@@ -422,7 +471,8 @@ def RunMonteCarlo(task: "str | os.PathLike", runs: int, seed: int = 0, margin: f
                   dispersions: "DispersionConfig | str | os.PathLike | None" = None,
                   executor=None, progress: Optional[Progress] = None,
                   confidence: float = DEFAULT_CONFIDENCE, grid_points: int = 1000,
-                  method: str = "bdg", failed_jets: Sequence[str] = ()) -> MonteCarloResult:
+                  method: str = "bdg", failed_jets: Sequence[str] = (),
+                  payload_mass_kg: Optional[float] = None) -> MonteCarloResult:
     """A campaign of runs closed-loop simulations of task's plan.
 
     task: a task file or package:// URL.  runs >= 1; seed >= 0 (run i's seed
@@ -432,11 +482,14 @@ def RunMonteCarlo(task: "str | os.PathLike", runs: int, seed: int = 0, margin: f
     here; a process pool; a Dask client's ``get_executor()``); the results
     do not depend on it.  progress(done, total) after each run.
     confidence in (0, 1): of the success bound and the percentiles.
+    payload_mass_kg: the payload's mass instead of the task's [kg] (0: none;
+    `LoadTask`).
     """
     runs = CheckRuns(runs)
     seed = CheckSeed(seed)
     confidence = CheckConfidence(confidence)
-    spec = MakeCampaignSpec(task, margin, dispersions, grid_points, method, failed_jets)
+    spec = MakeCampaignSpec(task, margin, dispersions, grid_points, method, failed_jets,
+                            payload_mass_kg)
     plan = CampaignPlan(spec)  # here first: a bad task fails before any job
     _logger.info("campaign: %d runs of a %.4g s plan (margin %g)", runs, plan.duration,
                  spec.margin)
@@ -452,9 +505,9 @@ def RerunOne(spec: CampaignSpec, run_seed: int, index: int = 0) -> RunResult:
 
 
 __all__ = [
-    "CSV_COLUMNS", "CampaignPlan", "CampaignSpec", "CheckConfidence", "CheckRuns",
-    "CheckSeed", "MakeCampaignSpec", "RunCampaign",
+    "CSV_COLUMNS", "CampaignPayloadMass", "CampaignPlan", "CampaignSpec", "CheckConfidence",
+    "CheckRuns", "CheckSeed", "MakeCampaignSpec", "RunCampaign",
     "ClopperPearsonLower", "DrawRunOptions", "METRICS", "MonteCarloResult", "POSE_METRIC",
-    "OrderStatisticIndex", "PERCENTILES", "RequirementsConfig", "RerunOne", "RunMonteCarlo",
-    "RunOne", "RunResult", "RunSeed",
+    "OrderStatisticIndex", "PAYLOAD_STREAM", "PERCENTILES", "RequirementsConfig",
+    "RerunOne", "RunMonteCarlo", "RunOne", "RunResult", "RunSeed",
 ]

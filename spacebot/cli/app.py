@@ -37,7 +37,8 @@ def _load(args, task):
 
     problem = LoadTask(task, num_points=args.grid_points or DEFAULT_GRID_POINTS,
                        failed_jets=ParseFailedJets(args.failed_jets),
-                       mode=getattr(args, "mode", None))
+                       mode=getattr(args, "mode", None),
+                       payload_mass_kg=getattr(args, "payload_mass", None))
     return problem.WithMargin(getattr(args, "margin", 0.0))
 
 
@@ -82,6 +83,7 @@ def _plan(args):
         + ("n/a (no Isp)" if summary["propellant_kg"] is None
            else f"{summary['propellant_kg']:.6g} kg"),
     ]
+    lines.append("  " + plan.clearance.Describe(unit=problem.s_unit))
     if summary["failed_jets"]:
         lines.append(f"  failed jets: {', '.join(summary['failed_jets'])}")
     if not problem.actuation.uses_jets:
@@ -96,6 +98,7 @@ def _plan(args):
 
 def _simulate(args):
     from spacebot.planning import PlanPath
+    from spacebot.simulation.clearance import SimulatedClearance
     from spacebot.simulation.options import DEFAULT_PWM_HZ, VariantOptions
     from spacebot.simulation.run import Simulate
 
@@ -110,6 +113,8 @@ def _simulate(args):
     plan = PlanPath(problem, args.method, _Accuracy(args))
     result = Simulate(plan, args.variant, options)
     summary = result.Summary()
+    clearance = SimulatedClearance(result, plan)
+    summary.update(clearance.Summary())
     summary["task"] = os.fspath(args.task)
     summary["method"] = plan.method
     summary["margin"] = plan.problem.margin
@@ -120,6 +125,7 @@ def _simulate(args):
     return "\n".join(
         [f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"]
         + [f"  {k}: {v:.6g}" for k, v in summary.items() if isinstance(v, float)]
+        + ["  " + clearance.Describe(unit=problem.s_unit)]
     )
 
 
@@ -263,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--save", default=None, help="write the plan to this .npz")
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
     AddSharedFlags(plan, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
-                   "json")
+                   "payload-mass", "json")
     plan.set_defaults(run=_plan)
 
     from spacebot.simulation.options import VARIANTS
@@ -278,7 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--pwm-hz", type=float, default=None, metavar="F",
                           help="control rate of --variant pwm [Hz] (default 50)")
     AddSharedFlags(simulate, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
-                   "json")
+                   "payload-mass", "json")
     simulate.set_defaults(run=_simulate)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
@@ -303,7 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--chart", default=None, metavar="STEM",
                       help="write the design chart to STEM.png and STEM.svg")
     size.add_argument("--chart-points", type=Count("--chart-points", 2), default=9)
-    AddSharedFlags(size, "grid-points", "failed-jets", "mode", "margin", "workers", "json")
+    AddSharedFlags(size, "grid-points", "failed-jets", "mode", "margin", "payload-mass",
+                   "workers", "json")
     size.set_defaults(run=_size)
 
     from spacebot.analysis.check_result import DEFAULT_PATH_TOLERANCE
@@ -323,7 +330,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write the motion scaled by min_time_scale: slowed to fit, "
                        "or sped up where it has margin (same format as --motion)")
     check.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
-    AddSharedFlags(check, "grid-points", "failed-jets", "mode", "margin", "json")
+    AddSharedFlags(check, "grid-points", "failed-jets", "mode", "margin", "payload-mass",
+                   "json")
     check.set_defaults(run=_check)
 
     compare = sub.add_parser(
@@ -333,7 +341,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="modes to compare (default: held, free, and wheels "
                          "when the system has reaction wheels)")
     compare.add_argument("--method", choices=METHODS, default="bdg", help="planner")
-    AddSharedFlags(compare, "grid-points", "margin", "json")
+    AddSharedFlags(compare, "grid-points", "margin", "payload-mass", "json")
     compare.set_defaults(run=_compare)
 
     from spacebot.cli.montecarlo import AddMonteCarloParser
@@ -346,7 +354,7 @@ def _compare(args):
     from spacebot.analysis.compare import CompareModes, ParseModes
 
     comparison = CompareModes(args.task, ParseModes(args.modes), args.grid_points,
-                              args.method, args.margin)
+                              args.method, args.margin, args.payload_mass)
     return comparison.Summary() if args.json else comparison.Table()
 
 

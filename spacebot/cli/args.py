@@ -7,7 +7,13 @@ from __future__ import annotations
 import argparse
 
 from spacebot.config.task import MODES
-from spacebot.core.checks import CheckGridPoints, CheckInteger, CheckPositive, CheckWorkers
+from spacebot.core.checks import (
+    CheckGridPoints,
+    CheckInteger,
+    CheckNumber,
+    CheckPositive,
+    CheckWorkers,
+)
 from spacebot.core.errors import ConfigError
 from spacebot.dynamics.margins import CheckMargin
 
@@ -37,6 +43,10 @@ def ArgumentType(check):
 def FlagType(check, flag: str):
     """ArgumentType of check(flag, text) for a check that takes the key first."""
     return ArgumentType(lambda text: check(flag, text))
+
+
+def NonNegative(key: str, text) -> float:
+    return CheckNumber(key, text, low=0.0)
 
 
 GridPoints = ArgumentType(lambda text: CheckGridPoints(text, "--grid-points"))
@@ -77,6 +87,11 @@ _SHARED = {
     "workers": lambda p: p.add_argument(
         "--workers", type=Workers, default=None, metavar="K",
         help="worker processes (>= 1; 1 runs every job here, in this process)"),
+    "payload-mass": lambda p: p.add_argument(
+        "--payload-mass", type=FlagType(NonNegative, "--payload-mass"), default=None,
+        metavar="KG", help="the payload's mass [kg] instead of the task's (its inertia "
+        "scales with it; 0: no payload; without a payload in the task: a point mass "
+        "at the end effector)"),
     "json": lambda p: p.add_argument(
         "--json", action="store_true", help="print one JSON object"),
 }

@@ -71,10 +71,10 @@ def _montecarlo(args):
         import dataclasses
 
         spec = MakeCampaignSpec(task, args.margin, dispersions, args.grid_points,
-                                failed_jets=failed)
+                                failed_jets=failed, payload_mass_kg=args.payload_mass)
         return dataclasses.asdict(RerunOne(spec, args.rerun))
     spec = MakeCampaignSpec(task, args.margin, dispersions, args.grid_points,
-                            failed_jets=failed)
+                            failed_jets=failed, payload_mass_kg=args.payload_mass)
     plan = CampaignPlan(spec)  # a bad task fails here, before any worker starts
     bar = None if args.no_progress else ProgressBar("montecarlo")
     workers = args.workers or os.cpu_count() or 1
@@ -105,7 +105,9 @@ def _montecarlo(args):
         return summary
     lines = [
         f"{summary['runs']} runs (seed {summary['seed']}, margin {summary['margin']:g}) "
-        f"of a {summary['plan_time_s']:.4f} s plan",
+        f"of a {summary['plan_time_s']:.4f} s plan"
+        + ("" if summary["payload_mass_kg"] is None
+           else f" with a {summary['payload_mass_kg']:g} kg payload"),
         f"  success: {summary['successes']}/{summary['runs']} = "
         f"{summary['success_rate']:.4f}, lower bound {summary['success_lower_bound']:.4f}"
         f" at {summary['confidence']:g} confidence",
@@ -142,7 +144,8 @@ def AddMonteCarloParser(sub) -> argparse.ArgumentParser:
     mc.add_argument("--rerun", type=_seed, default=None, metavar="SEED",
                     help="re-run the one run of this run seed (a worst_seed) and print it")
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
-    AddSharedFlags(mc, "grid-points", "failed-jets", "margin", "workers", "json")
+    AddSharedFlags(mc, "grid-points", "failed-jets", "margin", "payload-mass", "workers",
+                   "json")
     mc.set_defaults(run=_montecarlo)
     return mc
 

@@ -125,7 +125,11 @@ def _type_problem(schema, node, where: str = "") -> Optional[str]:
     return None
 
 
-def LoadTyped(schema, filename: Path):
+def LoadTyped(schema, filename: Path, prepare=None):
+    """filename read as schema (a dataclass), ConfigError naming the key on
+    any problem.  prepare: a function that rewrites the YAML node tree
+    before Drake's reader sees it (for a key that takes two forms, which
+    Drake's reader cannot tell apart), or None."""
     filename = Path(filename)
     if filename.is_dir():
         raise ConfigError(f"{filename}: is a folder, not a file")
@@ -133,6 +137,11 @@ def LoadTyped(schema, filename: Path):
         raise ConfigError(f"{filename}: no such file")
     root = _compose(filename)
     try:
+        if prepare is not None:
+            import yaml
+
+            root = prepare(root)
+            return yaml_load_typed(schema=schema, data=yaml.serialize(root))
         return yaml_load_typed(schema=schema, filename=os.fspath(filename))
     except (RuntimeError, ValueError, TypeError) as e:
         message = _type_problem(schema, root) or " ".join(str(e).split())

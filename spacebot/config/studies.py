@@ -81,6 +81,12 @@ class DispersionConfig:
     inertia_fraction: float = 0.05
     # Each body's centre of mass: offset per axis of its body frame [m].
     com_offset_m: float = 0.005
+    # A payload held at the end effector (a task's payload), instead of the
+    # three above: its mass, relative (a real client's mass is known to a few
+    # per cent; its inertia scales with the drawn mass, times inertia_fraction
+    # for its shape), and its centre of mass, per axis of E [m].
+    payload_mass_fraction: float = 0.03
+    payload_com_m: float = 0.01
     # Each jet's direction: tilt about a random axis normal to it [rad]
     # (0.0087 rad = 0.5 degrees), and its thrust per unit command: relative.
     jet_misalignment_rad: float = 0.0087
@@ -114,7 +120,8 @@ DEFAULT_DISPERSIONS_URL = "package://spacebot/dispersions.yaml"
 
 # Spreads of DispersionConfig that are fractions: a 3-sigma error must stay
 # above -100 %.
-_FRACTION_SPREADS = ("mass_fraction", "inertia_fraction", "jet_thrust_fraction")
+_FRACTION_SPREADS = ("mass_fraction", "inertia_fraction", "payload_mass_fraction",
+                     "jet_thrust_fraction")
 
 
 def check_dispersion_config(config: DispersionConfig, where: str = "dispersions") -> None:

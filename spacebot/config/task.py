@@ -10,7 +10,7 @@ import os
 from typing import Optional
 
 from spacebot.config.files import DEFAULT_SYSTEM_URL, LoadTyped, resolve_url
-from spacebot.core.checks import CheckPositiveLimit
+from spacebot.core.checks import CheckNumber, CheckPositiveLimit
 from spacebot.core.errors import ConfigError
 
 _NAN = math.nan
@@ -102,6 +102,37 @@ class LimitsConfig:
 
 
 @dataclasses.dataclass
+class ShapeConfig:
+    """A collision shape at the payload's centre of mass (axes of E): exactly
+    one of these [m]."""
+
+    # Edge lengths [x, y, z].
+    box: Optional[list[float]] = None
+    # Radius.
+    sphere: Optional[float] = None
+    # [radius, length], its axis along z of E.
+    cylinder: Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class PayloadConfig:
+    """A payload rigidly held at the end effector E (`spacebot.system.payload`)."""
+
+    # Its mass [kg] (0: no payload).
+    mass_kg: float = _NAN
+    # Its centre of mass in E [m].
+    com_E_m: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Its inertia about its centre of mass, in E [kg m^2]: a 3x3 list (in a
+    # file also three principal moments, along E's axes).
+    inertia_kgm2: list[list[float]] = dataclasses.field(
+        default_factory=lambda: [[0.0] * 3 for _ in range(3)])
+    # Its collision shape (None: none; it then is not checked for clearance).
+    shape: Optional[ShapeConfig] = None
+    # Its name (the geometry's, in clearance reports).
+    name: str = "payload"
+
+
+@dataclasses.dataclass
 class TaskConfig:
     """A task: a path for the end effector (or the joints) and its limits."""
 
@@ -132,12 +163,37 @@ class TaskConfig:
     nominal_posture: list[float] = dataclasses.field(default_factory=list)
     # The end effector's speed limit [m/s] (optional): S' <= v on the path.
     max_tip_speed_m_s: Optional[float] = None
+    # A payload held at the end effector (None: none).
+    payload: Optional[PayloadConfig] = None
+    # The least distance [m] between the arm (and payload) and the spacecraft,
+    # and between links not joined to each other, along the motion (>= 0).
+    clearance_m: float = 0.0
+
+
+def _principal_moments_as_matrix(root):
+    """Rewrites payload.inertia_kgm2 given as three principal moments into
+    the diagonal 3x3 list that Drake's reader takes (it cannot read a key
+    that is a list of numbers in one file and a list of lists in another)."""
+    import yaml
+
+    for key, value in root.value:
+        if key.value != "payload" or not isinstance(value, yaml.MappingNode):
+            continue
+        for i, (k, v) in enumerate(value.value):
+            if (k.value == "inertia_kgm2" and isinstance(v, yaml.SequenceNode)
+                    and v.value and all(isinstance(x, yaml.ScalarNode) for x in v.value)):
+                zero = yaml.ScalarNode("tag:yaml.org,2002:float", "0.0")
+                rows = [yaml.SequenceNode("tag:yaml.org,2002:seq", [
+                    x if j == r else zero for j, x in enumerate(v.value)],
+                    flow_style=True) for r in range(len(v.value))]
+                value.value[i] = (k, yaml.SequenceNode("tag:yaml.org,2002:seq", rows))
+    return root
 
 
 def load_task_config(filename: "os.PathLike | str") -> TaskConfig:
     """Loads and checks a task file (schema: `TaskConfig`)."""
     filename = resolve_url(os.fspath(filename))
-    config = LoadTyped(TaskConfig, filename)
+    config = LoadTyped(TaskConfig, filename, prepare=_principal_moments_as_matrix)
     check_task_config(config, where=str(filename))
     if not config.system.startswith("package://"):
         config.system = os.fspath(resolve_url(config.system, filename.parent))
@@ -168,11 +224,96 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
             raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
     check_mode_and_frame(config.mode, config.frame, where)
     CheckPositiveLimit(where, "max_tip_speed_m_s", config.max_tip_speed_m_s)
+    CheckNumber("clearance_m", config.clearance_m, low=0.0, where=where)
+    if config.payload is not None:
+        check_payload_config(config.payload, where)
     if config.redundancy not in (None, "posture", "reaction"):
         raise ConfigError(
             f"{where}: redundancy must be 'posture' or 'reaction', got "
             f"{config.redundancy!r}"
         )
+
+
+MAX_PAYLOAD_COM_M = 10.0
+"""The farthest a payload's centre of mass may be from E [m]: beyond it, the
+number is taken for a mistake (millimetres for metres, a point in B)."""
+
+
+def check_payload_config(payload: PayloadConfig, where: str = "task") -> None:
+    """Checks a payload's values (`PayloadConfig`); raises ConfigError naming
+    the key and value: a mass that is negative or not finite, a centre of
+    mass not of three finite numbers or farther than MAX_PAYLOAD_COM_M from
+    E, an inertia that is not symmetric positive definite (zero: a point
+    mass) or breaks the triangle inequality, a shape that is not exactly one
+    of box, sphere, cylinder with positive sizes, an empty name."""
+    import numpy as np
+
+    key = "payload.mass_kg"
+    if isinstance(payload.mass_kg, bool) or not isinstance(
+            payload.mass_kg, (int, float)) or math.isnan(payload.mass_kg):
+        raise ConfigError(f"{where}: {key} is required (a mass >= 0 in kg), got "
+                          f"{payload.mass_kg!r}")
+    CheckNumber(key, payload.mass_kg, low=0.0, where=where)
+    com = _numbers(where, "payload.com_E_m", payload.com_E_m, (3,))
+    if np.linalg.norm(com) > MAX_PAYLOAD_COM_M:
+        raise ConfigError(
+            f"{where}: payload.com_E_m must be within {MAX_PAYLOAD_COM_M:g} m of the "
+            f"end effector, got {list(payload.com_E_m)!r} ({np.linalg.norm(com):.3g} m)")
+    shape = (3,) if np.asarray(payload.inertia_kgm2, dtype=object).ndim == 1 else (3, 3)
+    inertia = _numbers(where, "payload.inertia_kgm2", payload.inertia_kgm2, shape)
+    if inertia.ndim == 1:
+        inertia = np.diag(inertia)
+    key, given = "payload.inertia_kgm2", payload.inertia_kgm2
+    scale = max(1.0, float(np.max(np.abs(inertia))))
+    if np.max(np.abs(inertia - inertia.T)) > 1e-9 * scale:
+        raise ConfigError(f"{where}: {key} must be symmetric, got {given!r}")
+    moments = np.linalg.eigvalsh(inertia)
+    if np.any(inertia != 0.0) and moments[0] <= 0.0:
+        raise ConfigError(
+            f"{where}: {key} must be positive definite (or all zero: a point mass), "
+            f"got {given!r} (principal moments {np.round(moments, 12).tolist()})")
+    if moments[0] + moments[1] < moments[2] * (1.0 - 1e-9):
+        raise ConfigError(
+            f"{where}: {key} breaks the triangle inequality (no body has "
+            f"principal moments {np.round(moments, 12).tolist()}: the two smaller "
+            "must add up to at least the largest)")
+    if payload.shape is not None:
+        kinds = [k for k in ("box", "sphere", "cylinder")
+                 if getattr(payload.shape, k) is not None]
+        if len(kinds) != 1:
+            raise ConfigError(
+                f"{where}: payload.shape must have exactly one of box: [x, y, z], "
+                f"sphere: r, cylinder: [r, length]; got {kinds or 'none'}")
+        kind = kinds[0]
+        size = {"box": (3,), "sphere": (), "cylinder": (2,)}[kind]
+        values = _numbers(where, f"payload.shape.{kind}", getattr(payload.shape, kind),
+                          size)
+        if np.any(values <= 0.0):
+            raise ConfigError(f"{where}: payload.shape.{kind} sizes must be > 0 m, got "
+                              f"{getattr(payload.shape, kind)!r}")
+    if not isinstance(payload.name, str) or not payload.name.strip() or (
+            "::" in payload.name):
+        raise ConfigError(f"{where}: payload.name must be a name (no '::'), got "
+                          f"{payload.name!r}")
+
+
+def _numbers(where: str, key: str, value, shape: tuple):
+    """value as a float array of shape, finite; ConfigError naming key."""
+    import numpy as np
+
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != shape:
+        what = {(): "a number", (2,): "2 numbers", (3,): "3 numbers",
+                (3, 3): "a 3x3 list"}[shape]
+        if key.endswith("inertia_kgm2"):
+            what = "three principal moments or a 3x3 list"
+        raise ConfigError(f"{where}: {key} must be {what}, got {value!r}")
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"{where}: {key} must be finite, got {value!r}")
+    return array
 
 
 MODES = ("held", "free", "wheels")

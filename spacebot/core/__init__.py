@@ -14,6 +14,7 @@ from spacebot.core.checks import (
     CheckWorkers,
 )
 from spacebot.core.errors import (
+    CollisionError,
     ConfigError,
     InfeasibleError,
     OutputError,
@@ -49,6 +50,7 @@ __all__ = [
     "CheckWorkers",
     "ConfigError",
     "ForceRows",
+    "CollisionError",
     "InfeasibleError",
     "JointSpeedBounds",
     "MakeProcessPool",

@@ -37,6 +37,11 @@ class SingularityError(SpacebotError):
     """The path passes through (or too near) a kinematic singularity."""
 
 
+class CollisionError(SpacebotError):
+    """The path brings the robot's shapes into contact, or closer than the
+    task's clearance_m (`spacebot.planning.clearance`)."""
+
+
 class InfeasibleError(SpacebotError):
     """The limits do not allow the requested motion (path, time or sizing)."""
 

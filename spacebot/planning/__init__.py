@@ -24,6 +24,8 @@ Modules, each with one job:
 * `intervals`, `active_rows`: planning with the limits held inside the
   intervals, and on the rows that can bind.
 * `drake_toppra`: Drake's TOPPRA on the same problem, for comparison.
+* `clearance`: the robot's clearance along a problem's path (`PathClearance`,
+  on `spacebot.geometry`), which `PlanPath` checks first.
 * `accuracy`: a plan's predicted discretisation error (`PredictAccuracy`)
   and the grid refined until it meets a target (`PlanToAccuracy`).
 """
@@ -38,6 +40,7 @@ from spacebot.planning.accuracy import (
     PredictAccuracy,
 )
 from spacebot.planning.bdg import PlanBdg
+from spacebot.planning.clearance import CheckPathClearance, PathClearance
 from spacebot.planning.conventional import PlanConventional
 from spacebot.planning.convex import PlanConvex
 from spacebot.planning.convex_cone import CONVEX_MIN_SPACING
@@ -52,10 +55,24 @@ def PlanPath(problem: PathProblem, method: str = "bdg",
     """Plans the motion along problem's path with the named method: on the
     problem's grid, or with accuracy (an `AccuracyTarget`) on a grid refined
     until the plan's predicted discretisation error meets it
-    (`PlanToAccuracy`; the problem's grid is the first)."""
+    (`PlanToAccuracy`; the problem's grid is the first).
+
+    The path's clearance is checked first (`CheckPathClearance`): a path on
+    which the robot's shapes collide, or come closer than the problem's
+    clearance_m, is refused (ConfigError naming the pair and S).  The plan
+    carries it (`Plan.clearance`)."""
+    if method not in METHODS:
+        raise ConfigError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    clearance = CheckPathClearance(problem)
     if accuracy is not None:
-        return PlanToAccuracy(problem, lambda p: PlanPath(p, method, **options),
-                              accuracy)
+        plan = PlanToAccuracy(problem, lambda p: _Plan(p, method, options), accuracy)
+    else:
+        plan = _Plan(problem, method, options)
+    plan.clearance = clearance
+    return plan
+
+
+def _Plan(problem: PathProblem, method: str, options: dict) -> Plan:
     if method == "bdg":
         return PlanBdg(problem, **options)
     if method == "convex":
@@ -69,10 +86,12 @@ __all__ = [
     "AccuracyTarget",
     "CONVEX_MIN_SPACING",
     "CalcLimitCurve",
+    "CheckPathClearance",
     "LimitCurve",
     "LoadTask",
     "MakePathProblem",
     "METHODS",
+    "PathClearance",
     "PathProblem",
     "Plan",
     "PlanAccuracy",

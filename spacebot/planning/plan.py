@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.errors import ConfigError
+from spacebot.geometry.clearance import Clearance
 from spacebot.planning.accuracy import PredictAccuracy
 from spacebot.planning.cubics import PolynomialFromCoefficients
 from spacebot.planning.feedforward import PlanFeedforward
@@ -102,6 +103,9 @@ class Plan(PlanFeedforward, PlanFiles):
     limit_names: list[str] = dataclasses.field(default_factory=list)
     diagnostics: PlanDiagnostics = dataclasses.field(default_factory=PlanDiagnostics)
     path_q: Optional[np.ndarray] = None
+    # The path's clearance (`spacebot.geometry.clearance.Clearance`; set by
+    # `PlanPath`, None where it was not checked).
+    clearance: Optional[Clearance] = None
     # Computed once: the forces inside the intervals and their allocation,
     # keyed by the profile and problem they belong to.
     _cache: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
@@ -287,6 +291,7 @@ class Plan(PlanFeedforward, PlanFiles):
             "predicted_path_error_m": None if accuracy is None else accuracy.path_error_m,
             **propellant,
             **self.problem.actuation.Summary(self),
+            **(self.clearance.Summary() if self.clearance is not None else {}),
         }
 
 

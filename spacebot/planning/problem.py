@@ -26,7 +26,9 @@ from spacebot.kinematics.inertial import SolveInertialPathKinematics
 from spacebot.kinematics.solve import SolvePathKinematics
 from spacebot.path.curves import Path
 from spacebot.path.task import MakeTaskPath
+from spacebot.planning.clearance import CheckHeldPayload
 from spacebot.system.model import MakeSpaceRobot, SpaceRobot
+from spacebot.system.payload import MakePayload
 
 _logger = logging.getLogger(__name__)
 
@@ -92,6 +94,9 @@ class PathProblem:
     max_joint_step_rad: float = MAX_JOINT_STEP_RAD
     # The tip-speed limit the problem plans with [m/s] (`WithTipSpeedLimit`).
     max_tip_speed_m_s: Optional[float] = None
+    # The least distance the motion must keep between the robot's shapes [m]
+    # (`spacebot.planning.clearance`).
+    clearance_m: float = 0.0
 
     @property
     def actuation(self) -> Actuation:
@@ -107,6 +112,11 @@ class PathProblem:
     def s(self) -> np.ndarray:
         return self.dynamics.s
 
+    @property
+    def s_unit(self) -> str:
+        """The unit of S: "rad" on a joint-space path, else "m"."""
+        return "rad" if getattr(self.path, "space", "task") == "joint" else "m"
+
     def DynamicsAt(self, s: np.ndarray) -> PathDynamics:
         """Kinematics, m*, b* and limits at any path coordinates s (M,).
 
@@ -116,11 +126,7 @@ class PathProblem:
         their limits interpolated linearly in S between the grid points, as
         the first-order bounds always do.
         """
-        s = np.asarray(s, dtype=float)
-        kinematics = SolvePathKinematics(
-            self.robot, self.path, s, self.elbow_sign, self.singularity_tolerance,
-            q_guess=self.dynamics.kinematics.q[0],
-        ) if self.frame == "base" else self.dynamics.kinematics.At(s)
+        kinematics = self.KinematicsAt(s)
         fresh = self.actuation.CalcPathDynamics(
             self.robot, kinematics, self.jet_force_N, self.motor_torque_Nm,
             self.failed_jets, jet_facets=self.dynamics.jet_facets,
@@ -130,6 +136,16 @@ class PathProblem:
         fresh = dataclasses.replace(
             fresh, speed_bounds=self.dynamics.speed_bounds.Interpolated(s, self.s))
         return fresh if self.dynamics.model_rows else fresh.WithRowsOf(self.dynamics)
+
+    def KinematicsAt(self, s: np.ndarray):
+        """The arm's motion along the path at any path coordinates s (M,)
+        (`spacebot.kinematics.common.PathKinematics`: q, dq, ddq)."""
+        s = np.asarray(s, dtype=float)
+        if self.frame != "base":
+            return self.dynamics.kinematics.At(s)
+        return SolvePathKinematics(
+            self.robot, self.path, s, self.elbow_sign, self.singularity_tolerance,
+            q_guess=self.dynamics.kinematics.q[0])
 
     def RowsAt(self, s: np.ndarray) -> tuple[Rows, np.ndarray, tuple]:
         """The rows (`spacebot.dynamics.rows.Rows`) at any path coordinates s (M,),
@@ -213,7 +229,7 @@ class PathProblem:
             start_speed=self.start_speed, end_speed=self.end_speed, name=self.name,
             singularity_tolerance=self.singularity_tolerance,
             max_joint_step_rad=self.max_joint_step_rad, failed_jets=self.failed_jets,
-            mode=self.actuation, frame=self.frame)
+            mode=self.actuation, frame=self.frame, clearance_m=self.clearance_m)
         if self.max_tip_speed_m_s is not None:
             problem = WithTipSpeedLimit(problem, self.max_tip_speed_m_s)
         return problem.WithMargin(self.margin)
@@ -235,6 +251,7 @@ def MakePathProblem(
     mode: "Actuation | str" = HeldBase,
     frame: str = "base",
     grid: Optional[np.ndarray] = None,
+    clearance_m: float = 0.0,
 ) -> PathProblem:
     """The problem of a path on a uniform grid of num_points.
 
@@ -243,7 +260,8 @@ def MakePathProblem(
     and a grid on which a joint moves more than max_joint_step_rad between
     grid points (`CheckGridResolution`).  grid: the grid points S (N,)
     instead of a uniform grid of num_points (rising from 0 to the path's
-    length).
+    length).  clearance_m: the least distance the motion must keep between
+    the robot's shapes [m] (>= 0; checked by `PlanPath`).
     """
     if not isinstance(path, Path):
         raise ConfigError(
@@ -254,6 +272,7 @@ def MakePathProblem(
     end_speed = CheckNumber("end_speed", end_speed, low=0.0)
     singularity_tolerance = CheckPositive("singularity_tolerance", singularity_tolerance)
     max_joint_step_rad = CheckPositive("max_joint_step_rad", max_joint_step_rad)
+    clearance_m = CheckNumber("clearance_m", clearance_m, low=0.0)
     actuation = ParseActuation(mode, "the problem")
     check_mode_and_frame(actuation.name, frame, "the problem")
     s = UniformGrid(path.length, num_points) if grid is None else _CheckGrid(grid, path)
@@ -271,7 +290,7 @@ def MakePathProblem(
         start_speed=float(start_speed), end_speed=float(end_speed),
         jet_force_N=jet_force_N, motor_torque_Nm=motor_torque_Nm, name=name,
         singularity_tolerance=singularity_tolerance, frame=frame,
-        max_joint_step_rad=max_joint_step_rad,
+        max_joint_step_rad=max_joint_step_rad, clearance_m=float(clearance_m),
     )
 
 
@@ -292,10 +311,14 @@ def LoadTask(
     robot: Optional[SpaceRobot] = None,
     failed_jets=(),
     mode: "Actuation | str | None" = None,
+    payload_mass_kg: Optional[float] = None,
 ) -> PathProblem:
     """The problem of a task file (or TaskConfig) on num_points grid points,
     planned with failed_jets (names) giving no force, in mode (None: the
-    task's; `spacebot.dynamics.modes`)."""
+    task's; `spacebot.dynamics.modes`), the task's payload (its mass
+    replaced by payload_mass_kg when given; 0: none) welded to the robot's
+    end effector (robot: the system's robot, given to share one; a robot
+    carrying another payload is rebuilt with this one)."""
     if isinstance(task, TaskConfig):
         config, name = task, "task"
         check_task_config(config)
@@ -309,9 +332,12 @@ def LoadTask(
     check_mode_and_frame(actuation.name, config.frame, where)
     # The task's jet limit is for the jets; the other modes fly them off.
     jet_force_N = config.limits.jet_force_N if actuation.uses_jets else None
+    if payload_mass_kg is not None:
+        payload_mass_kg = CheckNumber("payload mass (kg)", payload_mass_kg, low=0.0)
+    payload = MakePayload(config.payload, payload_mass_kg)
     try:
-        if robot is None:
-            robot = MakeSpaceRobot(config.system)
+        robot = (MakeSpaceRobot(config.system, payload) if robot is None
+                 else robot.WithPayload(payload))
         problem = MakePathProblem(
             robot,
             MakeTaskPath(config),
@@ -325,9 +351,11 @@ def LoadTask(
             failed_jets=failed_jets,
             mode=actuation,
             frame=config.frame,
+            clearance_m=config.clearance_m,
         )
         if config.max_tip_speed_m_s is not None:
             problem = WithTipSpeedLimit(problem, config.max_tip_speed_m_s)
+        CheckHeldPayload(robot, problem.dynamics.kinematics.q[0])
         return problem
     except SpacebotError as e:
         # The same kind of error, now naming the task file.

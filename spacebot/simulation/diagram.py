@@ -239,6 +239,7 @@ def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOp
     robot = AddSpaceRobot(
         plant, planning_robot.config if system is None else system,
         wheel_bodies=PlanActuation(plan).uses_wheels,
+        payload=planning_robot.payload,  # the plan's payload, in every variant
     )
     _CheckModel(plan, robot)
     nj, na = robot.num_jets, robot.num_arm_joints

@@ -38,6 +38,7 @@ from spacebot.config.system import SystemConfig, load_system_config
 from spacebot.core.errors import ConfigError
 from spacebot.system.compiled_terms import CompileArmTerms, CompilePoseTerms
 from spacebot.system.jets import JetSet, MakeJetSet
+from spacebot.system.payload import AddPayloadBody, Payload
 from spacebot.system.wheels import AddWheelBodies, MakeWheelSet, WheelSet
 
 _logger = logging.getLogger(__name__)
@@ -97,6 +98,12 @@ class SpaceRobot:
     # Joint speed limits from the SDFormat joints' <velocity> [rad/s] (inf:
     # none).  Shape (na,).
     joint_speed_max_rad_s: Optional[np.ndarray] = None
+    # The payload welded to the end effector (`spacebot.system.payload`; None:
+    # none) and its body.
+    payload: Optional[Payload] = None
+    payload_body: object = None
+    # What later stages build once per robot (the clearance scene).
+    cache: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @functools.cached_property
     def arm_terms(self):
@@ -203,6 +210,14 @@ class SpaceRobot:
         # Shift the moment from Bcm to Bo: M_Bo = M_Bcm + p_BoBcm x F.
         return np.concatenate([M_Bcm + np.cross(self.p_BBcm_B, F, axis=0), F])
 
+    def WithPayload(self, payload: Optional[Payload]) -> "SpaceRobot":
+        """This robot (payload the same) or a new one of the same system
+        file carrying payload (None: none)."""
+        if payload == self.payload:
+            return self
+        system = self.system_file if os.path.isfile(self.system_file) else self.config
+        return AddSpaceRobot(MultibodyPlant(time_step=0.0), system, payload=payload)
+
     def JetForcesFromBaseWrench(self, wrench_Bcm_B: np.ndarray) -> np.ndarray:
         """Jet forces (nj,) or (nj, K) that produce a base wrench [M; F]."""
         return self.allocation_pseudo_inverse @ wrench_Bcm_B
@@ -228,12 +243,14 @@ def AddSpaceRobot(
     plant: MultibodyPlant,
     system: SystemConfig | str | os.PathLike = DEFAULT_SYSTEM_URL,
     wheel_bodies: bool = False,
+    payload: Optional[Payload] = None,
 ) -> SpaceRobot:
     """Parses the robot of a system into ``plant``, finalizes it, returns it.
 
     ``plant`` must be empty and not finalized.  Gravity is set to zero.
     wheel_bodies: also add the system's reaction wheels as bodies on
     actuated joints (`spacebot.system.wheels.AddWheelBodies`; for simulation).
+    payload: a body welded to the end effector (`spacebot.system.payload`).
     """
     if isinstance(system, SystemConfig):
         config, system_file = system, "<SystemConfig>"
@@ -256,6 +273,14 @@ def AddSpaceRobot(
     base = _find(plant, plant.GetBodyByName, "base_body", config.base_body, system_file)
     wheels = MakeWheelSet(config)
     wheel_joints = AddWheelBodies(plant, base, wheels) if wheel_bodies and wheels else []
+    payload_body = None
+    if payload is not None:
+        frame = _find(plant, plant.GetFrameByName, "end_effector_frame",
+                      config.end_effector_frame, system_file)
+        if plant.HasBodyNamed(payload.name, base.model_instance()):
+            raise ConfigError(f"payload.name {payload.name!r} is the name of a body of "
+                              f"the model {model_path.name}: give the payload another")
+        payload_body = AddPayloadBody(plant, frame, payload, base.model_instance())
     plant.Finalize()
     if not base.is_floating_base_body():
         raise ConfigError(
@@ -333,6 +358,8 @@ def AddSpaceRobot(
         wheel_joints=wheel_joints,
         joint_speed_max_rad_s=np.array(
             [float(j.velocity_upper_limits()[0]) for j in joints]),
+        payload=payload,
+        payload_body=payload_body,
     )
     _logger.debug("loaded %s with %d jets", system_file, robot.num_jets)
     return robot
@@ -340,9 +367,11 @@ def AddSpaceRobot(
 
 def MakeSpaceRobot(
     system: SystemConfig | str | os.PathLike = DEFAULT_SYSTEM_URL,
+    payload: Optional[Payload] = None,
 ) -> SpaceRobot:
-    """A standalone continuous-time plant of the system (default: the paper's)."""
-    return AddSpaceRobot(MultibodyPlant(time_step=0.0), system)
+    """A standalone continuous-time plant of the system (default: the paper's),
+    with payload welded to its end effector (None: none)."""
+    return AddSpaceRobot(MultibodyPlant(time_step=0.0), system, payload=payload)
 
 
 def AddSpaceRobotToBuilder(

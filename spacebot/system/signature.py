@@ -11,8 +11,9 @@ from spacebot.system.model import SpaceRobot
 @dataclasses.dataclass(frozen=True)
 class ModelSignature:
     """system_file: the system file the model came from; model: the default
-    masses of the spacecraft's bodies and the jets' allocation matrix, as
-    text to 12 digits (what decides the dynamics)."""
+    masses of the spacecraft's bodies and the jets' allocation matrix, and a
+    payload's centre of mass and inertia, as text to 12 digits (what decides
+    the dynamics)."""
 
     system_file: str = ""
     model: str = ""
@@ -25,6 +26,9 @@ class ModelSignature:
             robot.base_body.model_instance())]
         parts = [",".join(f"{m:.12g}" for m in masses)]
         parts += [f"{x:.12g}" for x in robot.allocation.ravel()]
+        if robot.payload is not None:  # its mass is among the masses above
+            parts.append("payload:" + ",".join(f"{x:.12g}" for x in (
+                *robot.payload.com_E_m, *robot.payload.inertia.ravel())))
         return cls(robot.system_file, "|".join(parts))
 
     @classmethod

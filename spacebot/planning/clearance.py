@@ -1,0 +1,83 @@
+"""The clearance of a problem's path: its robot's shapes along the whole path.
+
+The distance between two shapes depends only on the arm's angles (every
+checked pair is the arm or payload against the spacecraft, or two arm bodies),
+so a path's clearance is the same for every timing of it: `PathClearance`
+computes it once per problem (on the path's own kinematics, between grid points
+where the bound asks for it; `spacebot.geometry.clearance`), `PlanPath` refuses
+a path that comes closer than the task's `clearance_m`, and `check` reports
+it as a violation.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from spacebot.core.errors import CollisionError, ConfigError
+from spacebot.geometry.clearance import Clearance, ClearanceAlong
+from spacebot.geometry.scene import RobotScene
+from spacebot.system.model import SpaceRobot
+
+_logger = logging.getLogger(__name__)
+
+
+def SceneOf(robot: SpaceRobot) -> RobotScene:
+    """robot's `RobotScene`, built on first use (30-60 ms) and kept with it."""
+    scene = robot.cache.get("scene")
+    if scene is None:
+        scene = robot.cache["scene"] = RobotScene(robot)
+    return scene
+
+
+def CheckHeldPayload(robot: SpaceRobot, q_arm) -> None:
+    """Refuses (ConfigError) a payload whose shape reaches into the last
+    link's shapes other than the one that holds it (`RobotScene.
+    HeldPayloadOverlap`; that pair is rigid, so it is never checked along a
+    motion); nothing without a payload shape."""
+    if robot.payload is None or robot.payload.shape is None:
+        return
+    overlap = SceneOf(robot).HeldPayloadOverlap(q_arm)
+    if overlap is not None:
+        name, depth = overlap
+        raise ConfigError(
+            f"payload: its shape reaches {depth:.3g} m into the arm's last link's shape "
+            f"{name!r} (it is held at the end effector): move its com_E_m or shrink "
+            "its shape")
+
+
+def PathClearance(problem, required_m=None) -> Clearance:
+    """The clearance along problem's path (`Clearance`; S is closest_at),
+    against required_m (None: the problem's `clearance_m`).  Raises
+    ConfigError when the task requires a clearance of a model without
+    shapes, or the payload's shape reaches into the link that holds it."""
+    required = problem.clearance_m if required_m is None else float(required_m)
+    key = ("clearance", required)
+    cached = problem.dynamics.__dict__.get("_clearance_cache", {}).get(key)
+    if cached is not None:
+        return cached
+    scene = SceneOf(problem.robot)
+    kinematics = problem.dynamics.kinematics
+    if required > 0.0 and not scene.has_shapes:
+        raise ConfigError(
+            f"clearance_m = {required:g} m needs collision shapes: the model "
+            f"{problem.robot.config.model} has none")
+    CheckHeldPayload(problem.robot, kinematics.q[0])
+
+    def motion_at(s):
+        between = problem.KinematicsAt(s)
+        return between.q, between.dq, between.ddq
+
+    clearance = ClearanceAlong(scene, kinematics.s, kinematics.q, kinematics.dq,
+                               kinematics.ddq, required, motion_at)
+    problem.dynamics.__dict__.setdefault("_clearance_cache", {})[key] = clearance
+    return clearance
+
+
+def CheckPathClearance(problem) -> Clearance:
+    """`PathClearance`, refusing (CollisionError, one line naming the pair and
+    S) a path closer than the problem's clearance_m (or colliding)."""
+    clearance = PathClearance(problem)
+    if not clearance.ok or clearance.collides:
+        raise CollisionError(
+            f"the path is refused: {clearance.Violation(unit=problem.s_unit)}")
+    return clearance
