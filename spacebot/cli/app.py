@@ -66,6 +66,8 @@ def _plan(args):
         plan.Save(args.save)
     if args.csv:
         plan.SaveFeedforwardCsv(args.csv)
+    if args.scene_figure:
+        _SceneFigures(plan, args.scene_figure)
     summary = plan.Summary(predict=True)
     summary["task"] = os.fspath(args.task)
     if args.json:
@@ -94,6 +96,26 @@ def _plan(args):
         lines.append("  peak wheel momenta [N m s]: " + ", ".join(
             f"{v:.4g}" for v in summary["peak_wheel_momentum_Nms"]))
     return "\n".join(lines)
+
+
+def _SceneFigures(plan, stem) -> None:
+    """STEM.png/.svg: the robot's shapes at five poses along the plan's path
+    with the closest approach; STEM_clearance.png/.svg: the clearance along
+    it."""
+    from spacebot.planning.clearance import SceneOf
+    from spacebot.plots.common import SaveFigure
+    from spacebot.plots.geometry import PlotClearance, PlotScene
+
+    stem = os.fspath(stem)
+    stem = os.path.splitext(stem)[0] if stem.endswith((".png", ".svg")) else stem
+    problem = plan.problem
+    q = problem.dynamics.kinematics.q
+    poses = [q[i] for i in np.linspace(0, len(q) - 1, 5).round().astype(int)]
+    unit = problem.s_unit
+    SaveFigure(PlotScene(SceneOf(problem.robot), poses, plan.clearance, path_q=q,
+                         unit=unit)[0], stem)
+    SaveFigure(PlotClearance(plan.clearance, required_m=problem.clearance_m,
+                             unit=unit)[0], f"{stem}_clearance")
 
 
 def _simulate(args):
@@ -268,6 +290,10 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
     plan.add_argument("--save", default=None, help="write the plan to this .npz")
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
+    plan.add_argument("--scene-figure", default=None, metavar="STEM",
+                      help="write the robot's shapes at five poses along the path with "
+                      "the closest approach (STEM.png, .svg) and the clearance along it "
+                      "(STEM_clearance.png, .svg)")
     AddSharedFlags(plan, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
                    "payload-mass", "json")
     plan.set_defaults(run=_plan)

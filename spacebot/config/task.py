@@ -181,7 +181,8 @@ def _principal_moments_as_matrix(root):
             continue
         for i, (k, v) in enumerate(value.value):
             if (k.value == "inertia_kgm2" and isinstance(v, yaml.SequenceNode)
-                    and v.value and all(isinstance(x, yaml.ScalarNode) for x in v.value)):
+                    and len(v.value) == 3
+                    and all(isinstance(x, yaml.ScalarNode) for x in v.value)):
                 zero = yaml.ScalarNode("tag:yaml.org,2002:float", "0.0")
                 rows = [yaml.SequenceNode("tag:yaml.org,2002:seq", [
                     x if j == r else zero for j, x in enumerate(v.value)],
@@ -267,6 +268,10 @@ def check_payload_config(payload: PayloadConfig, where: str = "task") -> None:
     scale = max(1.0, float(np.max(np.abs(inertia))))
     if np.max(np.abs(inertia - inertia.T)) > 1e-9 * scale:
         raise ConfigError(f"{where}: {key} must be symmetric, got {given!r}")
+    if payload.mass_kg == 0.0 and np.any(inertia != 0.0):
+        raise ConfigError(
+            f"{where}: {key} must be zero for a payload of mass 0 (a shape only), got "
+            f"{given!r}")
     moments = np.linalg.eigvalsh(inertia)
     if np.any(inertia != 0.0) and moments[0] <= 0.0:
         raise ConfigError(

@@ -33,10 +33,12 @@ from pydrake.systems.framework import DiagramBuilder
 from spacebot.core.errors import ConfigError
 from spacebot.system.model import AddSpaceRobot, SpaceRobot
 
-HOLD_TOLERANCE_M = 1e-6
+HOLD_TOLERANCE_M = 1e-4
 """How far the payload's shape may reach into the last link's shapes other than
 the one that holds it (the one that reaches E) [m]: Drake's distances between
-cylinders and capsules are iterative, good to about 1e-7 m."""
+cylinders and capsules are iterative, measured good to 2e-5 m
+(tests/test_clearance.py); a payload that touches the link is held, not
+refused."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,8 +5,8 @@ checked pair is the arm or payload against the spacecraft, or two arm bodies),
 so a path's clearance is the same for every timing of it: `PathClearance`
 computes it once per problem (on the path's own kinematics, between grid points
 where the bound asks for it; `spacebot.geometry.clearance`), `PlanPath` refuses
-a path that comes closer than the task's `clearance_m`, and `check` reports
-it as a violation.
+a path that comes closer than the task's `clearance_m` (`CollisionError`), and
+`check` reports it as a violation.
 """
 
 from __future__ import annotations

@@ -25,10 +25,12 @@ from spacebot.config.files import resolve_url
 from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.path.curves import SplinePath
 from spacebot.system.model import ConfigureParser, SpaceRobot
+from spacebot.system.payload import AddPayloadBody
 
 
 def MakeWeldedArmPlant(robot: SpaceRobot) -> MultibodyPlant:
-    """The robot's SDFormat arm with its base welded to the world, zero gravity."""
+    """The robot's SDFormat arm (and payload) with its base welded to the
+    world, zero gravity."""
     plant = MultibodyPlant(time_step=0.0)
     parser = Parser(plant)
     ConfigureParser(parser)
@@ -40,6 +42,10 @@ def MakeWeldedArmPlant(robot: SpaceRobot) -> MultibodyPlant:
         plant.world_frame(), plant.GetBodyByName(robot.base_body.name()).body_frame()
     )
     plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    if robot.payload is not None:
+        base = plant.GetBodyByName(robot.base_body.name())
+        AddPayloadBody(plant, plant.GetFrameByName(robot.config.end_effector_frame),
+                       robot.payload, base.model_instance())
     plant.Finalize()
     return plant
 

@@ -48,7 +48,14 @@ def figure_style() -> Iterator[None]:
     creation in it to match.  Global rcParams are restored on exit.
     """
     with matplotlib.rc_context(_STYLE):
-        yield
+        try:
+            yield
+        finally:
+            # A backend that starts inside the context (the notebooks' inline
+            # one, on the first figure) turns interactive mode on; keep it on,
+            # or later figures are never shown.
+            interactive = matplotlib.is_interactive()
+    matplotlib.interactive(interactive)
 
 
 def NewAxes(ax: Optional[Axes], figsize, **subplot_kw) -> tuple[Figure, Axes, bool]:
