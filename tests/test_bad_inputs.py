@@ -980,7 +980,7 @@ def _shapeless_system(c: Context) -> Path:
 PAYLOAD_CASES = [
     _task_case("payload-negative-mass", "a payload of negative mass",
                _payload(f"mass_kg: -5.0, {INERTIA}"), ConfigError, "payload.mass_kg",
-               ">= 0", "-5"),
+               "[0, 1e+06]", "-5"),
     _task_case("payload-nan-mass", "a payload mass that is not a number",
                _payload(f"mass_kg: .nan, {INERTIA}"), ConfigError, "payload.mass_kg",
                "nan"),
@@ -1030,13 +1030,21 @@ PAYLOAD_CASES = [
          "a required clearance on a model without shapes",
          lambda c: PlanPath(LoadTask(c.write(
              LINE + f"system: {_shapeless_system(c)}\nclearance_m: 0.01\n"), GRID)),
-         ConfigError, ("clearance_m = 0.01 m needs collision shapes", "has none")),
+         ConfigError, ("task.yaml: clearance_m = 0.01 m needs collision shapes",
+                      "no pair of shapes")),
     Case("api-negative-payload-mass", "API", "LoadTask with a negative payload mass",
          lambda c: LoadTask(REFERENCE_TASK, GRID, payload_mass_kg=-1.0), ConfigError,
-         ("payload mass (kg)", ">= 0", "-1")),
+         ("payload mass (kg)", "[0, 1e+06]", "-1")),
     Case("cli-negative-payload-mass", "CLI", "plan --payload-mass -1",
          lambda c: ["plan", os.fspath(REFERENCE_TASK), "--payload-mass", "-1"], USAGE,
-         ("--payload-mass", ">= 0", "-1")),
+         ("--payload-mass", "[0, 1e+06]", "-1")),
+    Case("cli-huge-payload-mass", "CLI", "plan --payload-mass 1e9",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--payload-mass", "1e9"], USAGE,
+         ("--payload-mass", "[0, 1e+06]", "1e9")),
+    _task_case("payload-name-of-a-shape", "a payload named as a shape of the model",
+               _payload(f"mass_kg: 20, com_E_m: [0.2, 0, 0], {INERTIA}, name: bus, "
+                        "shape: {sphere: 0.1}"), ConfigError,
+               "payload.name 'bus'", "name of a shape"),
 ]
 
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES

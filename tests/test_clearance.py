@@ -28,7 +28,7 @@ from spacebot.config.files import REFERENCE_TASK_URL, resolve_url
 from spacebot.config.task import JointSplinePathConfig, PathConfig, TaskConfig
 from spacebot.core.errors import CollisionError
 from spacebot.geometry.clearance import DEFAULT_TOLERANCE_M, RELATIVE_TOLERANCE
-from spacebot.geometry.scene import RobotScene
+from spacebot.geometry.scene import DISTANCE_ERROR_M, RobotScene
 from spacebot.path.curves import SplinePath
 from spacebot.planning import LoadTask, MakePathProblem, PathClearance, PlanBdg, PlanPath
 from spacebot.planning.clearance import SceneOf
@@ -131,8 +131,11 @@ def test_the_1cm_path_closes_to_1cm_by_dense_sampling(robot, scene):
     assert s[k[0]] == pytest.approx(problem.path.length / 2, abs=1e-12)
 
 
-@pytest.mark.parametrize("clearance_m, passes", [(0.005, True), (0.0099, True),
-                                                 (0.0101, False), (0.02, False)])
+# 0.0085 passes, 0.0095 does not: the certified bound subtracts Drake's 1 mm
+# distance error of a capsule-cylinder pair (DISTANCE_ERROR_M).
+@pytest.mark.parametrize("clearance_m, passes", [(0.005, True), (0.0085, True),
+                                                 (0.0095, False), (0.0101, False),
+                                                 (0.02, False)])
 def test_a_path_clear_by_1cm(robot, clearance_m, passes):
     problem = LoadTask(joint_task(CLEAR_BY_1CM, clearance_m=clearance_m), 100, robot)
     assert problem.clearance_m == clearance_m
@@ -147,8 +150,12 @@ def test_a_path_clear_by_1cm(robot, clearance_m, passes):
     message = str(error.value)
     assert "'bus'" in message and "'link1'" in message and "S = " in message, message
     assert f"clearance_m = {clearance_m:g} m" in message
+    # The S named is where the pair is closer than required (the search stops
+    # at the first such sample: the closest point need not be pinned).
     s = float(message.split("S = ")[1].split()[0])
-    assert s == pytest.approx(problem.path.length / 2, abs=2e-3)
+    q = problem.KinematicsAt(np.array([s])).q[0]
+    assert (pair_distances(SceneOf(problem.robot), q)[("bus", "link1")]
+            < clearance_m + DISTANCE_ERROR_M)  # S as printed, to 6 digits
 
 
 # --- 3. A panel thinner than the samples' spacing ---------------------------------------
@@ -269,6 +276,11 @@ def test_the_certified_bound_is_below_dense_sampling(robot, scene, clearance_see
     assert pair_distances(scene, at)[tuple(clearance.closest_pair)] == pytest.approx(
         clearance.min_clearance_m, abs=1e-9)
     assert clearance.min_clearance_m >= true_floor - 1e-9
+    if clearance.min_clearance_m < 0.0:
+        # A collision: the search stops at the first sample that refuses the
+        # path (its depth need not be pinned); the dense sampling collides too.
+        assert dense_min < 0.0
+        return
     # ... and within the refinement's tolerance of the dense least, and of
     # the certified bound.
     tolerance = max(DEFAULT_TOLERANCE_M, RELATIVE_TOLERANCE * clearance.min_clearance_m)

@@ -261,19 +261,20 @@ class CheckResult:
             "" if self.optimal_plan is None
             else f" (time-optimal on this path: {self.optimal_time_s:.4g} s)"
         )
+        # A clash comes first: the limits' verdict follows it.
         clash = ("" if self.clearance_violation is None
-                 else f"; clearance violated: {self.clearance_violation}")
+                 else f"clearance violated: {self.clearance_violation}; limits ")
         if self.feasible:
             return (
-                f"feasible: worst use {w.ratio:.6g} of {where}; the motion takes "
-                f"{self.duration:.4g} s, {scaled}{optimal}{clash}"
+                f"{clash}feasible: worst use {w.ratio:.6g} of {where}; the motion takes "
+                f"{self.duration:.4g} s, {scaled}{optimal}"
             )
         f = self.first_violation
         return (
-            f"infeasible: {f.limit} first exceeded at t = {f.time_s:.4g} s, "
+            f"{clash}infeasible: {f.limit} first exceeded at t = {f.time_s:.4g} s, "
             f"S = {f.s:.4g} (use {f.ratio:.6g}); worst use {w.ratio:.6g} of "
             f"{where} (demand {w.demand:.4g}, capability {w.capability:.4g}); "
-            f"{scaled}{optimal}{clash}"
+            f"{scaled}{optimal}"
         )
 
     def PeakUse(self) -> dict:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from spacebot.config.task import MODES
+from spacebot.config.task import MAX_PAYLOAD_MASS_KG, MODES
 from spacebot.core.checks import (
     CheckGridPoints,
     CheckInteger,
@@ -45,8 +45,8 @@ def FlagType(check, flag: str):
     return ArgumentType(lambda text: check(flag, text))
 
 
-def NonNegative(key: str, text) -> float:
-    return CheckNumber(key, text, low=0.0)
+def PayloadMass(key: str, text) -> float:
+    return CheckNumber(key, text, low=0.0, high=MAX_PAYLOAD_MASS_KG)
 
 
 GridPoints = ArgumentType(lambda text: CheckGridPoints(text, "--grid-points"))
@@ -88,7 +88,7 @@ _SHARED = {
         "--workers", type=Workers, default=None, metavar="K",
         help="worker processes (>= 1; 1 runs every job here, in this process)"),
     "payload-mass": lambda p: p.add_argument(
-        "--payload-mass", type=FlagType(NonNegative, "--payload-mass"), default=None,
+        "--payload-mass", type=FlagType(PayloadMass, "--payload-mass"), default=None,
         metavar="KG", help="the payload's mass [kg] instead of the task's (its inertia "
         "scales with it; 0: no payload; without a payload in the task: a point mass "
         "at the end effector)"),

@@ -106,7 +106,7 @@ def _montecarlo(args):
     lines = [
         f"{summary['runs']} runs (seed {summary['seed']}, margin {summary['margin']:g}) "
         f"of a {summary['plan_time_s']:.4f} s plan"
-        + ("" if summary["payload_mass_kg"] is None
+        + ("" if not summary["payload_mass_kg"]
            else f" with a {summary['payload_mass_kg']:g} kg payload"),
         f"  success: {summary['successes']}/{summary['runs']} = "
         f"{summary['success_rate']:.4f}, lower bound {summary['success_lower_bound']:.4f}"

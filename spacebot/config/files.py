@@ -127,20 +127,21 @@ def _type_problem(schema, node, where: str = "") -> Optional[str]:
 
 def LoadTyped(schema, filename: Path, prepare=None):
     """filename read as schema (a dataclass), ConfigError naming the key on
-    any problem.  prepare: a function that rewrites the YAML node tree
-    before Drake's reader sees it (for a key that takes two forms, which
-    Drake's reader cannot tell apart), or None."""
+    any problem.  prepare: a function (root, filename) -> root that rewrites
+    the YAML node tree before Drake's reader sees it (for a key that takes
+    two forms, which Drake's reader cannot tell apart), or None."""
     filename = Path(filename)
     if filename.is_dir():
         raise ConfigError(f"{filename}: is a folder, not a file")
     if not filename.is_file():
         raise ConfigError(f"{filename}: no such file")
     root = _compose(filename)
+    if prepare is not None:
+        root = prepare(root, filename)
     try:
         if prepare is not None:
             import yaml
 
-            root = prepare(root)
             return yaml_load_typed(schema=schema, data=yaml.serialize(root))
         return yaml_load_typed(schema=schema, filename=os.fspath(filename))
     except (RuntimeError, ValueError, TypeError) as e:

@@ -170,10 +170,11 @@ class TaskConfig:
     clearance_m: float = 0.0
 
 
-def _principal_moments_as_matrix(root):
+def _principal_moments_as_matrix(root, filename):
     """Rewrites payload.inertia_kgm2 given as three principal moments into
     the diagonal 3x3 list that Drake's reader takes (it cannot read a key
-    that is a list of numbers in one file and a list of lists in another)."""
+    that is a list of numbers in one file and a list of lists in another);
+    refuses (ConfigError) a flat list of another length."""
     import yaml
 
     for key, value in root.value:
@@ -181,8 +182,12 @@ def _principal_moments_as_matrix(root):
             continue
         for i, (k, v) in enumerate(value.value):
             if (k.value == "inertia_kgm2" and isinstance(v, yaml.SequenceNode)
-                    and len(v.value) == 3
-                    and all(isinstance(x, yaml.ScalarNode) for x in v.value)):
+                    and v.value and all(isinstance(x, yaml.ScalarNode) for x in v.value)):
+                if len(v.value) != 3:
+                    raise ConfigError(
+                        f"{filename}: payload.inertia_kgm2 must be three principal "
+                        "moments or a 3x3 list, got "
+                        f"[{', '.join(x.value for x in v.value)}]")
                 zero = yaml.ScalarNode("tag:yaml.org,2002:float", "0.0")
                 rows = [yaml.SequenceNode("tag:yaml.org,2002:seq", [
                     x if j == r else zero for j, x in enumerate(v.value)],
@@ -235,6 +240,10 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         )
 
 
+MAX_PAYLOAD_MASS_KG = 1e6
+"""The heaviest payload taken [kg] (1000 t, beyond anything an arm has moved:
+the station arm berthed the 100 t Shuttle): a larger number is a mistake."""
+
 MAX_PAYLOAD_COM_M = 10.0
 """The farthest a payload's centre of mass may be from E [m]: beyond it, the
 number is taken for a mistake (millimetres for metres, a point in B)."""
@@ -254,7 +263,7 @@ def check_payload_config(payload: PayloadConfig, where: str = "task") -> None:
             payload.mass_kg, (int, float)) or math.isnan(payload.mass_kg):
         raise ConfigError(f"{where}: {key} is required (a mass >= 0 in kg), got "
                           f"{payload.mass_kg!r}")
-    CheckNumber(key, payload.mass_kg, low=0.0, where=where)
+    CheckNumber(key, payload.mass_kg, low=0.0, high=MAX_PAYLOAD_MASS_KG, where=where)
     com = _numbers(where, "payload.com_E_m", payload.com_E_m, (3,))
     if np.linalg.norm(com) > MAX_PAYLOAD_COM_M:
         raise ConfigError(

@@ -21,18 +21,29 @@ least d_b - delta(x, b), the interval's least distance is at least
 
     (d_a + d_b - delta(a, b)) / 2,
 
-whatever happens between the samples: a panel thinner than the samples'
-spacing is not stepped over, because the bound of the interval that crosses it
-falls below zero and the interval is split.  Why not SceneGraph's continuous
-collision checks: Drake has none for a swept articulated robot.
+whatever the shapes do between the samples, provided the joints' travel stays
+within V (exact for a joint-space spline, whose q'' is linear in S between
+knots; on a Cartesian path an assumption, that q'' changes by less than a
+factor two over an interval, which the grid's 0.05 rad joint steps make
+reasonable away from singularities; a simulation's q'' is the logged rates'
+finite difference).  So a panel thinner than the samples' spacing is not
+stepped over: the bound of the interval that crosses it falls below zero and
+the interval is split.  Why not SceneGraph's continuous collision checks:
+Drake has none for a swept articulated robot.
+
+The bound also subtracts how far Drake's distance of the pair may be off
+(`spacebot.geometry.scene.DISTANCE_ERROR_M`, 1 mm for pairs with a box,
+cylinder or ellipsoid in them: an iterative query).
 
 `ClearanceAlong` starts from a few samples of the given ones (the grid), splits
 at the middle every interval whose bound is below the least sampled distance
-less `tolerance_m` (or below the required clearance, while the samples meet
-it), and, when an interval is one grid step long, goes between grid points
-with `motion_at` (the path's own kinematics there).  The result's
-`lower_bound_m` is the certified least distance; `min_clearance_m` the least
-sampled one (at most `tolerance_m` above it once refined).
+less max(`tolerance_m`, `RELATIVE_TOLERANCE` of it) or below the required
+clearance, and, when an interval is one grid step long, goes between grid
+points with `motion_at` (the path's own kinematics there).  It stops as soon
+as a sample is closer than the required clearance (the motion is refused; its
+depth need not be pinned).  The result's `lower_bound_m` is the certified
+least distance, `min_clearance_m` the least sampled one (a real
+configuration's, within the tolerance of the bound once refined).
 """
 
 from __future__ import annotations
@@ -88,6 +99,9 @@ class Clearance:
     pair: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     pair_names: list = dataclasses.field(default_factory=list)
     q_closest: Optional[np.ndarray] = None
+    # The samples' coordinates around the interval of the least certified bound.
+    bound_between: tuple = ()
+    bound_pair: tuple = ()
 
     @property
     def ok(self) -> bool:
@@ -108,22 +122,28 @@ class Clearance:
         if self.min_clearance_m < self.required_m:
             return (f"{a!r} and {b!r} come within {self.min_clearance_m:.3g} m at "
                     f"{where}, closer than clearance_m = {self.required_m:g} m")
-        return (f"{a!r} and {b!r} may come within {self.lower_bound_m:.3g} m near "
-                f"{where} (between samples), closer than clearance_m = "
+        lo, hi = self.bound_between
+        a, b = self.bound_pair
+        return (f"{a!r} and {b!r} may come within {self.lower_bound_m:.3g} m between "
+                f"{at_name} = {lo:.6g} and {hi:.6g} {unit} (the certified bound, with "
+                f"Drake's distance error), closer than clearance_m = "
                 f"{self.required_m:g} m")
 
     def Summary(self) -> dict:
-        """The JSON keys of the command line (None where nothing is checked)."""
+        """The JSON keys of the command line (None where nothing is checked):
+    closest_at_S_m is S (in rad on a joint-space path, as every S);
+    clearance_lower_bound_m the certified bound that decides."""
         if not self.checked:
             return {"min_clearance_m": None, "closest_pair": None,
-                    "closest_at_S_m": None}
+                    "closest_at_S_m": None, "clearance_lower_bound_m": None}
         return {"min_clearance_m": float(self.min_clearance_m),
                 "closest_pair": list(self.closest_pair),
-                "closest_at_S_m": float(self.closest_at)}
+                "closest_at_S_m": float(self.closest_at),
+                "clearance_lower_bound_m": float(self.lower_bound_m)}
 
     def Describe(self, at_name: str = "S", unit: str = "m") -> str:
         if not self.checked:
-            return "clearance: not checked (the model has no collision shapes)"
+            return "clearance: not checked (the model has no pair of shapes to check)"
         a, b = self.closest_pair
         return (f"clearance: {self.min_clearance_m:.4g} m ({a} to {b}, at {at_name} = "
                 f"{self.closest_at:.4g} {unit}; at least {self.lower_bound_m:.4g} m "
@@ -189,12 +209,17 @@ def ClearanceAlong(
         travel = _Travel(S, Q, DQ, DDQ)
         travel[on_grid] = grid_travel[G[1:][on_grid]] - grid_travel[G[:-1][on_grid]]
         delta = _PairDelta(scene, travel, R)
-        pair_lb = np.minimum(np.minimum(D[:-1], D[1:]), 0.5 * (D[:-1] + D[1:] - delta))
+        pair_lb = np.minimum(np.minimum(D[:-1], D[1:]),
+                             0.5 * (D[:-1] + D[1:] - delta)) - scene.pair_error
         lb = pair_lb.min(axis=1)
         least = D.min()
-        need = lb < least - max(tolerance_m, RELATIVE_TOLERANCE * least)
-        if least >= required_m:
-            need |= lb < required_m
+        if least < required_m:  # refused already: no need to pin the depth
+            break
+        # The most a split can give an interval: its ends' distances less
+        # Drake's error; where the target lies above that, splitting is vain.
+        cap = (np.minimum(D[:-1], D[1:]) - scene.pair_error).min(axis=1)
+        goal = least - max(tolerance_m, RELATIVE_TOLERANCE * least)
+        need = ((lb < goal) & (cap > goal)) | ((lb < required_m) & (cap > required_m))
         # Split on the grid while an interval spans two grid steps or more,
         # then between grid points (with motion_at) while it moves at all.
         splits_on_grid = on_grid & (np.diff(G) >= 2)
@@ -224,9 +249,13 @@ def ClearanceAlong(
         _logger.warning("clearance: %d rounds of splitting did not settle", MAX_ROUNDS)
     best = np.unravel_index(int(np.argmin(D)), D.shape)
     _logger.info("clearance: %d samples, least %.4g m", len(S), D[best])
+    weakest = int(np.argmin(lb)) if lb.size else 0
+    weakest_pair = int(np.argmin(pair_lb[weakest]))
     return Clearance(
         checked=True, min_clearance_m=float(D[best]),
         lower_bound_m=float(min(lb.min() if lb.size else D[best], D[best])),
+        bound_between=(float(S[weakest]), float(S[min(weakest + 1, len(S) - 1)])),
+        bound_pair=scene.pair_names[weakest_pair],
         closest_pair=scene.pair_names[best[1]], closest_at=float(S[best[0]]),
         required_m=float(required_m), x=S, distance=D.min(axis=1),
         pair=D.argmin(axis=1), pair_names=list(scene.pair_names),

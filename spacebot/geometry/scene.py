@@ -33,6 +33,16 @@ from pydrake.systems.framework import DiagramBuilder
 from spacebot.core.errors import ConfigError
 from spacebot.system.model import AddSpaceRobot, SpaceRobot
 
+DISTANCE_ERROR_M = 1e-3
+"""How far Drake's signed distance may be off for a pair with a box, cylinder
+or ellipsoid in it [m] (an iterative GJK/EPA query; sphere and capsule pairs
+are closed forms): rolling the paper's link1 about the bus's own axis, which
+leaves the true distance unchanged, moved the reported one by up to 0.71 mm.
+The certified clearance subtracts it (`pair_error`)."""
+
+EXACT_KINDS = ("sphere", "capsule")
+"""Shapes whose pairs Drake measures in closed form."""
+
 HOLD_TOLERANCE_M = 1e-4
 """How far the payload's shape may reach into the last link's shapes other than
 the one that holds it (the one that reaches E) [m]: Drake's distances between
@@ -84,7 +94,8 @@ class RobotScene:
     """A robot's collision shapes in a SceneGraph (see the module docstring).
 
     shapes: every collision shape; pairs: (i, j) indices into shapes of the
-    pairs checked; pair_names: their names.  For the sampling bound of
+    pairs checked; pair_names: their names; pair_error (P,): how far Drake's
+    distance of each may be off (`DISTANCE_ERROR_M`).  For the sampling bound of
     `spacebot.geometry.clearance`: `Evaluate` (distances and the shapes'
     radii about the joints' axes), fixed_radii, moves, moves_a, moves_b.
     """
@@ -116,12 +127,22 @@ class RobotScene:
             shapes.append(Shape(inspector.GetName(gid).split("::")[-1], body.name(),
                                 kind, tuple(float(x) for x in size)))
         self.shapes = shapes
+        payload = robot.payload
+        if payload is not None and payload.shape is not None and sum(
+                s.name == payload.name for s in shapes) > 1:
+            raise ConfigError(
+                f"payload.name {payload.name!r} is the name of a shape of the model "
+                f"{self.robot.config.model}: give the payload another")
         self._index = {gid: i for i, gid in enumerate(self._ids)}
         pairs = sorted(
             tuple(sorted((self._index[r.id_A], self._index[r.id_B])))
             for r in self._Query().ComputeSignedDistancePairwiseClosestPoints(np.inf))
         self.pairs = pairs
         self.pair_names = [(shapes[i].name, shapes[j].name) for i, j in pairs]
+        # How far each pair's reported distance may be off (DISTANCE_ERROR_M).
+        self.pair_error = np.array([
+            0.0 if shapes[i].kind in EXACT_KINDS and shapes[j].kind in EXACT_KINDS
+            else DISTANCE_ERROR_M for i, j in pairs])
         if pairs:  # else nothing is checked (`has_shapes`)
             self._Setup()
 

@@ -22,11 +22,20 @@ _logger = logging.getLogger(__name__)
 
 
 def SceneOf(robot: SpaceRobot) -> RobotScene:
-    """robot's `RobotScene`, built on first use (30-60 ms) and kept with it."""
+    """robot's `RobotScene`, built on first use (55-65 ms on an idle machine,
+    a second parse of the model with a SceneGraph) and kept with it."""
     scene = robot.cache.get("scene")
     if scene is None:
         scene = robot.cache["scene"] = RobotScene(robot)
     return scene
+
+
+def CheckShapesFor(robot: SpaceRobot, clearance_m: float) -> None:
+    """Refuses (ConfigError) a required clearance on a model without shapes."""
+    if clearance_m > 0.0 and not SceneOf(robot).has_shapes:
+        raise ConfigError(
+            f"clearance_m = {clearance_m:g} m needs collision shapes: the model "
+            f"{robot.config.model} has no pair of shapes to check")
 
 
 def CheckHeldPayload(robot: SpaceRobot, q_arm) -> None:
@@ -57,10 +66,7 @@ def PathClearance(problem, required_m=None) -> Clearance:
         return cached
     scene = SceneOf(problem.robot)
     kinematics = problem.dynamics.kinematics
-    if required > 0.0 and not scene.has_shapes:
-        raise ConfigError(
-            f"clearance_m = {required:g} m needs collision shapes: the model "
-            f"{problem.robot.config.model} has none")
+    CheckShapesFor(problem.robot, required)
     CheckHeldPayload(problem.robot, kinematics.q[0])
 
     def motion_at(s):

@@ -11,6 +11,7 @@ from typing import Optional
 import numpy as np
 
 from spacebot.config.task import (
+    MAX_PAYLOAD_MASS_KG,
     TaskConfig,
     check_mode_and_frame,
     check_task_config,
@@ -26,7 +27,7 @@ from spacebot.kinematics.inertial import SolveInertialPathKinematics
 from spacebot.kinematics.solve import SolvePathKinematics
 from spacebot.path.curves import Path
 from spacebot.path.task import MakeTaskPath
-from spacebot.planning.clearance import CheckHeldPayload
+from spacebot.planning.clearance import CheckHeldPayload, CheckShapesFor
 from spacebot.system.model import MakeSpaceRobot, SpaceRobot
 from spacebot.system.payload import MakePayload
 
@@ -333,7 +334,8 @@ def LoadTask(
     # The task's jet limit is for the jets; the other modes fly them off.
     jet_force_N = config.limits.jet_force_N if actuation.uses_jets else None
     if payload_mass_kg is not None:
-        payload_mass_kg = CheckNumber("payload mass (kg)", payload_mass_kg, low=0.0)
+        payload_mass_kg = CheckNumber("payload mass (kg)", payload_mass_kg, low=0.0,
+                                      high=MAX_PAYLOAD_MASS_KG)
     payload = MakePayload(config.payload, payload_mass_kg)
     try:
         robot = (MakeSpaceRobot(config.system, payload) if robot is None
@@ -355,6 +357,7 @@ def LoadTask(
         )
         if config.max_tip_speed_m_s is not None:
             problem = WithTipSpeedLimit(problem, config.max_tip_speed_m_s)
+        CheckShapesFor(robot, config.clearance_m)
         CheckHeldPayload(robot, problem.dynamics.kinematics.q[0])
         return problem
     except SpacebotError as e:

@@ -20,6 +20,7 @@ from spacebot.core.limits import JET as JET_GROUP
 from spacebot.core.limits import MOTOR as MOTOR_GROUP
 from spacebot.core.limits import JetRows
 from spacebot.planning.bdg import PlanBdg
+from spacebot.planning.clearance import CheckPathClearance
 from spacebot.planning.problem import PathProblem
 
 JET = "jet_force_N"
@@ -55,7 +56,8 @@ def MakeSizingTasks(
     for all or one each.
 
     Raises ConfigError for an empty task set, a count mismatch, or a required
-    time that is not a positive finite number.
+    time that is not a positive finite number, and CollisionError for a
+    path closer than its task's clearance_m (`CheckPathClearance`).
     """
     problems = TaskList(problems)
     times = np.atleast_1d(np.asarray(required_time_s, dtype=float))
@@ -72,6 +74,7 @@ def MakeSizingTasks(
                 f"task {problem.name!r}: the required time must be a positive number "
                 f"of seconds, got {float(T)!r}"
             )
+        CheckPathClearance(problem)  # a path through the spacecraft is not sized
         nj = problem.dynamics.jets.num_jets
         na = int(GroupMask(problem.dynamics, MOTOR).sum())
         if nj == 0 or na == 0:
