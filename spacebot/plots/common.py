@@ -17,6 +17,7 @@ from typing import Iterator, Optional
 
 import matplotlib
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -56,6 +57,21 @@ def figure_style() -> Iterator[None]:
             # or later figures are never shown.
             interactive = matplotlib.is_interactive()
     matplotlib.interactive(interactive)
+
+
+def SetEqualAxes3D(ax, points: np.ndarray, margin: float = 0.04,
+                   zoom: float = 1.05) -> None:
+    """3-D axes ax around points (K, 3) [m] with a margin (a fraction of the
+    largest extent), the same scale on all three axes and five ticks each."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = margin * np.max(hi - lo)
+    lo, hi = lo - pad, hi + pad
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(hi - lo, zoom=zoom)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(matplotlib.ticker.MaxNLocator(5))
 
 
 def NewAxes(ax: Optional[Axes], figsize, **subplot_kw) -> tuple[Figure, Axes, bool]:

@@ -25,7 +25,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from spacebot.plots.common import NewAxes
+from spacebot.plots.common import NewAxes, SetEqualAxes3D
 
 GROUP_COLORS = {
     "spacecraft": (0.70, 0.70, 0.76, 1.0),
@@ -274,18 +274,6 @@ def _closest_label(clearance, at_name: str, unit: str) -> str:
             f"{at_name} = {clearance.closest_at:.3g} {unit}")
 
 
-def _set_equal_3d(ax, points: np.ndarray) -> None:
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    margin = 0.04 * np.max(hi - lo)
-    lo, hi = lo - margin, hi + margin
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(hi - lo, zoom=1.05)  # equal scale on all three axes
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(matplotlib.ticker.MaxNLocator(5))
-
-
 def PlotScene(
     scene,
     q_list: Sequence[np.ndarray],
@@ -379,7 +367,7 @@ def PlotScene(
                               linewidth=2.0, label=f"closest approach: {label}"))
         drawn.append(segment)
 
-    _set_equal_3d(ax, np.vstack(drawn))
+    SetEqualAxes3D(ax, np.vstack(drawn))
     ax.set_xlabel("$X_B$ [m]")
     ax.set_ylabel("$Y_B$ [m]")
     ax.set_zlabel("$Z_B$ [m]")

@@ -16,7 +16,6 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import matplotlib.pyplot as plt
-import matplotlib.ticker
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -27,7 +26,7 @@ from spacebot.planning.accuracy import PredictAccuracy
 from spacebot.planning.limit_curve import CalcLimitCurve, LimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
-from spacebot.plots.common import NewAxes, NewPanels
+from spacebot.plots.common import NewAxes, NewPanels, SetEqualAxes3D
 
 
 def _units(problem: Optional[PathProblem]) -> tuple[str, str]:
@@ -181,16 +180,7 @@ def PlotPath3D(
     ax.scatter(*kin.p_BE[0], color="tab:green", s=25, label="start", depthshade=False)
     ax.scatter(*kin.p_BE[-1], color="tab:purple", s=25, label="end", depthshade=False)
 
-    all_points = np.vstack(drawn)
-    lo, hi = all_points.min(axis=0), all_points.max(axis=0)
-    margin = 0.05 * np.max(hi - lo)
-    lo, hi = lo - margin, hi + margin
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(hi - lo, zoom=1.1)  # equal scale on all three axes
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(matplotlib.ticker.MaxNLocator(5))
+    SetEqualAxes3D(ax, np.vstack(drawn), margin=0.05, zoom=1.1)
     ax.set_xlabel("$X_B$ [m]")
     ax.set_ylabel("$Y_B$ [m]")
     ax.set_zlabel("$Z_B$ [m]")
