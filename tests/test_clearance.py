@@ -465,6 +465,17 @@ def test_cli_simulate_reports_the_clearance(capsys):
                                    "--variant", "nominal", "--grid-points", "300"))
     assert set(data["closest_pair"]) == {"bus", "link1"}
     assert data["min_clearance_m"] == pytest.approx(0.097, abs=2e-3)
+    assert data["clearance_lower_bound_m"] <= data["min_clearance_m"]
+    assert data["clearance_violation"] is None
+
+
+def test_compare_reports_the_clearance_per_mode():
+    from spacebot.analysis.compare import CompareModes
+
+    rows = CompareModes(resolve_url("package://spacebot/tasks/line.yaml"), ["held"],
+                        300).Summary()["results"]
+    clearance_keys(rows["held"])
+    assert set(rows["held"]["closest_pair"]) == {"bus", "link1"}
 
 
 # --- 7. The 6- and 7-joint arms ---------------------------------------------------------

@@ -37,14 +37,17 @@ class ModeComparison:
     def Summary(self) -> dict:
         """Per mode: time_s, total_impulse_Ns, propellant_kg,
         max_base_displacement_m, max_base_rotation_rad, max_path_error_m,
-        binding, and in wheels mode peak_wheel_torque_Nm,
-        peak_wheel_momentum_Nms (per wheel), max_wheel_momentum_Nms (in
-        simulation)."""
+        binding, the path's clearance (min_clearance_m, closest_pair,
+        closest_at_S_m, clearance_lower_bound_m), and in wheels mode
+        peak_wheel_torque_Nm, peak_wheel_momentum_Nms (per wheel),
+        max_wheel_momentum_Nms (in simulation)."""
         rows = {}
         for mode, plan, sim in zip(self.modes, self.plans, self.simulations):
             plan_summary, sim_summary = plan.Summary(), sim.Summary()
             row = {key: plan_summary[key] for key in (
                 "time_s", "total_impulse_Ns", "propellant_kg", "binding")}
+            if plan.clearance is not None:
+                row.update(plan.clearance.Summary())
             row.update({key: sim_summary[key] for key in (
                 "max_base_displacement_m", "max_base_rotation_rad", "max_path_error_m")})
             if mode.uses_wheels:

@@ -137,6 +137,9 @@ def _simulate(args):
     summary = result.Summary()
     clearance = SimulatedClearance(result, plan)
     summary.update(clearance.Summary())
+    summary["clearance_violation"] = (
+        None if clearance.ok and not clearance.collides
+        else clearance.Violation(unit=problem.s_unit))
     summary["task"] = os.fspath(args.task)
     summary["method"] = plan.method
     summary["margin"] = plan.problem.margin

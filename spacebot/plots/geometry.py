@@ -336,9 +336,12 @@ def PlotScene(
                     zorder=20, bbox=box)
 
     colors = ShapeColors(scene)
-    first = {}
+    # Each group's swatch: the colour most of its shapes have (the arm's
+    # links, not its turret's housing).
+    by_group = {}
     for shape, color in zip(scene.shapes, colors):
-        first.setdefault(ShapeGroup(scene, shape), color)
+        by_group.setdefault(ShapeGroup(scene, shape), []).append(tuple(color))
+    first = {g: max(set(cs), key=cs.count) for g, cs in by_group.items()}
     handles = [Patch(facecolor=first[g][:3], alpha=0.6, label=f"{g}: {', '.join(names)}")
                for g, names in groups.items()]
     handles.append(Line2D([], [], color="black", linewidth=1.8,
