@@ -131,8 +131,8 @@ class Clearance:
 
     def Summary(self) -> dict:
         """The JSON keys of the command line (None where nothing is checked):
-    closest_at_S_m is S (in rad on a joint-space path, as every S);
-    clearance_lower_bound_m the certified bound that decides."""
+        closest_at_S_m is S (in rad on a joint-space path, as every S);
+        clearance_lower_bound_m the certified bound that decides."""
         if not self.checked:
             return {"min_clearance_m": None, "closest_pair": None,
                     "closest_at_S_m": None, "clearance_lower_bound_m": None}
@@ -156,11 +156,6 @@ def _Travel(x, q, dq, ddq) -> np.ndarray:
     rate = np.maximum(np.abs(dq[:-1]), np.abs(dq[1:]))
     curve = np.maximum(np.abs(ddq[:-1]), np.abs(ddq[1:]))
     return np.maximum(np.abs(np.diff(q, axis=0)), h * (rate + h * curve))
-
-
-def _Evaluate(scene: RobotScene, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distances (K, P) and radii (K, na, n) at the samples Q (K, na)."""
-    return scene.Evaluate(Q)
 
 
 def _PairDelta(scene: RobotScene, travel: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -202,7 +197,7 @@ def ClearanceAlong(
     S = x[first]
     Q, DQ, DDQ = q[first], dq[first], ddq[first]
     G = first.copy()
-    D, R = _Evaluate(scene, Q)
+    D, R = scene.Evaluate(Q)
     lb = np.zeros(0)
     for _ in range(MAX_ROUNDS):
         on_grid = (G[:-1] >= 0) & (G[1:] >= 0)
@@ -236,7 +231,7 @@ def ClearanceAlong(
         new_q[on], new_dq[on], new_ddq[on] = q[g], dq[g], ddq[g]
         if not np.all(on):
             new_q[~on], new_dq[~on], new_ddq[~on] = motion_at(new_x[~on])
-        new_D, new_R = _Evaluate(scene, new_q)
+        new_D, new_R = scene.Evaluate(new_q)
         order = np.argsort(np.concatenate([S, new_x]), kind="stable")
         S = np.concatenate([S, new_x])[order]
         Q = np.concatenate([Q, new_q])[order]
