@@ -54,6 +54,7 @@ from spacebot import sizing
 from spacebot.analysis.montecarlo import DrawRunOptions, RunSeed
 from spacebot.config.files import REFERENCE_TASK_URL
 from spacebot.config.studies import load_dispersion_config
+from spacebot.config.task import PayloadConfig, ShapeConfig, load_task_config
 from spacebot.core.files import atomic_write_text
 from spacebot.dynamics.actuation import CalcPathDynamics
 from spacebot.dynamics.rows import UniformGrid
@@ -67,6 +68,7 @@ from spacebot.planning import (
     PlanToAccuracy,
     PredictAccuracy,
 )
+from spacebot.planning.clearance import PathClearance, SceneOf
 from spacebot.simulation.options import VariantOptions
 from spacebot.simulation.run import Simulate
 from spacebot.system.model import MakeSpaceRobot
@@ -556,9 +558,6 @@ def BenchClearance(suite: Suite) -> list[dict]:
     a 20 kg payload) and the 6- and 7-DOF pose tasks: the problem made and
     planned (BDG) each time, the robot and its clearance scene built once
     (the scene's build, a one-off per robot, is its own column)."""
-    from spacebot.config.task import PayloadConfig, ShapeConfig, load_task_config
-    from spacebot.planning.clearance import PathClearance, SceneOf
-
     with_payload = load_task_config(REFERENCE_TASK_URL)
     with_payload.payload = PayloadConfig(
         mass_kg=20.0, com_E_m=[0.1, 0.0, 0.0],
@@ -585,7 +584,6 @@ def BenchClearance(suite: Suite) -> list[dict]:
         clearance = plan.clearance
         started = time.perf_counter()
         for _ in range(suite.repeats):
-            plan.problem.dynamics.__dict__.pop("_clearance_cache", None)
             PathClearance(plan.problem)
         check_s = (time.perf_counter() - started) / suite.repeats
         rows.append({

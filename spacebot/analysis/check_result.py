@@ -131,7 +131,7 @@ class CheckResult:
         """One line naming the pair and S where the motion comes closer than
         the task's clearance_m (or collides), or None."""
         c = self.clearance
-        if c is None or (c.ok and not c.collides):
+        if c is None or not c.violated:
             return None
         return c.Violation(unit=self.problem.s_unit)
 

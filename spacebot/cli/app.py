@@ -138,8 +138,7 @@ def _simulate(args):
     clearance = SimulatedClearance(result, plan)
     summary.update(clearance.Summary())
     summary["clearance_violation"] = (
-        None if clearance.ok and not clearance.collides
-        else clearance.Violation(unit=problem.s_unit))
+        clearance.Violation(unit=problem.s_unit) if clearance.violated else None)
     summary["task"] = os.fspath(args.task)
     summary["method"] = plan.method
     summary["margin"] = plan.problem.margin

@@ -9,6 +9,8 @@ import math
 import os
 from typing import Optional
 
+import numpy as np
+
 from spacebot.config.files import DEFAULT_SYSTEM_URL, LoadTyped, resolve_url
 from spacebot.core.checks import CheckNumber, CheckPositiveLimit
 from spacebot.core.errors import ConfigError
@@ -256,8 +258,6 @@ def check_payload_config(payload: PayloadConfig, where: str = "task") -> None:
     E, an inertia that is not symmetric positive definite (zero: a point
     mass) or breaks the triangle inequality, a shape that is not exactly one
     of box, sphere, cylinder with positive sizes, an empty name."""
-    import numpy as np
-
     key = "payload.mass_kg"
     if isinstance(payload.mass_kg, bool) or not isinstance(
             payload.mass_kg, (int, float)) or math.isnan(payload.mass_kg):
@@ -313,8 +313,6 @@ def check_payload_config(payload: PayloadConfig, where: str = "task") -> None:
 
 def _numbers(where: str, key: str, value, shape: tuple):
     """value as a float array of shape, finite; ConfigError naming key."""
-    import numpy as np
-
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -112,6 +112,12 @@ class Clearance:
     def collides(self) -> bool:
         return self.checked and self.min_clearance_m < 0.0
 
+    @property
+    def violated(self) -> bool:
+        """True when the motion collides or may come closer than required: a
+        plan refuses it, a check reports it (`Violation`)."""
+        return not self.ok or self.collides
+
     def Violation(self, at_name: str = "S", unit: str = "m") -> str:
         """One line naming the pair, the distance and where (for a refusal)."""
         a, b = self.closest_pair

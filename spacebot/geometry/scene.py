@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
 from typing import Optional
 
 import numpy as np
@@ -103,9 +102,7 @@ class RobotScene:
     def __init__(self, robot: SpaceRobot):
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-        system = (robot.system_file if os.path.isfile(robot.system_file)
-                  else robot.config)
-        self.robot = AddSpaceRobot(plant, system, payload=robot.payload)
+        self.robot = AddSpaceRobot(plant, robot.system, payload=robot.payload)
         self.plant, self.scene_graph = plant, scene_graph
         self.diagram = builder.Build()
         self._context = self.diagram.CreateDefaultContext()

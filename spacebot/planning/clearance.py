@@ -2,11 +2,12 @@
 
 The distance between two shapes depends only on the arm's angles (every
 checked pair is the arm or payload against the spacecraft, or two arm bodies),
-so a path's clearance is the same for every timing of it: `PathClearance`
-computes it once per problem (on the path's own kinematics, between grid points
-where the bound asks for it; `spacebot.geometry.clearance`), `PlanPath` refuses
-a path that comes closer than the task's `clearance_m` (`CollisionError`), and
-`check` reports it as a violation.
+so a path's clearance is the same for every timing of it.  `PathClearance`
+computes it for a problem, on the path's own kinematics (between grid points
+where the bound asks for it; `spacebot.geometry.clearance`); `PlanPath` does
+so once, refuses a path that comes closer than the task's `clearance_m`
+(`CollisionError`) and keeps the result as `Plan.clearance`; `check` reports
+it as a violation.
 """
 
 from __future__ import annotations
@@ -60,10 +61,6 @@ def PathClearance(problem, required_m=None) -> Clearance:
     ConfigError when the task requires a clearance of a model without
     shapes, or the payload's shape reaches into the link that holds it."""
     required = problem.clearance_m if required_m is None else float(required_m)
-    key = ("clearance", required)
-    cached = problem.dynamics.__dict__.get("_clearance_cache", {}).get(key)
-    if cached is not None:
-        return cached
     scene = SceneOf(problem.robot)
     kinematics = problem.dynamics.kinematics
     CheckShapesFor(problem.robot, required)
@@ -73,17 +70,15 @@ def PathClearance(problem, required_m=None) -> Clearance:
         between = problem.KinematicsAt(s)
         return between.q, between.dq, between.ddq
 
-    clearance = ClearanceAlong(scene, kinematics.s, kinematics.q, kinematics.dq,
-                               kinematics.ddq, required, motion_at)
-    problem.dynamics.__dict__.setdefault("_clearance_cache", {})[key] = clearance
-    return clearance
+    return ClearanceAlong(scene, kinematics.s, kinematics.q, kinematics.dq,
+                          kinematics.ddq, required, motion_at)
 
 
 def CheckPathClearance(problem) -> Clearance:
     """`PathClearance`, refusing (CollisionError, one line naming the pair and
     S) a path closer than the problem's clearance_m (or colliding)."""
     clearance = PathClearance(problem)
-    if not clearance.ok or clearance.collides:
+    if clearance.violated:
         raise CollisionError(
             f"the path is refused: {clearance.Violation(unit=problem.s_unit)}")
     return clearance

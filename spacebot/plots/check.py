@@ -37,9 +37,8 @@ def _axes(ax, figsize):
 
 
 def _units(result: CheckResult) -> tuple[str, str]:
-    if getattr(result.problem.path, "space", "task") == "joint":
-        return "rad", "rad/s"
-    return "m", "m/s"
+    unit = result.problem.s_unit
+    return unit, f"{unit}/s"
 
 
 def _verdict(result: CheckResult) -> str:

@@ -31,9 +31,8 @@ from spacebot.plots.common import NewAxes, NewPanels, SetEqualAxes3D
 
 def _units(problem: Optional[PathProblem]) -> tuple[str, str]:
     """Units of S and S': metres for task-space paths, radians for joint paths."""
-    if problem is not None and getattr(problem.path, "space", "task") == "joint":
-        return "rad", "rad/s"
-    return "m", "m/s"
+    unit = "m" if problem is None else problem.s_unit
+    return unit, f"{unit}/s"
 
 
 def _s_label(problem: Optional[PathProblem]) -> str:

@@ -210,13 +210,18 @@ class SpaceRobot:
         # Shift the moment from Bcm to Bo: M_Bo = M_Bcm + p_BoBcm x F.
         return np.concatenate([M_Bcm + np.cross(self.p_BBcm_B, F, axis=0), F])
 
+    @property
+    def system(self) -> "SystemConfig | str":
+        """What to build this robot again from: its system file (model paths
+        relative to it), or its SystemConfig when it came from no file."""
+        return self.system_file if os.path.isfile(self.system_file) else self.config
+
     def WithPayload(self, payload: Optional[Payload]) -> "SpaceRobot":
         """This robot (payload the same) or a new one of the same system
         file carrying payload (None: none)."""
         if payload == self.payload:
             return self
-        system = self.system_file if os.path.isfile(self.system_file) else self.config
-        return AddSpaceRobot(MultibodyPlant(time_step=0.0), system, payload=payload)
+        return AddSpaceRobot(MultibodyPlant(time_step=0.0), self.system, payload=payload)
 
     def JetForcesFromBaseWrench(self, wrench_Bcm_B: np.ndarray) -> np.ndarray:
         """Jet forces (nj,) or (nj, K) that produce a base wrench [M; F]."""
