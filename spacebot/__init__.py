@@ -6,13 +6,14 @@ Manipulators Subject to Spacecraft Attitude Control Saturation Limits".
 The public API, in the order data flows::
 
     problem = spacebot.LoadTask("package://spacebot/tasks/reference.yaml")
+    # (a move task: LoadTask finds its path first, problem.path_search)
     plan = spacebot.PlanPath(problem, "bdg")          # or "convex", "conventional"
     result = spacebot.Simulate(plan, "nominal")       # the full nonlinear model
     verdict = spacebot.CheckMotion(problem, motion)   # any given motion
     report = spacebot.SizeTasks([...], times)         # the smallest actuators
 
 The stages are packages (`spacebot.config`, `system`, `geometry`, `path`, `kinematics`,
-`dynamics`, `planning`, `simulation`, `sizing`, `analysis`, `plots`, `cli`);
+`dynamics`, `planning`, `search`, `simulation`, `sizing`, `analysis`, `plots`, `cli`);
 each exports its public names.
 """
 
@@ -43,7 +44,6 @@ from spacebot.planning import (
     AccuracyTarget,
     CalcLimitCurve,
     LimitCurve,
-    LoadTask,
     MakePathProblem,
     PathClearance,
     PathProblem,
@@ -55,6 +55,7 @@ from spacebot.planning import (
     PlanPath,
     PredictAccuracy,
 )
+from spacebot.search import FindMotion, LoadTask, PathSearch, WriteFoundTask
 from spacebot.simulation.options import SimulationOptions, VariantOptions
 from spacebot.simulation.result import SimulationResult
 from spacebot.simulation.run import Simulate
@@ -65,6 +66,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AccuracyTarget",
+    "FindMotion",
     "CalcLimitCurve",
     "CheckMotion",
     "Clearance",
@@ -78,6 +80,8 @@ __all__ = [
     "LimitCurve",
     "LoadMotion",
     "LoadTask",
+    "PathSearch",
+    "WriteFoundTask",
     "MakeCampaignSpec",
     "MakePathProblem",
     "MakeSpaceRobot",

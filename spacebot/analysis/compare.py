@@ -20,7 +20,8 @@ from spacebot.dynamics.actuation import (
     ParseActuation,
     ReactionWheels,
 )
-from spacebot.planning import LoadTask, PlanPath
+from spacebot.planning import PlanPath
+from spacebot.search import LoadTask
 from spacebot.simulation.run import Simulate
 
 

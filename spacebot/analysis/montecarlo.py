@@ -62,7 +62,8 @@ from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output
 from spacebot.core.jobs import Progress, RunJobs
 from spacebot.dynamics.actuation import ParseActuation
 from spacebot.dynamics.margins import CheckMargin
-from spacebot.planning import LoadTask, PlanPath
+from spacebot.planning import PlanPath
+from spacebot.search import LoadTask
 from spacebot.simulation.options import SimulationOptions
 from spacebot.simulation.run import Simulate
 

@@ -31,8 +31,9 @@ _logger = logging.getLogger("spacebot")
 
 
 def _load(args, task):
-    """The task's problem with the command's grid and failed jets."""
-    from spacebot.planning import LoadTask
+    """The task's problem with the command's grid and failed jets (a move
+    task's: the path its search found)."""
+    from spacebot.search import LoadTask
     from spacebot.system.jets import ParseFailedJets
 
     problem = LoadTask(task, num_points=args.grid_points or DEFAULT_GRID_POINTS,
@@ -60,8 +61,18 @@ def _plan(args):
             raise ConfigError("--solver applies to --method convex only")
         MakeSolver(args.solver)  # raises ConfigError for an unknown solver
         options["solver"] = args.solver
+    if args.write_path is not None and not os.fspath(args.write_path).endswith(
+            (".yaml", ".yml")):
+        raise ConfigError(f"--write-path must name a .yaml file, got {args.write_path}")
     problem = _load(args, args.task)
+    if args.write_path is not None and problem.path_search is None:
+        raise ConfigError("--write-path writes the path a move task's search found; "
+                          f"{args.task} gives its path")
     plan = PlanPath(problem, args.method, _Accuracy(args), **options)
+    if args.write_path is not None:
+        from spacebot.search import WriteFoundTask
+
+        WriteFoundTask(problem.path_search, args.write_path, source=os.fspath(args.task))
     if args.save:
         plan.Save(args.save)
     if args.csv:
@@ -70,6 +81,11 @@ def _plan(args):
         _SceneFigures(plan, args.scene_figure)
     summary = plan.Summary(predict=True)
     summary["task"] = os.fspath(args.task)
+    search = problem.path_search
+    if search is not None:
+        # The time is this command's plan of the found path (its grid and
+        # method): `plan` on the written task gives the same.
+        summary["path_search"] = search.Summary() | {"time_s": plan.duration}
     if args.json:
         return summary
     lines = [
@@ -86,6 +102,11 @@ def _plan(args):
            else f"{summary['propellant_kg']:.6g} kg"),
     ]
     lines.append("  " + plan.clearance.Describe(unit=problem.s_unit))
+    if search is not None:
+        lines.append(f"  path search: {search.found} in {search.search_s:.1f} s, "
+                     f"{search.evaluations} timings; starting guesses: " + ", ".join(
+                         f"{g.name} {g.time_s:.4f} s" if g.time_s is not None
+                         else f"{g.name} refused" for g in search.guesses))
     if summary["failed_jets"]:
         lines.append(f"  failed jets: {', '.join(summary['failed_jets'])}")
     if not problem.actuation.uses_jets:
@@ -296,6 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="write the robot's shapes at five poses along the path with "
                       "the closest approach (STEM.png, .svg) and the clearance along it "
                       "(STEM_clearance.png, .svg)")
+    plan.add_argument("--write-path", default=None, metavar="FILE.yaml",
+                      help="a move task: write the found path as an ordinary task "
+                      "(a joint_spline path) that plan, check, simulate and montecarlo "
+                      "take")
     AddSharedFlags(plan, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
                    "payload-mass", "json")
     plan.set_defaults(run=_plan)

@@ -135,6 +135,43 @@ class PayloadConfig:
 
 
 @dataclasses.dataclass
+class PoseEndpointConfig:
+    """A pose of the end effector E in B: its position and exactly one
+    orientation form (those of `OrientationKeyConfig`; rpy is rpy_rad)."""
+
+    # p_BE [m].
+    position: list[float] = dataclasses.field(default_factory=list)
+    quaternion_wxyz: Optional[list[float]] = None
+    rotation_matrix: Optional[list[list[float]]] = None
+    rpy_rad: Optional[list[float]] = None
+    # The same as rpy_rad [rad] (the shorter spelling).
+    rpy: Optional[list[float]] = None
+
+
+@dataclasses.dataclass
+class EndpointConfig:
+    """Where a move starts or ends: exactly one of these."""
+
+    # The tip's position p_BE [m] (a 3-joint arm, on the task's elbow_sign).
+    point: Optional[list[float]] = None
+    # The arm's joint angles [rad], one per joint.
+    joints: Optional[list[float]] = None
+    # The tip's pose (a 6- or 7-joint arm).
+    pose: Optional[PoseEndpointConfig] = None
+
+
+@dataclasses.dataclass
+class MoveConfig:
+    """A move: spacebot finds the path from start to goal (`spacebot.search`)."""
+
+    start: EndpointConfig = dataclasses.field(default_factory=EndpointConfig)
+    goal: EndpointConfig = dataclasses.field(default_factory=EndpointConfig)
+
+
+OBJECTIVES = ("time", "propellant")
+
+
+@dataclasses.dataclass
 class TaskConfig:
     """A task: a path for the end effector (or the joints) and its limits."""
 
@@ -170,6 +207,13 @@ class TaskConfig:
     # The least distance [m] between the arm (and payload) and the spacecraft,
     # and between links not joined to each other, along the motion (>= 0).
     clearance_m: float = 0.0
+    # Instead of path: the start and goal of a move whose path spacebot finds.
+    move: Optional[MoveConfig] = None
+    # What the path search minimises: "time" or "propellant" (then within
+    # max_time_s).
+    objective: str = "time"
+    # The longest the move may take [s] (> 0; required by objective: propellant).
+    max_time_s: Optional[float] = None
 
 
 def _principal_moments_as_matrix(root, filename):
@@ -215,7 +259,17 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         for name in ("line", "arc", "spline", "joint_spline", "point")
         if getattr(config.path, name) is not None
     ]
-    if len(kinds) != 1:
+    if config.move is not None:
+        if kinds:
+            raise ConfigError(
+                f"{where}: give either move (spacebot finds the path) or path, not "
+                f"both (path has {', '.join(kinds)})")
+        check_move_config(config, where)
+    elif config.objective != "time" or config.max_time_s is not None:
+        raise ConfigError(
+            f"{where}: objective and max_time_s are for a move task (move: {{start, "
+            "goal}}); a task with a path is planned for the least time")
+    elif len(kinds) != 1:
         raise ConfigError(
             f"{where}: path must have exactly one of line, arc, spline, "
             f"joint_spline, point; got {kinds or 'none'}"
@@ -330,6 +384,49 @@ def _numbers(where: str, key: str, value, shape: tuple):
 
 MODES = ("held", "free", "wheels")
 FRAMES = ("base", "inertial")
+
+
+def check_move_config(config: TaskConfig, where: str = "task") -> None:
+    """Checks a move task's own keys (`MoveConfig`, objective, max_time_s);
+    raises ConfigError naming the key and value.  What needs the robot (the
+    joints' count and limits, reach, collisions) is checked by
+    `spacebot.search`."""
+    for end in ("start", "goal"):
+        endpoint = getattr(config.move, end)
+        kinds = [k for k in ("point", "joints", "pose") if getattr(endpoint, k) is not None]
+        if len(kinds) != 1:
+            raise ConfigError(
+                f"{where}: move.{end} must have exactly one of point: [x, y, z], "
+                f"joints: [...], pose: {{position: [...], rpy_rad: [...]}}; got "
+                f"{kinds or 'none'}")
+        key = f"move.{end}.{kinds[0]}"
+        if endpoint.point is not None:
+            _numbers(where, key, endpoint.point, (3,))
+        elif endpoint.joints is not None:
+            joints = np.asarray(endpoint.joints, dtype=float)
+            if joints.ndim != 1 or joints.size == 0 or not np.all(np.isfinite(joints)):
+                raise ConfigError(f"{where}: {key} must be finite joint angles [rad], "
+                                  f"got {endpoint.joints!r}")
+        else:
+            pose = endpoint.pose
+            _numbers(where, f"{key}.position", pose.position, (3,))
+            forms = [k for k in ("quaternion_wxyz", "rotation_matrix", "rpy_rad", "rpy")
+                     if getattr(pose, k) is not None]
+            if len(forms) != 1:
+                raise ConfigError(
+                    f"{where}: {key} must have exactly one orientation: "
+                    f"quaternion_wxyz, rotation_matrix, rpy_rad or rpy; got "
+                    f"{forms or 'none'}")
+    if config.frame != "base":
+        raise ConfigError(f"{where}: a move is given in the base frame B (frame: base), "
+                          f"got frame: {config.frame}")
+    if config.objective not in OBJECTIVES:
+        raise ConfigError(f"{where}: objective must be one of {', '.join(OBJECTIVES)}, "
+                          f"got {config.objective!r}")
+    CheckPositiveLimit(where, "max_time_s", config.max_time_s)
+    if config.objective == "propellant" and config.max_time_s is None:
+        raise ConfigError(f"{where}: objective: propellant needs max_time_s (the longest "
+                          "the move may take [s])")
 
 
 def check_mode_and_frame(mode: str, frame: str, where: str = "task") -> None:

@@ -264,6 +264,18 @@ class RobotScene:
         self.moves_a = self.moves[:, a] & ~self.moves[:, b]
         self.moves_b = self.moves[:, b] & ~self.moves[:, a]
 
+    def Distances(self, Q: np.ndarray) -> np.ndarray:
+        """At arm angles Q (K, na): every pair's signed distance (K, P) [m]
+        (`Evaluate` without the radii)."""
+        Q = np.atleast_2d(Q)
+        distances = np.empty((len(Q), len(self.pairs)))
+        index, row = self._index, self._pair_row
+        for n, q_arm in enumerate(Q):
+            out = distances[n]
+            for r in self._Query(q_arm).ComputeSignedDistancePairwiseClosestPoints(np.inf):
+                out[row[(index[r.id_A], index[r.id_B])]] = r.distance
+        return distances
+
     def Evaluate(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """At arm angles Q (K, na): every pair's signed distance (K, P) [m],
         and radii (K, na, n): the farthest point of each shape from each

@@ -55,7 +55,7 @@ CORNER_TOLERANCE = 1e-9
 on one great arc at a steady rate pass; any other jump is a corner."""
 
 
-def _quaternion_of_key(key: OrientationKeyConfig, where: str, at: str = "") -> np.ndarray:
+def QuaternionOfKey(key: OrientationKeyConfig, where: str, at: str = "") -> np.ndarray:
     """The unit quaternion of one key, checked to be a rotation; at: where
     on the path the key is (for messages, e.g. " (the key at S = 0.5 m)")."""
     given = [name for name in ("quaternion_wxyz", "rotation_matrix", "rpy_rad")
@@ -297,7 +297,7 @@ def MakeOrientation(config: OrientationConfig, length: float | None,
     for i, key in enumerate(keys):
         s_text = ("" if length is None else f" (the key at S = {at[i] * length:.6g} m)"
                   if len(keys) > 1 else " (the key all along S)")
-        q.append(_quaternion_of_key(key, f"{where}.keys[{i}]", s_text))
+        q.append(QuaternionOfKey(key, f"{where}.keys[{i}]", s_text))
     q = np.array(q)
     if length is None:
         angles = np.linalg.norm(RotationVector(np.einsum(

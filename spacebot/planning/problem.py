@@ -98,6 +98,9 @@ class PathProblem:
     # The least distance the motion must keep between the robot's shapes [m]
     # (`spacebot.planning.clearance`).
     clearance_m: float = 0.0
+    # The path search that found this path (`spacebot.search.PathSearch`;
+    # None: the task gave its path).
+    path_search: Optional[object] = None
 
     @property
     def actuation(self) -> Actuation:
@@ -328,6 +331,11 @@ def LoadTask(
         name = os.path.splitext(os.path.basename(os.fspath(task)))[0]
     CheckGridPoints(num_points)
     where = name if isinstance(task, TaskConfig) else os.fspath(task)
+    if config.move is not None:
+        raise ConfigError(
+            f"{where}: a move task (spacebot finds its path): load it with "
+            "spacebot.LoadTask (spacebot.search.LoadTask), which runs the path search",
+            source=where)
     # The mode string is parsed here, once: downstream asks the actuation.
     actuation = ParseActuation(config.mode if mode is None else mode, where)
     check_mode_and_frame(actuation.name, config.frame, where)

@@ -1,0 +1,63 @@
+"""The path search: a move task's fastest collision-free path found
+(`FindMotion`), and `LoadTask`, which takes move tasks and ordinary ones.
+
+Modules, each with one job:
+
+* `endpoints`: a move's start and goal as joint angles, checked (limits,
+  reach, collisions).
+* `refine`: a joint path improved by sequential convex steps on the core's
+  rows (`RefinePath`).
+* `move`: the starting guesses, their timing, the search (`FindMotion`,
+  `PathSearch`) and the found path written as a task (`WriteFoundTask`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Optional
+
+from spacebot.config.task import TaskConfig, check_task_config, load_task_config
+from spacebot.core.errors import SpacebotError
+from spacebot.planning import problem as _problem
+from spacebot.planning.problem import PathProblem
+from spacebot.search.move import FindMotion, PathSearch, StartingGuesses, WriteFoundTask
+from spacebot.search.refine import RefineOptions, RefinePath
+from spacebot.system.model import MakeSpaceRobot
+from spacebot.system.payload import MakePayload
+
+__all__ = ["FindMotion", "LoadTask", "PathSearch", "RefineOptions", "RefinePath",
+           "StartingGuesses", "WriteFoundTask"]
+
+
+def LoadTask(task: "TaskConfig | str | os.PathLike", num_points: int = 1000,
+             robot=None, failed_jets=(), mode=None,
+             payload_mass_kg: Optional[float] = None, seed: int = 0) -> PathProblem:
+    """`spacebot.planning.LoadTask`, and for a move task the problem of the path
+    its search found (`FindMotion` with these settings; deterministic for
+    seed), with the search as the problem's path_search."""
+    if isinstance(task, TaskConfig):
+        config, where = task, "task"
+        check_task_config(config)
+    else:
+        config, where = load_task_config(task), os.fspath(task)
+    settings = dict(num_points=num_points, failed_jets=failed_jets, mode=mode,
+                    payload_mass_kg=payload_mass_kg)
+    if config.move is None:
+        return _problem.LoadTask(task, robot=robot, **settings)
+    try:
+        payload = MakePayload(config.payload, payload_mass_kg)
+        robot = (MakeSpaceRobot(config.system, payload) if robot is None
+                 else robot.WithPayload(payload))
+
+        def load(ordinary: TaskConfig) -> PathProblem:
+            return _problem.LoadTask(ordinary, robot=robot, **settings)
+
+        search = FindMotion(config, load, robot, seed=seed)
+        problem = load(search.config)
+    except SpacebotError as e:
+        if e.source == where:
+            raise
+        raise type(e)(f"{where}: {e}", source=where) from None
+    name = os.path.splitext(os.path.basename(where))[0]
+    return dataclasses.replace(problem, name=name, path_search=search)
