@@ -52,6 +52,7 @@ from spacebot.planning import (
     PlanPath,
 )
 from spacebot.planning.problem import LoadTask
+from spacebot.search import LoadTask as SearchLoadTask
 from spacebot.simulation.options import SimulationOptions
 from spacebot.simulation.run import Simulate
 from spacebot.sizing import JET, LightestDesign, MakeSizingTasks, SizeLimit
@@ -1047,8 +1048,86 @@ PAYLOAD_CASES = [
                "payload.name 'bus'", "name of a shape"),
 ]
 
+def _move(start="{point: [2.0, 1.0, -0.4]}", goal="{point: [2.9, -0.5, -0.5]}",
+          extra=""):
+    return f"move:\n  start: {start}\n  goal: {goal}\n{extra}"
+
+
+ARM7 = "system: " + os.fspath(MODELS_DIR / "arm7_system.yaml") + "\n"
+ARM7_POSE = "{pose: {position: [3.35, 0.6, -0.54], rpy_rad: [0.6, 1.2, 0.9]}}"
+
+
+def _load_move(c: Context, text: str):
+    return SearchLoadTask(c.write(text), GRID)
+
+
+def _move_case(id, bad, text, error, *fragments):
+    return Case(id, "task file", bad, lambda c: _load_move(c, text), error,
+                ("task.yaml",) + fragments)
+
+
+MOVE_CASES = [
+    _move_case("move-goal-out-of-reach", "a move whose goal is out of reach",
+               _move(goal="{point: [6.0, 0.0, 0.0]}"), UnreachableError, "move.goal",
+               "out of reach"),
+    _move_case("move-goal-in-collision", "a move whose goal is inside the bus",
+               _move(goal="{point: [1.3, 0.2, -0.2]}"), CollisionError, "move.goal",
+               "in collision", "bus"),
+    _move_case("move-start-too-close", "a move whose start is closer than clearance_m",
+               _move(extra="clearance_m: 0.2\n"), CollisionError, "move.start",
+               "clearance_m 0.2"),
+    _move_case("move-start-is-goal", "a move whose start and goal are one configuration",
+               _move(goal="{point: [2.0, 1.0, -0.4]}"), ConfigError,
+               "start and goal are the same configuration"),
+    _move_case("move-joints-wrong-length", "a move start of 2 joint angles for 3 joints",
+               _move(start="{joints: [0.1, 0.2]}"), ConfigError,
+               "move.start.joints has 2 angles, the arm has 3 joints"),
+    _move_case("move-joints-outside-limits", "a move start beyond a joint's limits",
+               ARM7 + _move(start="{joints: [5.0, 0, 0, 0, 0, 0, 0]}", goal=ARM7_POSE),
+               ConfigError, "move.start.joints", "outside its limits", "5"),
+    _move_case("move-point-for-7-joints", "a move to a point for a 7-joint arm",
+               ARM7 + _move(start=ARM7_POSE), ConfigError, "move.goal.point is for a "
+               "3-joint arm", "7 joints"),
+    _move_case("move-pose-for-3-joints", "a move to a pose for the 3-joint arm",
+               _move(goal=ARM7_POSE), ConfigError, "move.goal.pose is for a 6- or "
+               "7-joint arm"),
+    _move_case("move-and-path", "a task with both move and path",
+               _move() + "path:\n  line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}\n",
+               ConfigError, "either move", "not both", "line"),
+    _move_case("move-endpoint-two-kinds", "a move start given as a point and joints",
+               _move(start="{point: [2.0, 1.0, -0.4], joints: [0, 0, 1]}"), ConfigError,
+               "move.start must have exactly one of", "point", "joints"),
+    _move_case("move-propellant-without-max-time", "objective: propellant without "
+               "max_time_s", _move(extra="objective: propellant\n"), ConfigError,
+               "objective: propellant needs max_time_s"),
+    _move_case("move-max-time-not-positive", "max_time_s: 0",
+               _move(extra="max_time_s: 0\n"), ConfigError, "max_time_s",
+               "positive", "0"),
+    _move_case("move-unknown-objective", "objective: energy",
+               _move(extra="objective: energy\n"), ConfigError,
+               "objective must be one of time, propellant", "'energy'"),
+    _move_case("move-propellant-objective", "objective: propellant (not offered yet)",
+               _move(extra="objective: propellant\nmax_time_s: 4.0\n"), ConfigError,
+               "objective: propellant is not offered by the path search"),
+    _task_case("path-with-max-time", "max_time_s on a task that gives its path",
+               LINE + "max_time_s: 3.0\n", ConfigError,
+               "objective and max_time_s are for a move task"),
+    Case("move-through-planning-loadtask", "API", "a move task given to "
+         "spacebot.planning.LoadTask", lambda c: LoadTask(c.write(_move()), GRID),
+         ConfigError, ("task.yaml", "a move task", "spacebot.LoadTask")),
+    Case("cli-write-path-of-a-path-task", "CLI", "plan --write-path of a task with a path",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--grid-points", "200",
+                    "--write-path", os.fspath(c.tmp / "found.yaml")], ConfigError,
+         ("--write-path writes the path a move task's search found",)),
+    Case("cli-write-path-not-yaml", "CLI", "plan --write-path found.txt",
+         lambda c: ["plan", os.fspath(REFERENCE_TASK), "--write-path",
+                    os.fspath(c.tmp / "found.txt")], ConfigError,
+         ("--write-path must name a .yaml file", "found.txt")),
+]
+
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
-         + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES)
+         + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES
+         + MOVE_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

@@ -54,10 +54,17 @@ from spacebot.search.refine import JointPathFamily, RefineOptions, RefinePath
 
 _logger = logging.getLogger(__name__)
 
-NUM_VIA_POINTS = 5
-"""Via points of the searched joint splines (between start and goal).  On the
-reference move (3 joints, 15 coordinates): 3 via points 2.02 s, 5 via points
-2.00 s, 7 no better and slower per step (each coordinate costs a problem)."""
+SEARCH_COORDINATES = 15
+"""About how many via-point coordinates the searched joint splines have: K =
+max(2, round(15 / joints)) via points between start and goal (each
+coordinate costs one problem a step).  On the reference move (3 joints):
+3 via points 2.02 s, 5 via points 2.00 s, 7 no better and slower a step; a
+7-joint arm gets 2 (14 coordinates)."""
+
+
+def NumViaPoints(num_joints: int) -> int:
+    """The via points of a searched joint spline of an arm of num_joints."""
+    return max(2, round(SEARCH_COORDINATES / num_joints))
 
 SEARCH_GRID_POINTS = 80
 """The refinement's grid.  Its times run 0.5-1 % above the task grid's
@@ -145,12 +152,14 @@ def _via_fractions(k: int) -> np.ndarray:
 
 
 def StartingGuesses(config: TaskConfig, robot, q_start, q_goal, seed: int = 0,
-                    num_via: int = NUM_VIA_POINTS) -> list:
+                    num_via: Optional[int] = None) -> list:
     """The starting guesses (`Guess`, untimed) of a move between arm angles
     q_start and q_goal: joint_line, cartesian_line (where both ends are a
     point or a pose) and NUM_BUMPED_GUESSES bumped joint paths drawn from
     default_rng(seed), each via point displaced by up to BUMP_RAD along one
-    random direction (sin-shaped along the path), inside the joint limits."""
+    random direction (sin-shaped along the path), inside the joint limits.
+    num_via: the via points (None: `NumViaPoints`)."""
+    num_via = NumViaPoints(q_start.size) if num_via is None else num_via
     fractions = _via_fractions(num_via)
     line = q_start + fractions[:, None] * (q_goal - q_start)
     guesses = [Guess("joint_line", _joint_task(config, np.vstack([q_start, q_goal])),
@@ -277,7 +286,7 @@ def FindMotion(config: TaskConfig, load: Callable, robot, seed: int = 0,
         if guess.name == "joint_line":
             reference = plan.problem
         if guess.via is None:  # the Cartesian line: its joints at the fractions
-            guess.via = _via_of(plan, _via_fractions(NUM_VIA_POINTS))
+            guess.via = _via_of(plan, _via_fractions(NumViaPoints(q_start.size)))
     if reference is None:  # the joint line's problem, even where it collides
         reference = load(guesses[0].config)
 
