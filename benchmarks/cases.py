@@ -47,6 +47,10 @@ class Targets:
     # Largest cost of `plan` with the path's clearance check over the plan
     # alone, at N = 1000 on the reference task.
     clearance_overhead: float = 1.25
+    # Budgets of the path search [s wall, 2 cores]: the reference move (3
+    # joints) and the 7-DOF pose-to-pose move.
+    reference_move_budget_s: float = 10.0
+    arm7_move_budget_s: float = 30.0
     # Smallest real-time factors of the simulation by variant, at the default
     # accuracy, of the integration and of the whole Simulate call.
     variant_real_time_factor: tuple[tuple[str, float], ...] = (

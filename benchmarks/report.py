@@ -170,6 +170,18 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
             f"{_ms(row['plan_s'])} ms wall, {row['samples']} samples)",
             row["overhead"] <= targets.clearance_overhead,
         ))
+    budgets = {"reference move": targets.reference_move_budget_s,
+               "arm7 move": targets.arm7_move_budget_s}
+    for row in results.get("path_search", []):
+        if results.get("quick"):
+            continue  # a quick run stops the search early: not the target's search
+        budget = budgets[row["task"]]
+        out.append(Target(
+            f"path search of the {row['task']} <= {budget:.0f} s",
+            f"{row['search_s']:.1f} s wall ({row['evaluations']} timings, found "
+            f"{row['time_s']:.3f} s)",
+            row["search_s"] <= budget,
+        ))
     for row in results.get("arms", []):
         out.append(Target(
             f"7-DOF pose task end to end at N = {row['N']} <= "
@@ -548,6 +560,20 @@ CLEARANCE_INTRO = ("`plan` at N = 1000 (the problem made and planned with BDG) w
                    "built once (the scene's build is a one-off per robot).")
 SECTIONS.append(Section("Clearance along the path", "clearance", CLEARANCE_COLUMNS,
                         CLEARANCE_INTRO))
+
+SEARCH_COLUMNS = [
+    Value("task", "task"), Value("joints", "joints"), WallCpu("search", "search"),
+    Value("timings", "evaluations"), Ms("per timing [ms]", "per_evaluation_s"),
+    Value("found [s]", "time_s", ".4f"), Value("joint line [s]", "joint_line_s", ".4f"),
+    Value("Cartesian line [s]", "cartesian_line_s", ".4f"),
+    Value("gain over Cartesian", "gain_over_cartesian", ".1%"), Value("found by", "found"),
+]
+SEARCH_INTRO = ("The path search of the shipped move tasks (docs/motion_search.md), "
+                "once each (a search is seconds): its wall and CPU time, the timings "
+                "of candidate paths it made (on the task's 1000-point grid and the "
+                "refinement's 80-point grid; the wall time per timing includes the "
+                "steps' programs), the found time and the straight lines'.")
+SECTIONS.append(Section("Path search", "path_search", SEARCH_COLUMNS, SEARCH_INTRO))
 
 
 def _body(results: dict) -> list[str]:

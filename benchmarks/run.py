@@ -69,6 +69,7 @@ from spacebot.planning import (
     PredictAccuracy,
 )
 from spacebot.planning.clearance import PathClearance, SceneOf
+from spacebot.search import FindMotion, RefineOptions
 from spacebot.simulation.options import VariantOptions
 from spacebot.simulation.run import Simulate
 from spacebot.system.model import MakeSpaceRobot
@@ -600,6 +601,42 @@ def BenchClearance(suite: Suite) -> list[dict]:
     return rows
 
 
+def BenchPathSearch(suite: Suite) -> list[dict]:
+    """The path search of the shipped move tasks (`spacebot.search`): the
+    reference move (3 joints) and, on a full run, the 7-DOF pose-to-pose move,
+    each once (a search is seconds; its timings are the repeats), the robot
+    built beforehand.  Quick runs stop the refinement after 2 steps."""
+    tasks = [("reference move", "package://spacebot/tasks/reference_move.yaml")]
+    if not suite.quick:
+        tasks.append(("arm7 move", "package://spacebot/tasks/arm7_move.yaml"))
+    options = RefineOptions(max_iterations=2) if suite.quick else RefineOptions()
+    rows = []
+    for name, task in tasks:
+        config = load_task_config(task)
+        robot = MakeSpaceRobot(config.system)
+        SceneOf(robot)
+
+        def load(ordinary, robot=robot):
+            return LoadTask(ordinary, 1000, robot=robot)
+
+        started, started_cpu = time.perf_counter(), time.process_time()
+        search = FindMotion(config, load, robot, options=options)
+        wall, cpu = time.perf_counter() - started, time.process_time() - started_cpu
+        guesses = {g.name: g.time_s for g in search.guesses}
+        rows.append({
+            "task": name, "joints": robot.num_arm_joints, "search_s": wall,
+            "search_cpu_s": cpu, "evaluations": search.evaluations,
+            "per_evaluation_s": wall / search.evaluations, "time_s": search.time_s,
+            "joint_line_s": guesses.get("joint_line"),
+            "cartesian_line_s": guesses.get("cartesian_line"),
+            "gain_over_cartesian": (1.0 - search.time_s / guesses["cartesian_line"]
+                                    if guesses.get("cartesian_line") else None),
+            "found": search.found,
+        })
+        _logger.info("path search %s: %.3f s found in %.1f s", name, search.time_s, wall)
+    return rows
+
+
 # Plant derivative evaluations of the machine-speed probe (`MachineSpeed`).
 PROBE_EVALUATIONS = 1000
 
@@ -641,6 +678,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
         ("arms", lambda: BenchArms(suite)),
         ("accuracy", lambda: BenchAccuracy(suite)),
         ("clearance", lambda: BenchClearance(suite)),
+        ("path_search", lambda: BenchPathSearch(suite)),
     ]
     results["machine_speed_s"] = {}
     for name, bench in sections:

@@ -49,3 +49,8 @@ def pytest_addoption(parser):
         help="number of seeded random tasks of tests/test_campaign.py "
         "(default: its CI_TASKS)",
     )
+    parser.addoption(
+        "--search-pairs", type=int, default=None, dest="search_pairs",
+        help="number of seeded random start/goal pairs of tests/test_search_campaign.py "
+        "(default: none, the campaign is skipped; make test-long runs 30)",
+    )

@@ -1092,7 +1092,7 @@ MOVE_CASES = [
                _move(goal=ARM7_POSE), ConfigError, "move.goal.pose is for a 6- or "
                "7-joint arm"),
     _move_case("move-and-path", "a task with both move and path",
-               _move() + "path:\n  line: {start: [2.0, 0.5, -0.6], end: [2.6, -0.5, -0.8]}\n",
+               _move() + LINE,
                ConfigError, "either move", "not both", "line"),
     _move_case("move-endpoint-two-kinds", "a move start given as a point and joints",
                _move(start="{point: [2.0, 1.0, -0.4], joints: [0, 0, 1]}"), ConfigError,

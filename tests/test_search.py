@@ -9,6 +9,7 @@ flown open loop in the full nonlinear model.
 from __future__ import annotations
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -167,3 +168,21 @@ def test_random_moves(index, tmp_path):
     config = _move(EndpointConfig(point=start.tolist()), EndpointConfig(
         point=goal.tolist()), clearance_m=0.02)
     CheckRandomMove(config, tmp_path, iterations=4)
+
+
+def test_cli_plan_of_a_move_task(tmp_path, capsys):
+    from spacebot.cli.app import main
+
+    out = tmp_path / "found.yaml"
+    assert main(["plan", str(REFERENCE_MOVE), "--grid-points", "1000", "--json",
+                 "--write-path", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    search = summary["path_search"]
+    assert set(search) >= {"guesses", "time_s", "evaluations", "search_s"}
+    assert [set(g) >= {"name", "time_s"} for g in search["guesses"]]
+    assert search["time_s"] == summary["time_s"] <= 2.0
+    assert search["evaluations"] > len(search["guesses"]) and search["search_s"] > 0
+    assert main(["plan", str(out), "--grid-points", "1000", "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert abs(again["time_s"] - summary["time_s"]) <= 1e-6
+    assert "path_search" not in again

@@ -88,7 +88,8 @@ def CheckEndpointClear(scene, q: np.ndarray, required_m: float, where: str) -> N
     d = float(distances[0, k])
     if d < required_m or d < 0.0:
         a, b = scene.pair_names[k]
-        what = (f"{a} and {b} overlap by {-d:.3g} m" if d < 0 else
-                f"{a} and {b} are {d:.3g} m apart (clearance_m {required_m:g})")
-        raise CollisionError(f"{where}: the arm there is in collision: {what}; no "
-                             "collision-free motion starts or ends there")
+        what = (f"in collision: {a} and {b} overlap by {-d:.3g} m" if d < 0 else
+                f"too close: {a} and {b} are {d:.3g} m apart (clearance_m "
+                f"{required_m:g})")
+        raise CollisionError(f"{where}: the arm there is {what}; no motion that keeps "
+                             "the clearance starts or ends there")

@@ -317,10 +317,12 @@ def FindMotion(config: TaskConfig, load: Callable, robot, seed: int = 0,
                     found, found_name, found_time = task, "refined", plan.duration
                 break
     if found is None:
-        reasons = "; ".join(f"{g.name}: {g.note}" for g in guesses if g.note)
+        first = next(g for g in guesses if g.note)
         error = (CollisionError if any(isinstance(g.error, CollisionError)
                                        for g in guesses) else InfeasibleError)
-        raise error(f"move: no collision-free path found from start to goal ({reasons})")
+        raise error(f"move: no collision-free path found from start to goal: every "
+                    f"starting guess is refused (the first, {first.name}: {first.note}) "
+                    "and the refinement found none")
     if config.max_time_s is not None and found_time > config.max_time_s:
         raise InfeasibleError(
             f"move: the fastest motion found takes {found_time:.6g} s, more than "

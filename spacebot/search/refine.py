@@ -182,10 +182,25 @@ def _profile(candidate: Candidate, norm) -> np.ndarray:
     return np.concatenate([y, np.diff(y) / (2.0 * np.diff(norm.s))])
 
 
-def _step(family: JointPathFamily, current: Candidate, radius: float,
-          options: RefineOptions):
-    """One step's program: (dtheta, predicted merit) or None where the solver
-    fails.  Costs one `PathProblem` per via-point coordinate."""
+@dataclasses.dataclass
+class _Linearization:
+    """The rows and clearances of a candidate, linearised in its via points:
+    what every step from it shares (a refused step re-solves with a smaller
+    trust region, not re-linearises)."""
+
+    norm: Rows
+    sides: list  # LimitRows of both interval ends (sparse)
+    scale: np.ndarray
+    keep: list  # per side: the rows held (N K,) bool
+    jac: list  # per side: d rows / d theta of the held rows (kept, P)
+    near: Optional[np.ndarray] = None  # (M, 2) grid point and pair
+    d_jac: Optional[np.ndarray] = None  # (M, P)
+    d0: Optional[np.ndarray] = None  # (M,)
+
+
+def _linearize(family: JointPathFamily, current: Candidate) -> Optional[_Linearization]:
+    """current's linearisation (None where a shifted path cannot be built).
+    Costs one `PathProblem` per via-point coordinate."""
     norm = _normalised(current.problem)
     z0 = _profile(current, norm)
     theta = current.via.ravel()
@@ -193,18 +208,21 @@ def _step(family: JointPathFamily, current: Candidate, radius: float,
     sides = [LimitRows(norm, right) for right in (False, True)]
     values = [A @ z0 for A in sides]
     scale = row_scale(norm)
-    lower, upper = norm.lower.ravel(), norm.upper.ravel()
-    bounded = np.isfinite(lower) | np.isfinite(upper)
+    bounded = np.isfinite(norm.lower.ravel()) | np.isfinite(norm.upper.ravel())
     keep = [bounded & (np.abs(v) * scale >= KEEP_ROW_SHARE) for v in values]
-    jac = [np.zeros((k.sum(), P)) for k in keep]
     for side in set(range(2)) - set(STEP_SIDES):
         keep[side][:] = False
-    near = None
+    jac = [np.zeros((k.sum(), P)) for k in keep]
+    lin = _Linearization(norm, sides, scale, keep, jac)
     if current.distances is not None:
         # The grid's inner points (the ends do not move) near their limit.
         near = np.argwhere(current.distances[1:-1] < family.required_m + NEAR_M)
         near[:, 0] += 1
-        d_jac = np.zeros((len(near), P))
+        if len(near):
+            lin.near, lin.d_jac = near, np.zeros((len(near), P))
+            lin.d0 = current.distances[near[:, 0], near[:, 1]]
+            k_used = np.unique(near[:, 0])
+            rows = np.searchsorted(k_used, near[:, 0])
     for j in range(P):
         shifted = theta.copy()
         shifted[j] += FD_STEP_RAD
@@ -216,13 +234,19 @@ def _step(family: JointPathFamily, current: Candidate, radius: float,
         for side in STEP_SIDES:
             moved = LimitRows(norm_j, bool(side)) @ z0
             jac[side][:, j] = (moved - values[side])[keep[side]] / FD_STEP_RAD
-        if near is not None and len(near):
-            k_used = np.unique(near[:, 0])
+        if lin.near is not None:
             D = family.scene.Distances(problem_j.dynamics.kinematics.q[k_used])
-            where = {k: i for i, k in enumerate(k_used)}
-            rows = np.array([where[k] for k in near[:, 0]])
-            d_jac[:, j] = (D[rows, near[:, 1]]
-                           - current.distances[near[:, 0], near[:, 1]]) / FD_STEP_RAD
+            lin.d_jac[:, j] = (D[rows, lin.near[:, 1]] - lin.d0) / FD_STEP_RAD
+    return lin
+
+
+def _step(family: JointPathFamily, current: Candidate, lin: _Linearization,
+          radius: float):
+    """One step's program from current (its linearisation lin) inside the
+    trust region |dtheta| <= radius: (dtheta, predicted merit), or None where
+    the solver fails."""
+    norm = lin.norm
+    P = current.via.size
     prog = MathematicalProgram()
     L = current.problem.path.length
     z, t = AddTraversal(prog, norm, current.problem.start_speed / L,
@@ -230,23 +254,23 @@ def _step(family: JointPathFamily, current: Candidate, radius: float,
     dtheta = prog.NewContinuousVariables(P, "dtheta")
     prog.AddBoundingBoxConstraint(-radius, radius, dtheta)
     variables = np.concatenate([z, dtheta])
+    lower, upper, scale = norm.lower.ravel(), norm.upper.ravel(), lin.scale
     for side in STEP_SIDES:
-        k = keep[side]
+        k = lin.keep[side]
         if not np.any(k):
             continue
-        A = sp.hstack([sides[side][k], sp.csr_matrix(jac[side])]).tocsr()
+        A = sp.hstack([lin.sides[side][k], sp.csr_matrix(lin.jac[side])]).tocsr()
         A = sp.diags(scale[k]) @ A
         prog.AddLinearConstraint(A, lower[k] * scale[k], upper[k] * scale[k], variables)
-    if near is not None and len(near):
-        wanted = family.required_m
-        slack = prog.NewContinuousVariables(len(near), "slack")
+    if lin.near is not None:
+        M = len(lin.near)
+        slack = prog.NewContinuousVariables(M, "slack")
         prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
-        d0 = current.distances[near[:, 0], near[:, 1]]
-        # d0 + G dtheta + slack >= wanted.
-        A = np.hstack([d_jac, np.eye(len(near))])
-        prog.AddLinearConstraint(A, wanted - d0, np.full(len(near), np.inf),
+        # d0 + G dtheta + slack >= the clearance kept.
+        prog.AddLinearConstraint(np.hstack([lin.d_jac, np.eye(M)]),
+                                 family.required_m - lin.d0, np.full(M, np.inf),
                                  np.concatenate([dtheta, slack]))
-        prog.AddLinearCost(np.full(len(near), PENALTY_S_PER_M), 0.0, slack)
+        prog.AddLinearCost(np.full(M, PENALTY_S_PER_M), 0.0, slack)
     prog.AddLinearCost(np.ones(t.size), 0.0, t)
     result = ClarabelSolver().Solve(prog, None, _STEP_SOLVER_OPTIONS)
     if not result.is_success():
@@ -259,13 +283,22 @@ def _step(family: JointPathFamily, current: Candidate, radius: float,
 def RefinePath(family: JointPathFamily, start: Candidate,
                options: RefineOptions = RefineOptions()) -> tuple[Candidate, list]:
     """Sequential convex steps from start (a `Candidate` of family with a
-    finite time): (the best candidate, the accepted candidates in order)."""
+    finite time): (the best candidate, the accepted candidates in order).
+    Limits that depend on S' (torque-speed lines) do not fit the cone
+    program: start is returned as it is."""
     current = start
+    if start.problem is None or start.problem.dynamics.velocity_dependent:
+        return start, [start]
     accepted = [start]
     radius = options.first_radius_rad
     history = [current.merit]
+    lin = None
     for iteration in range(options.max_iterations):
-        step = _step(family, current, radius, options)
+        if lin is None:
+            lin = _linearize(family, current)
+            if lin is None:
+                break
+        step = _step(family, current, lin, radius)
         if step is None:
             radius *= 0.4
         else:
@@ -273,7 +306,7 @@ def RefinePath(family: JointPathFamily, start: Candidate,
             trial = family.Evaluate(current.via.ravel() + dtheta)
             gain, expected = current.merit - trial.merit, current.merit - predicted
             if np.isfinite(trial.merit) and gain > 0:
-                current = trial
+                current, lin = trial, None
                 accepted.append(trial)
                 if gain > 0.5 * expected:
                     radius = min(2.0 * radius, options.max_radius_rad)
