@@ -29,14 +29,16 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -q -x tests
 
 ## The property tests with a long budget (random seed, 200 examples a test),
-## then the seeded random-task campaign with 120 tasks (tests/test_campaign.py) and
-## 120 random reaction control systems (tests/test_thruster_campaign.py).
+## then the seeded random-task campaign with 120 tasks (tests/test_campaign.py),
+## 120 random reaction control systems (tests/test_thruster_campaign.py) and the
+## path search on 30 random start/goal pairs (tests/test_search_campaign.py).
 test-long: $(STAMP)
 	HYPOTHESIS_PROFILE=long $(PY) -m pytest -q -rxX tests/test_properties.py \
 	  --hypothesis-show-statistics
 	$(PY) -m pytest -q -rxX tests/test_campaign.py tests/test_thruster_campaign.py \
 	  tests/test_check_campaign.py \
 	  --campaign-tasks 120
+	$(PY) -m pytest -q -rxX -s tests/test_search_campaign.py --search-pairs 30
 
 ## The README's Monte Carlo table: 852 closed-loop runs of the reference task at
 ## margins 0, 0.1 and 0.2 on 2 workers (a few minutes a margin), in campaign/.

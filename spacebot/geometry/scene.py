@@ -27,6 +27,7 @@ from typing import Optional
 import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Role, Sphere
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 
 from spacebot.core.errors import ConfigError
@@ -275,6 +276,33 @@ class RobotScene:
             for r in self._Query(q_arm).ComputeSignedDistancePairwiseClosestPoints(np.inf):
                 out[row[(index[r.id_A], index[r.id_B])]] = r.distance
         return distances
+
+    def DistanceGradients(self, q_arm: np.ndarray, pairs: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """At arm angles q_arm (na,): the signed distances (M,) [m] of the pairs
+        (indices into `pairs`) and their gradients in the arm's angles (M, na)
+        [m/rad]: d d / d q = n . (J_Ca - J_Cb), the witness points' Jacobians
+        along the normal from B to A (Drake's `SignedDistancePair`)."""
+        query = self._Query(q_arm)
+        inspector = query.inspector()
+        plant, context = self.plant, self._plant_context
+        world = plant.world_frame()
+        columns = self.robot.arm_v_indices
+        distances = np.empty(len(pairs))
+        gradients = np.empty((len(pairs), len(columns)))
+        for m, p in enumerate(pairs):
+            i, j = self.pairs[int(p)]
+            r = query.ComputeSignedDistancePairClosestPoints(self._ids[i], self._ids[j])
+            jacobians = []
+            for gid, p_GC in ((r.id_A, r.p_ACa), (r.id_B, r.p_BCb)):
+                body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
+                p_BoC = inspector.GetPoseInFrame(gid).multiply(p_GC)
+                jacobians.append(plant.CalcJacobianTranslationalVelocity(
+                    context, JacobianWrtVariable.kV, body.body_frame(), p_BoC, world,
+                    world)[:, columns])
+            distances[m] = r.distance
+            gradients[m] = r.nhat_BA_W @ (jacobians[0] - jacobians[1])
+        return distances, gradients
 
     def Evaluate(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """At arm angles Q (K, na): every pair's signed distance (K, P) [m],

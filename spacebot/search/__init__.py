@@ -17,6 +17,8 @@ import dataclasses
 import os
 from typing import Optional
 
+from pydrake.common.yaml import yaml_dump_typed
+
 from spacebot.config.task import TaskConfig, check_task_config, load_task_config
 from spacebot.core.errors import SpacebotError
 from spacebot.planning import problem as _problem
@@ -25,6 +27,13 @@ from spacebot.search.move import FindMotion, PathSearch, StartingGuesses, WriteF
 from spacebot.search.refine import RefineOptions, RefinePath
 from spacebot.system.model import MakeSpaceRobot
 from spacebot.system.payload import MakePayload
+from spacebot.system.signature import ModelSignature
+
+# The searches of this process, by task, settings and model: a move task loaded
+# again (another command's LoadTask, a notebook cell run twice) finds the
+# same path without searching again (the search is deterministic).
+_SEARCHES: dict = {}
+_KEPT_SEARCHES = 8
 
 __all__ = ["FindMotion", "LoadTask", "PathSearch", "RefineOptions", "RefinePath",
            "StartingGuesses", "WriteFoundTask"]
@@ -35,7 +44,9 @@ def LoadTask(task: "TaskConfig | str | os.PathLike", num_points: int = 1000,
              payload_mass_kg: Optional[float] = None, seed: int = 0) -> PathProblem:
     """`spacebot.planning.LoadTask`, and for a move task the problem of the path
     its search found (`FindMotion` with these settings; deterministic for
-    seed), with the search as the problem's path_search."""
+    seed), with the search as the problem's path_search.  A move task loaded
+    again in the same process with the same settings and model reuses its
+    search."""
     if isinstance(task, TaskConfig):
         config, where = task, "task"
         check_task_config(config)
@@ -53,7 +64,16 @@ def LoadTask(task: "TaskConfig | str | os.PathLike", num_points: int = 1000,
         def load(ordinary: TaskConfig) -> PathProblem:
             return _problem.LoadTask(ordinary, robot=robot, **settings)
 
-        search = FindMotion(config, load, robot, seed=seed)
+        key = (yaml_dump_typed(config), num_points, tuple(failed_jets),
+               None if mode is None else str(getattr(mode, "name", mode)),
+               payload_mass_kg, seed, ModelSignature.Of(robot),
+               yaml_dump_typed(robot.config))
+        search = _SEARCHES.get(key)
+        if search is None:
+            search = FindMotion(config, load, robot, seed=seed)
+            _SEARCHES[key] = search
+            while len(_SEARCHES) > _KEPT_SEARCHES:
+                _SEARCHES.pop(next(iter(_SEARCHES)))
         problem = load(search.config)
     except SpacebotError as e:
         if e.source == where:

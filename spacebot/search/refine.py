@@ -86,9 +86,9 @@ for _name, _value in (("tol_gap_abs", 1e-6), ("tol_gap_rel", 1e-6), ("tol_feas",
 class RefineOptions:
     """How far the refinement goes: iterations, trust region, margins."""
 
-    max_iterations: int = 40
+    max_iterations: int = 60
     # The trust region's first, largest and smallest radius [rad].
-    first_radius_rad: float = 0.2
+    first_radius_rad: float = 0.4
     max_radius_rad: float = 0.5
     min_radius_rad: float = 2e-3
     # The clearance kept at the search's grid beyond clearance_m [m]: between
@@ -96,8 +96,8 @@ class RefineOptions:
     clearance_margin_m: float = 0.01
     # Stop when the merit gained over the last `patience` steps is below
     # this share of it.
-    tolerance: float = 2e-4
-    patience: int = 4
+    tolerance: float = 1e-4
+    patience: int = 8
 
 
 @dataclasses.dataclass
@@ -221,8 +221,13 @@ def _linearize(family: JointPathFamily, current: Candidate) -> Optional[_Lineari
         if len(near):
             lin.near, lin.d_jac = near, np.zeros((len(near), P))
             lin.d0 = current.distances[near[:, 0], near[:, 1]]
-            k_used = np.unique(near[:, 0])
-            rows = np.searchsorted(k_used, near[:, 0])
+            # d d / d q at each near grid point (one query each), chained
+            # below with d q / d theta of the shifted paths.
+            q_grid = current.problem.dynamics.kinematics.q
+            d_dq = np.zeros((len(near), q_grid.shape[1]))
+            for k in np.unique(near[:, 0]):
+                at = np.flatnonzero(near[:, 0] == k)
+                _, d_dq[at] = family.scene.DistanceGradients(q_grid[k], near[at, 1])
     for j in range(P):
         shifted = theta.copy()
         shifted[j] += FD_STEP_RAD
@@ -235,8 +240,8 @@ def _linearize(family: JointPathFamily, current: Candidate) -> Optional[_Lineari
             moved = LimitRows(norm_j, bool(side)) @ z0
             jac[side][:, j] = (moved - values[side])[keep[side]] / FD_STEP_RAD
         if lin.near is not None:
-            D = family.scene.Distances(problem_j.dynamics.kinematics.q[k_used])
-            lin.d_jac[:, j] = (D[rows, lin.near[:, 1]] - lin.d0) / FD_STEP_RAD
+            dq = (problem_j.dynamics.kinematics.q - q_grid)[lin.near[:, 0]] / FD_STEP_RAD
+            lin.d_jac[:, j] = np.einsum("mi,mi->m", d_dq, dq)
     return lin
 
 
