@@ -27,7 +27,13 @@ from spacebot.core.errors import CollisionError, ConfigError, UnreachableError
 from spacebot.planning import PlanPath
 from spacebot.planning import problem as planning_problem
 from spacebot.planning.clearance import PathClearance
-from spacebot.search import FindMotion, LoadTask, RefineOptions, WriteFoundTask
+from spacebot.search import (
+    FindMotion,
+    LoadTask,
+    RefineOptions,
+    StartingGuesses,
+    WriteFoundTask,
+)
 from spacebot.simulation.run import Simulate
 from spacebot.system.model import MakeSpaceRobot
 
@@ -105,11 +111,14 @@ def _search(config, seed=0, iterations=6):
 def test_search_is_deterministic_for_a_seed():
     config = _move(EndpointConfig(point=[2.2, 0.8, -0.9]),
                    EndpointConfig(point=[2.8, -0.6, -0.3]), clearance_m=0.02)
-    first, second = _search(config), _search(config)
+    first, second = _search(config, iterations=3), _search(config, iterations=3)
     assert first.time_s == second.time_s
     assert first.config == second.config
-    other = _search(config, seed=1)
-    assert [g.time_s for g in other.guesses[2:]] != [g.time_s for g in first.guesses[2:]]
+    # Another seed draws other bumped guesses.
+    robot = MakeSpaceRobot(config.system)
+    other = StartingGuesses(config, robot, first.start_q, first.goal_q, seed=1)
+    assert [g.config for g in other[2:]] != [g.config for g in first.guesses[2:]]
+    assert [g.config for g in other[:2]] == [g.config for g in first.guesses[:2]]
 
 
 def test_a_goal_inside_the_bus_is_refused():

@@ -34,40 +34,38 @@ CLEARANCE_M = 0.02
 
 
 def _endpoints(robot, rng, pose: bool):
-    """Two ends, each 5 cm clear of the spacecraft as the move takes it: a 3-joint
-    arm's point at the configuration its inverse kinematics gives there (the
-    paper's closed form may pick the other roll solution than the one drawn)."""
+    """Two ends, each 5 cm clear of the spacecraft as the move takes it (the
+    arm's angles there by the move's own inverse kinematics: the paper's
+    closed form may pick the other roll solution than the one drawn, the
+    7-joint arm's pose IK another posture), and the elbow sign of the
+    3-joint arm's move."""
     plant = robot.plant
     lower = np.maximum(plant.GetPositionLowerLimits()[robot.arm_q_indices], -np.pi)
     upper = np.minimum(plant.GetPositionUpperLimits()[robot.arm_q_indices], np.pi)
     kin = ArmKinematics(robot)
     scene = SceneOf(robot)
+    config = TaskConfig()
     ends = []
-    for _ in range(2):
-        # Configurations clear of the spacecraft by 5 cm (most of the joint
-        # space folds the arm into the bus).
-        while True:
-            q = rng.uniform(lower, upper)
-            kin.set(q)
-            p = kin.position()
-            if not pose:
-                config = TaskConfig(elbow_sign=1 if np.sin(q[-1]) >= 0 else -1)
-                try:
-                    q = EndpointJoints(robot, EndpointConfig(point=p.tolist()), config,
-                                       "end")
-                except (SingularityError, UnreachableError):
-                    continue
-            if np.min(scene.Distances(q[None, :])) >= 0.05:
-                break
+    while len(ends) < 2:
+        q = rng.uniform(lower, upper)
         kin.set(q)
+        p = kin.position()
         if pose:
             X = RigidTransform(kin.frame_E.CalcPoseInWorld(kin.context))
-            ends.append((q, EndpointConfig(pose=PoseEndpointConfig(
+            end = EndpointConfig(pose=PoseEndpointConfig(
                 position=p.tolist(),
-                quaternion_wxyz=X.rotation().ToQuaternion().wxyz().tolist()))))
+                quaternion_wxyz=X.rotation().ToQuaternion().wxyz().tolist()))
         else:
-            ends.append((q, EndpointConfig(point=p.tolist())))
-    return ends
+            if not ends:  # the move's elbow branch: the first end's
+                config.elbow_sign = 1 if np.sin(q[-1]) >= 0 else -1
+            end = EndpointConfig(point=p.tolist())
+        try:
+            q = EndpointJoints(robot, end, config, "end")
+        except (SingularityError, UnreachableError):
+            continue
+        if np.min(scene.Distances(q[None, :])) >= 0.05:
+            ends.append(end)
+    return ends, config.elbow_sign
 
 
 @pytest.fixture(scope="module")
@@ -87,11 +85,9 @@ def test_random_move_campaign(pairs, tmp_path):
     for i in range(pairs):
         name = "arm7" if i < seven else "paper"
         robot = robots[name]
-        (q0, start), (_, goal) = _endpoints(robot, rng, pose=name == "arm7")
-        keys = dict(clearance_m=CLEARANCE_M)
-        if name == "paper":
-            keys["elbow_sign"] = 1 if np.sin(q0[-1]) >= 0 else -1
-        config = _move(start, goal, system=str(robot.system_file), **keys)
+        (start, goal), elbow_sign = _endpoints(robot, rng, pose=name == "arm7")
+        config = _move(start, goal, system=str(robot.system_file),
+                       clearance_m=CLEARANCE_M, elbow_sign=elbow_sign)
         try:
             time_s, cartesian = CheckRandomMove(config, tmp_path, iterations=40)
         except (SingularityError, UnreachableError, CollisionError) as e:
@@ -112,4 +108,4 @@ def test_random_move_campaign(pairs, tmp_path):
                                               "with_cartesian": len(gains)},
                       "by_arm": {n: sum(r[0] == n for r in results) for n in robots}},
                      indent=1))
-    assert len(results) >= 0.6 * pairs
+    assert len(results) >= 0.9 * pairs

@@ -86,7 +86,8 @@ twice the cost)."""
 @dataclasses.dataclass
 class Guess:
     """A starting guess: its name, its task (None: not applicable), its time by
-    `PlanPath` on the task's grid [s] (None: refused, note says why)."""
+    `PlanPath` on the task's grid [s] (None: refused, note says why) and that
+    plan."""
 
     name: str
     config: Optional[TaskConfig] = None
@@ -94,6 +95,7 @@ class Guess:
     note: str = ""
     via: Optional[np.ndarray] = None
     error: Optional[SpacebotError] = None
+    plan: object = dataclasses.field(default=None, repr=False)
 
 
 @dataclasses.dataclass
@@ -282,7 +284,7 @@ def FindMotion(config: TaskConfig, load: Callable, robot, seed: int = 0,
         if plan is None:
             guess.note, guess.error = str(error), error
             continue
-        guess.time_s = plan.duration
+        guess.time_s, guess.plan = plan.duration, plan
         if guess.name == "joint_line":
             reference = plan.problem
         if guess.via is None:  # the Cartesian line: its joints at the fractions
