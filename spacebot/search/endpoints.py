@@ -65,6 +65,24 @@ def EndpointJoints(robot: SpaceRobot, endpoint: EndpointConfig, config: TaskConf
     return q
 
 
+def NearestTurn(robot: SpaceRobot, q: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """q (na,) with each joint angle moved by whole turns (2 pi k) to the one
+    nearest near[j] within the joint's limits: the same tip pose, reached
+    without winding a joint the long way round."""
+    plant = robot.plant
+    lower = plant.GetPositionLowerLimits()[robot.arm_q_indices]
+    upper = plant.GetPositionUpperLimits()[robot.arm_q_indices]
+    out = np.array(q, dtype=float)
+    for j in range(out.size):
+        turns = np.round((near[j] - out[j]) / (2.0 * np.pi))
+        for k in (turns, turns - 1, turns + 1):  # the nearest inside the limits
+            candidate = out[j] + 2.0 * np.pi * k
+            if lower[j] <= candidate <= upper[j] and abs(candidate - near[j]) <= np.pi:
+                out[j] = candidate
+                break
+    return out
+
+
 def CheckJointLimits(robot: SpaceRobot, q: np.ndarray, where: str) -> None:
     """Refuses (ConfigError) arm angles q (na,) outside the joint limits."""
     plant = robot.plant

@@ -3,7 +3,9 @@
 `FindMotion` turns a move task (`move: {start, goal}`) into an ordinary task:
 
 1. the start and goal as joint angles (`spacebot.search.endpoints`), checked
-   against the joint limits, the arm's reach and the clearance;
+   against the joint limits, the arm's reach and the clearance; a goal given as
+   a tip point or pose takes each joint's turn nearest the start (`NearestTurn`:
+   no joint winds the long way round);
 2. the starting guesses (`StartingGuesses`): the straight line in joint
    space, the straight line in Cartesian space (the tip's line; for a 6/7-
    joint arm with the orientation slerped between the ends), and bumped
@@ -49,7 +51,12 @@ from spacebot.path.curves import SplinePath
 from spacebot.planning import PlanPath
 from spacebot.planning.clearance import SceneOf
 from spacebot.planning.problem import MakePathProblem, PathProblem, WithTipSpeedLimit
-from spacebot.search.endpoints import CheckEndpointClear, EndpointJoints, EndpointPose
+from spacebot.search.endpoints import (
+    CheckEndpointClear,
+    EndpointJoints,
+    EndpointPose,
+    NearestTurn,
+)
 from spacebot.search.refine import JointPathFamily, RefineOptions, RefinePath
 
 _logger = logging.getLogger(__name__)
@@ -266,6 +273,8 @@ def FindMotion(config: TaskConfig, load: Callable, robot, seed: int = 0,
     has_pairs = scene.has_shapes and bool(scene.pairs)
     q_start = EndpointJoints(robot, config.move.start, config, "move.start")
     q_goal = EndpointJoints(robot, config.move.goal, config, "move.goal")
+    if config.move.goal.joints is None:  # a tip point or pose: the nearest turn
+        q_goal = NearestTurn(robot, q_goal, q_start)
     if np.max(np.abs(q_goal - q_start)) < 1e-9:
         raise ConfigError("move: start and goal are the same configuration (joint "
                           f"angles {np.round(q_start, 6).tolist()}): there is nothing "
