@@ -195,3 +195,27 @@ def test_cli_plan_of_a_move_task(tmp_path, capsys):
     again = json.loads(capsys.readouterr().out)
     assert abs(again["time_s"] - summary["time_s"]) <= 1e-6
     assert "path_search" not in again
+
+
+def test_search_figures_draw_every_path(reference_move):
+    import matplotlib.pyplot as plt
+
+    from spacebot.planning.clearance import SceneOf
+    from spacebot.plots.search import PlotMoveCosts, PlotMovePhasePlanes, PlotMoveScene
+
+    problem, plan = reference_move
+    plans = {g.name: g.plan for g in problem.path_search.guesses if g.plan is not None}
+    plans["found"] = plan
+    fig, ax = PlotMoveScene(SceneOf(problem.robot), plans)
+    lines = {line.get_gid(): line for line in ax.get_lines() if line.get_gid()}
+    x, y, z = lines["tip_path_found"].get_data_3d()
+    np.testing.assert_allclose(np.column_stack([x, y, z]),
+                               problem.dynamics.kinematics.p_BE)
+    assert {f"tip_path_{n}" for n in plans} <= set(lines)
+    fig2, ax2 = PlotMovePhasePlanes(plans)
+    assert len(ax2.get_lines()) == len(plans)
+    fig3, axes = PlotMoveCosts(plans)
+    heights = [p.get_height() for p in axes[0].patches]
+    assert heights == pytest.approx([p.duration for p in plans.values()])
+    for f in (fig, fig2, fig3):
+        plt.close(f)

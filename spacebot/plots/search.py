@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from spacebot.plots.common import NewAxes, NewPanels, figure_style
 from spacebot.plots.geometry import PlotScene
 
-FOUND_COLOR = "#c0392b"
+FOUND_COLOR = "black"
 
 
 def _colors(names):
@@ -27,7 +27,7 @@ def PlotMoveScene(scene, plans: Mapping[str, object], found: str = "found",
                   ax: Optional[Axes] = None) -> tuple[Figure, Axes]:
     """The spacecraft and the arm at the start and goal of a move (`PlotScene`),
     with the tip's path of every plan in plans (name -> `Plan`), the found
-    one (key found) thick and red.  Returns (fig, ax)."""
+    one (key found) thick and black.  Returns (fig, ax)."""
     path = plans[found].problem.dynamics.kinematics
     fig, ax = PlotScene(scene, [path.q[0], path.q[-1]], ax=ax, labels=["start", "goal"],
                         path_q=path.q)
@@ -74,5 +74,5 @@ def PlotMoveCosts(plans: Mapping[str, object], axes=None) -> tuple[Figure, np.nd
             ax.set_xticks(range(len(names)), names, rotation=35, ha="right", fontsize=8)
             ax.set_ylabel(label)
             for i, v in enumerate(values):
-                ax.text(i, v, f"{v:.3g}", ha="center", va="bottom", fontsize=7)
+                ax.text(i, v, f"{v:.4g}", ha="center", va="bottom", fontsize=7)
     return fig, axes
