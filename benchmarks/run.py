@@ -605,11 +605,11 @@ def BenchPathSearch(suite: Suite) -> list[dict]:
     """The path search of the shipped move tasks (`spacebot.search`): the
     reference move (3 joints) and, on a full run, the 7-DOF pose-to-pose move,
     each once (a search is seconds; its timings are the repeats), the robot
-    built beforehand.  Quick runs stop the refinement after 2 steps."""
+    built beforehand.  Quick runs stop the refinement after its first step."""
     tasks = [("reference move", "package://spacebot/tasks/reference_move.yaml")]
     if not suite.quick:
         tasks.append(("arm7 move", "package://spacebot/tasks/arm7_move.yaml"))
-    options = RefineOptions(max_iterations=2) if suite.quick else RefineOptions()
+    options = RefineOptions(max_iterations=1) if suite.quick else RefineOptions()
     rows = []
     for name, task in tasks:
         config = load_task_config(task)

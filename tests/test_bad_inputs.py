@@ -1097,6 +1097,13 @@ MOVE_CASES = [
     _move_case("move-endpoint-two-kinds", "a move start given as a point and joints",
                _move(start="{point: [2.0, 1.0, -0.4], joints: [0, 0, 1]}"), ConfigError,
                "move.start must have exactly one of", "point", "joints"),
+    _move_case("move-with-orientation", "a move task with an orientation profile",
+               _move(extra="orientation: {interpolation: fixed, keys: [{rpy_rad: "
+                     "[0, 0, 0]}]}\n"), ConfigError,
+               "orientation is for a task with a path", "move.goal.pose"),
+    _move_case("move-inertial-frame", "a move task in the inertial frame",
+               _move(extra="mode: free\nframe: inertial\n"), ConfigError,
+               "a move is given in the base frame B"),
     _move_case("move-propellant-without-max-time", "objective: propellant without "
                "max_time_s", _move(extra="objective: propellant\n"), ConfigError,
                "objective: propellant needs max_time_s"),

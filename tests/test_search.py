@@ -171,9 +171,10 @@ def CheckRandomMove(config, tmp_path, iterations):
     return search.time_s, cartesian
 
 
-@pytest.mark.parametrize("index", range(2))
-def test_random_moves(index, tmp_path):
-    start, goal = _random_pairs(30, 2)[index]
+def test_a_random_move(tmp_path):
+    """One seeded random pair here; 30 in make test-long
+    (tests/test_search_campaign.py)."""
+    start, goal = _random_pairs(30, 1)[0]
     config = _move(EndpointConfig(point=start.tolist()), EndpointConfig(
         point=goal.tolist()), clearance_m=0.02)
     CheckRandomMove(config, tmp_path, iterations=4)

@@ -420,6 +420,10 @@ def check_move_config(config: TaskConfig, where: str = "task") -> None:
     if config.frame != "base":
         raise ConfigError(f"{where}: a move is given in the base frame B (frame: base), "
                           f"got frame: {config.frame}")
+    if config.orientation is not None:
+        raise ConfigError(f"{where}: orientation is for a task with a path; a move's "
+                          "orientations are its ends' poses (move.start.pose, "
+                          "move.goal.pose)")
     if config.objective not in OBJECTIVES:
         raise ConfigError(f"{where}: objective must be one of {', '.join(OBJECTIVES)}, "
                           f"got {config.objective!r}")
