@@ -220,3 +220,31 @@ def test_search_figures_draw_every_path(reference_move):
     assert heights == pytest.approx([p.duration for p in plans.values()])
     for f in (fig, fig2, fig3):
         plt.close(f)
+
+
+def test_every_command_takes_a_move_task(reference_move, tmp_path, capsys):
+    """simulate, check, compare and montecarlo on the move task fly the found
+    path (in this process the fixture's search is reused, so each costs its
+    own work only)."""
+    from spacebot.cli.app import main
+
+    problem, plan = reference_move
+    task = str(REFERENCE_MOVE)
+
+    def run(*argv):
+        assert main(list(argv)) == 0
+        return json.loads(capsys.readouterr().out)
+
+    sim = run("simulate", task, "--grid-points", "1000", "--json")
+    assert sim["plan_duration_s"] == pytest.approx(plan.duration, rel=1e-12)
+    assert sim["max_base_displacement_m"] <= 1e-6
+    saved = tmp_path / "plan.npz"
+    assert main(["plan", task, "--grid-points", "1000", "--save", str(saved)]) == 0
+    capsys.readouterr()
+    check = run("check", task, "--grid-points", "1000", "--motion", str(saved), "--json")
+    assert check["feasible"] is True
+    compare = run("compare", task, "--modes", "held", "--json")
+    assert compare["results"]["held"]["time_s"] == pytest.approx(plan.duration, rel=1e-12)
+    mc = run("montecarlo", task, "--runs", "1", "--seed", "1", "--workers", "1", "--json",
+             "--out", str(tmp_path / "mc"))
+    assert mc["plan_time_s"] == pytest.approx(plan.duration, rel=1e-12) and mc["runs"] == 1

@@ -65,7 +65,7 @@ def LoadTask(task: "TaskConfig | str | os.PathLike", num_points: int = 1000,
             return _problem.LoadTask(ordinary, robot=robot, **settings)
 
         key = (yaml_dump_typed(config), num_points, tuple(failed_jets),
-               None if mode is None else str(getattr(mode, "name", mode)),
+               config.mode if mode is None else str(getattr(mode, "name", mode)),
                payload_mass_kg, seed, ModelSignature.Of(robot),
                yaml_dump_typed(robot.config))
         search = _SEARCHES.get(key)
