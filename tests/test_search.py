@@ -248,3 +248,26 @@ def test_every_command_takes_a_move_task(reference_move, tmp_path, capsys):
     mc = run("montecarlo", task, "--runs", "1", "--seed", "1", "--workers", "1", "--json",
              "--out", str(tmp_path / "mc"))
     assert mc["plan_time_s"] == pytest.approx(plan.duration, rel=1e-12) and mc["runs"] == 1
+
+
+def test_written_task_names_a_shipped_system_by_its_url(tmp_path):
+    """A found path on a shipped system is written with its package:// URL (it
+    loads from any folder); another system relative to the file."""
+    from spacebot.search import PathSearch
+
+    config = load_task_config(resolve_url("package://spacebot/tasks/arm7_move.yaml"))
+    config.move = None
+    config.path = PathConfig(line=LinePathConfig(start=[3.35, 0.6, -0.54],
+                                                 end=[2.4, -0.2, -1.0]))
+    search = PathSearch(guesses=[], time_s=1.0, evaluations=0, search_s=0.0, found="x",
+                        config=config, start_q=np.zeros(7), goal_q=np.zeros(7))
+    out = tmp_path / "deep" / "found.yaml"
+    WriteFoundTask(search, out)
+    assert load_task_config(out).system.endswith("arm7_system.yaml")
+    assert "system: package://spacebot/arm7_system.yaml" in out.read_text()
+    own = tmp_path / "own_system.yaml"
+    own.write_text((resolve_url("package://spacebot/paper_system.yaml")).read_text())
+    config.system = str(own)
+    WriteFoundTask(search, out)
+    assert "system: ../own_system.yaml" in out.read_text()
+    assert "for the move task:" in out.read_text()

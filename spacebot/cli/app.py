@@ -90,7 +90,8 @@ def _plan(args):
         return summary
     lines = [
         f"{summary['method']}: {summary['time_s']:.4f} s over "
-        f"{summary['path_length_m']:.4f} m ({summary['grid_points']} grid points)",
+        f"{summary['path_length_m']:.4f} {problem.s_unit} ({summary['grid_points']} grid "
+        "points)",
         f"  status: {summary['status']}",
         "  peak jet forces [N]: "
         + ", ".join(f"{v:.3f}" for v in summary["peak_jet_force_N"]),

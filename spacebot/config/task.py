@@ -224,6 +224,10 @@ def _principal_moments_as_matrix(root, filename):
     import yaml
 
     for key, value in root.value:
+        if key.value == "move" and isinstance(value, yaml.ScalarNode) and (
+                value.tag.endswith(":null") or value.value in ("", "~", "null")):
+            raise ConfigError(f"{filename}: move needs start and goal (move: {{start: "
+                              "{point: [...]}, goal: {point: [...]}})")
         if key.value != "payload" or not isinstance(value, yaml.MappingNode):
             continue
         for i, (k, v) in enumerate(value.value):
@@ -268,7 +272,7 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
     elif config.objective != "time" or config.max_time_s is not None:
         raise ConfigError(
             f"{where}: objective and max_time_s are for a move task (move: {{start, "
-            "goal}}); a task with a path is planned for the least time")
+            "goal}); a task with a path is planned for the least time")
     elif len(kinds) != 1:
         raise ConfigError(
             f"{where}: path must have exactly one of line, arc, spline, "
@@ -420,6 +424,10 @@ def check_move_config(config: TaskConfig, where: str = "task") -> None:
     if config.frame != "base":
         raise ConfigError(f"{where}: a move is given in the base frame B (frame: base), "
                           f"got frame: {config.frame}")
+    if config.start_speed != 0.0 or config.end_speed != 0.0:
+        raise ConfigError(f"{where}: a move starts and ends at rest (start_speed and "
+                          f"end_speed 0; got {config.start_speed:g} and "
+                          f"{config.end_speed:g}): its path, and so S, is found")
     if config.orientation is not None:
         raise ConfigError(f"{where}: orientation is for a task with a path; a move's "
                           "orientations are its ends' poses (move.start.pose, "

@@ -3,6 +3,8 @@ limits, within reach, clear of the spacecraft."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from spacebot.config.task import EndpointConfig, OrientationKeyConfig, TaskConfig
@@ -60,7 +62,12 @@ def EndpointJoints(robot: SpaceRobot, endpoint: EndpointConfig, config: TaskConf
     try:
         q = SolvePathKinematics(robot, path, np.array([0.0]), config.elbow_sign).q[0]
     except SpacebotError as e:
-        raise type(e)(f"{where}: {e}") from None
+        # The probe path's words ("path point S = 0", "path passes through a
+        # singularity at S = 0") said of the end itself.
+        text = re.sub(r"path point S = 0(\.0)?( m)?, |^S = 0: ", "", str(e))
+        text = re.sub(r"path passes through a singularity at S = 0(\.0)?: ",
+                      "the arm is at a singularity there: ", text)
+        raise type(e)(f"{where}: {text}") from None
     CheckJointLimits(robot, q, where)
     return q
 

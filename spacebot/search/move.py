@@ -32,6 +32,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from spacebot.config.files import MODELS_DIR
 from spacebot.config.task import (
     JointSplinePathConfig,
     LinePathConfig,
@@ -355,8 +356,14 @@ def WriteFoundTask(search: PathSearch, filename: "str | os.PathLike",
     config = copy.deepcopy(search.config)
     folder = os.path.dirname(os.path.abspath(os.fspath(filename)))
     if not config.system.startswith("package://"):
-        config.system = os.path.relpath(config.system, folder)
-    header = (f"# The path spacebot's path search found for the move task {source}:\n"
+        system = os.path.abspath(config.system)
+        shipped = os.path.relpath(system, MODELS_DIR)
+        # A shipped system by its URL (it is found from any folder), another
+        # relative to the file.
+        config.system = (f"package://spacebot/{shipped}" if not shipped.startswith("..")
+                         else os.path.relpath(system, folder))
+    about = f" {source}" if source else ""
+    header = (f"# The path spacebot's path search found for the move task{about}:\n"
               f"# {search.found}, {search.time_s:.6g} s by the switching-point planner "
               f"(the best starting guess: "
               + (f"{search.best_guess.name}, {search.best_guess.time_s:.6g} s"
