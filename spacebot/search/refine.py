@@ -14,13 +14,16 @@ profile z0 = (sigma'^2, sigma''),
 
     rows(z, theta) ~ rows(z, theta0) + d rows(z0, theta0) / d theta  dtheta,
 
-adds the same for every pair's signed distance at the grid (clearance_m
-plus a margin; an l1 penalty where a start path is too close) and solves
+adds the same for the signed distances of the pairs near their limit at the
+grid (clearance_m plus a margin; gradients from Drake's witness points,
+`RobotScene.DistanceGradients`; an l1 penalty where a path is too close)
+and solves
 the convex planner's cone program (`AddTraversal`, Clarabel through Drake's
 MathematicalProgram) in (z, dtheta) inside a trust region |dtheta| <= rho.
 A step is taken when the true time of the new path (the switching-point
 planner on the search's grid) plus the penalty falls, the trust region
-growing after good steps and shrinking after bad ones.  The derivatives are
+growing after good steps and shrinking after bad ones (a refused step is
+solved again, smaller, on the same linearisation).  The rows' derivatives are
 finite differences of the core's own rows (one `PathProblem` per via-point
 coordinate): every actuator, mode and first-order bound the core knows is
 in the search without a line of its own.
@@ -31,7 +34,7 @@ velocity and acceleration limits only).  The time of the time-optimal
 profile is not smooth in theta (the active rows switch), so a black-box
 optimiser on it stalls (measured on the reference move: Nelder-Mead 800
 timings 2.097 s, Powell 2.23 s, L-BFGS-B on differences 2.13 s); the joint
-program in (z, theta) is smooth, and these steps reach 2.0 s.
+program in (z, theta) is smooth, and these steps reach 1.995 s.
 """
 
 from __future__ import annotations
@@ -68,7 +71,8 @@ KEEP_ROW_SHARE = 0.2
 """A row is kept in a step's program where the current profile uses at least
 this share of its limit (the rest are unlikely to bind inside the trust
 region; a step that makes one bind is refused by the true time).  Measured on
-the reference move: the program's solve 175 -> 78 ms, the same path."""
+the reference move: the program's solve 175 -> 78 ms, the found time within
+0.1 %."""
 
 
 STEP_SIDES = (0, 1)
@@ -77,7 +81,7 @@ STEP_SIDES = (0, 1)
 
 _STEP_SOLVER_OPTIONS = SolverOptions()
 # A step needs no more digits than its acceptance test resolves: the true
-# time decides (measured on the reference move: 42 -> 20 iterations).
+# time decides (on the reference move: 42 -> 38 interior-point iterations).
 for _name, _value in (("tol_gap_abs", 1e-6), ("tol_gap_rel", 1e-6), ("tol_feas", 1e-7)):
     _STEP_SOLVER_OPTIONS.SetOption(ClarabelSolver.id(), _name, _value)
 
