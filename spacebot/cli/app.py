@@ -68,7 +68,16 @@ def _plan(args):
     if args.write_path is not None and problem.path_search is None:
         raise ConfigError("--write-path writes the path a move task's search found; "
                           f"{args.task} gives its path")
-    plan = PlanPath(problem, args.method, _Accuracy(args), **options)
+    resume = args.start_at is not None or args.start_speed is not None
+    if resume:
+        from spacebot.planning.resume import PlanFromState
+
+        # The rest on the task's grid from S0 (no refinement: it would
+        # re-grid the whole path).
+        plan = PlanFromState(problem, args.start_at or 0.0, args.start_speed or 0.0,
+                             lambda p: PlanPath(p, args.method, None, **options))
+    else:
+        plan = PlanPath(problem, args.method, _Accuracy(args), **options)
     if args.write_path is not None:
         from spacebot.search import WriteFoundTask
 
@@ -81,6 +90,9 @@ def _plan(args):
         _SceneFigures(plan, args.scene_figure)
     summary = plan.Summary(predict=True)
     summary["task"] = os.fspath(args.task)
+    if resume:
+        summary["start_at_S"] = float(plan.s[0])
+        summary["start_speed"] = float(plan.sdot[0])
     search = problem.path_search
     if search is not None:
         # The time is this command's plan of the found path (its grid and
@@ -318,6 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="write the robot's shapes at five poses along the path with "
                       "the closest approach (STEM.png, .svg) and the clearance along it "
                       "(STEM_clearance.png, .svg)")
+    plan.add_argument("--start-at", type=float, default=None, metavar="S0",
+                      help="plan the rest of the path from S = S0 (m, or rad on a joint "
+                      "path), on the grid from there; time_s is the rest's")
+    plan.add_argument("--start-speed", type=float, default=None, metavar="V0",
+                      help="the path speed S' at --start-at (default 0)")
     plan.add_argument("--write-path", default=None, metavar="FILE.yaml",
                       help="a move task: write the found path as an ordinary task "
                       "(a joint_spline path) that plan, check, simulate and montecarlo "

@@ -351,6 +351,27 @@ class ModePathDynamics(PathDynamics):
                           "to set or fail (use mode held)")
 
 
+_NOT_PER_GRID = frozenset({"G", "jet_facets"})
+
+
+def TailOf(obj, start: int, num_points: int):
+    """A copy of obj (`PathDynamics`, its kinematics, force rows or speed
+    bounds) from grid point start on: every per-grid array (first axis
+    num_points) of it and of its kinematics, force rows and speed bounds
+    sliced [start:]; what does not depend on the grid point (G, the jets and
+    their facets, the plant) kept."""
+    changes = {}
+    for field in dataclasses.fields(obj):
+        value = getattr(obj, field.name)
+        if field.name in _NOT_PER_GRID:
+            continue
+        if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == num_points:
+            changes[field.name] = value[start:]
+        elif isinstance(value, (PathKinematics, ForceRows, SpeedBounds)):
+            changes[field.name] = TailOf(value, start, num_points)
+    return dataclasses.replace(obj, **changes)
+
+
 def WithForceRows(dyn: PathDynamics, rows: ForceRows) -> PathDynamics:
     """dyn with its limits taken from rows (same G: m and b stay)."""
     return dataclasses.replace(

@@ -28,6 +28,8 @@ Modules, each with one job:
   on `spacebot.geometry`), which `PlanPath` checks first.
 * `accuracy`: a plan's predicted discretisation error (`PredictAccuracy`)
   and the grid refined until it meets a target (`PlanToAccuracy`).
+* `resume`: the rest of a path planned from any state (S0, S'0) on the
+  problem's own rows from there (`PlanFromState`).
 """
 
 from typing import Optional
