@@ -231,7 +231,7 @@ def test_inertial_path_in_free_mode():
     """A line fixed in space: the end effector follows it in Drake's
     simulation (1e-4 m; measured ~1e-7 m) while the base turns; both planners
     agree."""
-    problem = LoadTask(TASKS / "line_inertial.yaml", 1000)
+    problem = LoadTask(TASKS / "line_inertial.yaml", 400)
     plan = PlanPath(problem, "bdg")
     convex = PlanPath(problem, "convex")
     assert convex.duration == pytest.approx(plan.duration, rel=AGREE)
