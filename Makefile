@@ -16,14 +16,22 @@ $(STAMP): requirements.txt pyproject.toml
 
 setup: $(STAMP)
 
-## Every test: the library's, then every notebook under nbval.  The property
-## tests run hypothesis's "ci" profile (fixed seed, small budget) and print how
-## many examples they ran.
+## Every test: the library's and, at the same time on the machine's second
+## core, every notebook under nbval (its report printed after the library's;
+## either failing fails the target).  The property tests run hypothesis's "ci"
+## profile (fixed seed, small budget) and print how many examples they ran.
 test: $(STAMP)
-	$(PY) -m pytest -q tests --hypothesis-show-statistics
-	@if ls notebooks/*.ipynb >/dev/null 2>&1; then \
-	  $(PY) -m pytest -q --nbval-lax --nbval-current-env notebooks; \
-	fi
+	@status=0; nb=; \
+	if ls notebooks/*.ipynb >/dev/null 2>&1; then \
+	  $(PY) -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env \
+	    notebooks > .nbval.log 2>&1 & nb=$$!; \
+	fi; \
+	$(PY) -m pytest -q tests --hypothesis-show-statistics || status=1; \
+	if [ -n "$$nb" ]; then \
+	  wait $$nb || status=1; echo "--- notebooks (nbval) ---"; cat .nbval.log; \
+	  rm -f .nbval.log; \
+	fi; \
+	exit $$status
 
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -x tests
