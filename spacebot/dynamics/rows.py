@@ -354,21 +354,21 @@ class ModePathDynamics(PathDynamics):
 _NOT_PER_GRID = frozenset({"G", "jet_facets"})
 
 
-def TailOf(obj, start: int, num_points: int):
+def TailOf(obj, start: int, num_points: int, stop: Optional[int] = None):
     """A copy of obj (`PathDynamics`, its kinematics, force rows or speed
-    bounds) from grid point start on: every per-grid array (first axis
-    num_points) of it and of its kinematics, force rows and speed bounds
-    sliced [start:]; what does not depend on the grid point (G, the jets and
-    their facets, the plant) kept."""
+    bounds) on grid points start..stop (None: to the end): every per-grid
+    array (first axis num_points) of it and of its kinematics, force rows and
+    speed bounds sliced [start:stop]; what does not depend on the grid point
+    (G, the jets and their facets, the plant) kept."""
     changes = {}
     for field in dataclasses.fields(obj):
         value = getattr(obj, field.name)
         if field.name in _NOT_PER_GRID:
             continue
         if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == num_points:
-            changes[field.name] = value[start:]
+            changes[field.name] = value[start:stop]
         elif isinstance(value, (PathKinematics, ForceRows, SpeedBounds)):
-            changes[field.name] = TailOf(value, start, num_points)
+            changes[field.name] = TailOf(value, start, num_points, stop)
     return dataclasses.replace(obj, **changes)
 
 

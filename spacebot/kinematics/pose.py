@@ -132,12 +132,6 @@ def NominalPosture(robot: SpaceRobot, path: PosePath) -> np.ndarray:
     return np.zeros(robot.num_arm_joints)
 
 
-def _joint_limits(robot: SpaceRobot):
-    plant = robot.plant
-    return (plant.GetPositionLowerLimits()[robot.arm_q_indices],
-            plant.GetPositionUpperLimits()[robot.arm_q_indices])
-
-
 def _start_posture(robot, kin, path, q_seed, tol):
     """The arm at S = 0: Newton's least-norm steps from q_seed (a solution
     near it, fast); where they fail, leave the joint limits or move a joint
@@ -148,7 +142,7 @@ def _start_posture(robot, kin, path, q_seed, tol):
     try:  # Newton's least-norm steps from the seed: near it, and fast.
         q = _newton(kin, targets, np.array([0.0]), np.asarray(q_seed)[None, :], None,
                     tol)[0][0]
-        lower, upper = _joint_limits(robot)
+        lower, upper = robot.arm_joint_limits
         if np.all(q >= lower) and np.all(q <= upper) and np.max(
                 np.abs(q - q_seed)) < np.pi / 2:
             return q
@@ -159,7 +153,7 @@ def _start_posture(robot, kin, path, q_seed, tol):
     # The solver's tolerances (1e-6 m, 1e-6 rad) leave the last digits to
     # Newton's method; restarts from random postures for a local solver.
     rng = np.random.default_rng(0)
-    lower, upper = _joint_limits(robot)
+    lower, upper = robot.arm_joint_limits
     for trial in range(IK_RESTARTS):
         start = q_seed if trial == 0 else np.clip(
             rng.uniform(-np.pi, np.pi, len(q_seed)), lower, upper)
@@ -408,7 +402,7 @@ def SolvePosePathKinematics(robot: SpaceRobot, path: PosePath, s: np.ndarray,
             f"path point S = {s[k]:.6g}: the inverse kinematics left its branch "
             f"(a {moved[k]:.3g} rad jump from the track); a singularity is near")
     r = track.redundant_joint
-    lower, upper = _joint_limits(robot)
+    lower, upper = robot.arm_joint_limits
     beyond = (q < lower - 1e-12) | (q > upper + 1e-12)
     if np.any(beyond):
         k, j = np.argwhere(beyond)[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -309,6 +310,49 @@ def _CheckGrid(grid, path: Path) -> np.ndarray:
     return s
 
 
+def ReadTask(task: "TaskConfig | str | os.PathLike") -> tuple[TaskConfig, str, str]:
+    """(config, name, where) of a task file or TaskConfig: its checked
+    config, its name (the file's stem; "task") and what its messages name
+    (the file; "task")."""
+    if isinstance(task, TaskConfig):
+        check_task_config(task)
+        return task, "task", "task"
+    config = load_task_config(task)
+    return config, os.path.splitext(os.path.basename(os.fspath(task)))[0], os.fspath(task)
+
+
+@contextlib.contextmanager
+def NamingTask(where: Optional[str]):
+    """Re-raises a SpacebotError from the block as the same kind naming the
+    task where (once: an error that names it already passes as it is; None:
+    every error passes)."""
+    try:
+        yield
+    except SpacebotError as e:
+        if where is None or e.source == where:
+            raise
+        raise type(e)(f"{where}: {e}", source=where) from None
+
+
+def CheckPayloadMass(payload_mass_kg: Optional[float]) -> Optional[float]:
+    """A payload mass given instead of the task's: None, or a mass in
+    [0, MAX_PAYLOAD_MASS_KG] [kg] (ConfigError otherwise)."""
+    if payload_mass_kg is None:
+        return None
+    return CheckNumber("payload mass (kg)", payload_mass_kg, low=0.0,
+                       high=MAX_PAYLOAD_MASS_KG)
+
+
+def TaskRobot(config: TaskConfig, robot: Optional[SpaceRobot] = None,
+              payload_mass_kg: Optional[float] = None) -> SpaceRobot:
+    """The task's robot with the task's payload (its mass replaced by
+    payload_mass_kg when given; 0: none) welded to the end effector: the
+    system's, or robot rebuilt with that payload where it carries another."""
+    payload = MakePayload(config.payload, CheckPayloadMass(payload_mass_kg))
+    return (MakeSpaceRobot(config.system, payload) if robot is None
+            else robot.WithPayload(payload))
+
+
 def LoadTask(
     task: "TaskConfig | str | os.PathLike",
     num_points: int = 1000,
@@ -322,32 +366,34 @@ def LoadTask(
     task's; `spacebot.dynamics.modes`), the task's payload (its mass
     replaced by payload_mass_kg when given; 0: none) welded to the robot's
     end effector (robot: the system's robot, given to share one; a robot
-    carrying another payload is rebuilt with this one)."""
-    if isinstance(task, TaskConfig):
-        config, name = task, "task"
-        check_task_config(config)
-    else:
-        config = load_task_config(task)
-        name = os.path.splitext(os.path.basename(os.fspath(task)))[0]
-    CheckGridPoints(num_points)
-    where = name if isinstance(task, TaskConfig) else os.fspath(task)
+    carrying another payload is rebuilt with this one).  A move task is
+    refused: `spacebot.search.LoadTask` finds its path first."""
+    config, name, where = ReadTask(task)
     if config.move is not None:
         raise ConfigError(
             f"{where}: a move task (spacebot finds its path): load it with "
             "spacebot.LoadTask (spacebot.search.LoadTask), which runs the path search",
             source=where)
+    return TaskProblem(config, num_points, robot, failed_jets, mode, payload_mass_kg,
+                       name=name, where=where)
+
+
+def TaskProblem(config: TaskConfig, num_points: int = 1000,
+                robot: Optional[SpaceRobot] = None, failed_jets=(),
+                mode: "Actuation | str | None" = None,
+                payload_mass_kg: Optional[float] = None, name: str = "task",
+                where: Optional[str] = "task") -> PathProblem:
+    """`LoadTask` of a checked task config that gives its path (`ReadTask`):
+    its problem named name, its errors naming where (None: as raised)."""
+    CheckGridPoints(num_points)
     # The mode string is parsed here, once: downstream asks the actuation.
-    actuation = ParseActuation(config.mode if mode is None else mode, where)
-    check_mode_and_frame(actuation.name, config.frame, where)
+    actuation = ParseActuation(config.mode if mode is None else mode, where or name)
+    check_mode_and_frame(actuation.name, config.frame, where or name)
     # The task's jet limit is for the jets; the other modes fly them off.
     jet_force_N = config.limits.jet_force_N if actuation.uses_jets else None
-    if payload_mass_kg is not None:
-        payload_mass_kg = CheckNumber("payload mass (kg)", payload_mass_kg, low=0.0,
-                                      high=MAX_PAYLOAD_MASS_KG)
-    payload = MakePayload(config.payload, payload_mass_kg)
-    try:
-        robot = (MakeSpaceRobot(config.system, payload) if robot is None
-                 else robot.WithPayload(payload))
+    payload_mass_kg = CheckPayloadMass(payload_mass_kg)
+    with NamingTask(where):
+        robot = TaskRobot(config, robot, payload_mass_kg)
         problem = MakePathProblem(
             robot,
             MakeTaskPath(config),
@@ -367,12 +413,7 @@ def LoadTask(
             problem = WithTipSpeedLimit(problem, config.max_tip_speed_m_s)
         CheckShapesFor(robot, config.clearance_m)
         CheckHeldPayload(robot, problem.dynamics.kinematics.q[0])
-        return problem
-    except SpacebotError as e:
-        # The same kind of error, now naming the task file.
-        if e.source == where:
-            raise
-        raise type(e)(f"{where}: {e}", source=where) from None
+    return problem
 
 
 def WithTipSpeedLimit(problem: PathProblem, max_tip_speed_m_s: float) -> PathProblem:

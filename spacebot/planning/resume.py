@@ -26,6 +26,7 @@ import numpy as np
 from spacebot.core.checks import CheckNumber
 from spacebot.core.errors import InfeasibleError
 from spacebot.dynamics.rows import TailOf
+from spacebot.planning.bdg import PlanBdg
 from spacebot.planning.limit_curve import CalcLimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
@@ -61,12 +62,12 @@ def PlanFromState(problem: PathProblem, start_at: float, start_speed: float,
     switching-point planner, `PlanBdg`).  Raises ConfigError for a state
     outside the path, InfeasibleError for a start speed above the Limit
     Curve at S0 or one from which the end cannot be reached."""
-    from spacebot.planning.bdg import PlanBdg
-
     plan_function = PlanBdg if plan_function is None else plan_function
     tail = TailProblem(problem, start_at, start_speed)
     dyn = tail.dynamics
-    top = float(min(CalcLimitCurve(dyn).sdot[0], dyn.v_max[0]))
+    # The Limit Curve at S0 alone (the planner computes the rest's).
+    first = TailOf(dyn, 0, dyn.num_points, stop=1)
+    top = float(min(CalcLimitCurve(first).sdot[0], first.v_max[0]))
     if tail.start_speed > top * (1 + 1e-12):
         raise InfeasibleError(
             f"the start speed S' = {tail.start_speed:.6g} at S = {dyn.s[0]:.6g} "

@@ -24,8 +24,7 @@ def PlotJointAngles(problem: PathProblem, ax: Optional[Axes] = None
     Returns (fig, ax)."""
     fig, ax, _ = NewAxes(ax, (7.0, 3.8))
     robot, kin = problem.robot, problem.dynamics.kinematics
-    lower = robot.plant.GetPositionLowerLimits()[robot.arm_q_indices]
-    upper = robot.plant.GetPositionUpperLimits()[robot.arm_q_indices]
+    lower, upper = robot.arm_joint_limits
     colors = plt.get_cmap("tab10")(np.arange(robot.num_arm_joints))
     for j, (name, color) in enumerate(zip(robot.motor_names, colors)):
         ax.plot(kin.s, kin.q[:, j], color=color, label=name)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Mapping, Optional
 
+import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -16,8 +17,6 @@ FOUND_COLOR = "black"
 
 
 def _colors(names):
-    import matplotlib.pyplot as plt
-
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     return {n: FOUND_COLOR if n == "found" else cycle[i % len(cycle)]
             for i, n in enumerate(names)}

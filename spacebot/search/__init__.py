@@ -19,14 +19,17 @@ from typing import Optional
 
 from pydrake.common.yaml import yaml_dump_typed
 
-from spacebot.config.task import TaskConfig, check_task_config, load_task_config
-from spacebot.core.errors import SpacebotError
-from spacebot.planning import problem as _problem
-from spacebot.planning.problem import PathProblem
+from spacebot.config.task import TaskConfig
+from spacebot.planning.problem import (
+    CheckPayloadMass,
+    NamingTask,
+    PathProblem,
+    ReadTask,
+    TaskProblem,
+    TaskRobot,
+)
 from spacebot.search.move import FindMotion, PathSearch, StartingGuesses, WriteFoundTask
 from spacebot.search.refine import RefineOptions, RefinePath
-from spacebot.system.model import MakeSpaceRobot
-from spacebot.system.payload import MakePayload
 from spacebot.system.signature import ModelSignature
 
 # The searches of this process, by task, settings and model: a move task loaded
@@ -47,22 +50,16 @@ def LoadTask(task: "TaskConfig | str | os.PathLike", num_points: int = 1000,
     seed), with the search as the problem's path_search.  A move task loaded
     again in the same process with the same settings and model reuses its
     search."""
-    if isinstance(task, TaskConfig):
-        config, where = task, "task"
-        check_task_config(config)
-    else:
-        config, where = load_task_config(task), os.fspath(task)
+    config, name, where = ReadTask(task)
     settings = dict(num_points=num_points, failed_jets=failed_jets, mode=mode,
-                    payload_mass_kg=payload_mass_kg)
+                    payload_mass_kg=CheckPayloadMass(payload_mass_kg))
     if config.move is None:
-        return _problem.LoadTask(task, robot=robot, **settings)
-    try:
-        payload = MakePayload(config.payload, payload_mass_kg)
-        robot = (MakeSpaceRobot(config.system, payload) if robot is None
-                 else robot.WithPayload(payload))
+        return TaskProblem(config, robot=robot, name=name, where=where, **settings)
+    with NamingTask(where):
+        robot = TaskRobot(config, robot, payload_mass_kg)
 
         def load(ordinary: TaskConfig) -> PathProblem:
-            return _problem.LoadTask(ordinary, robot=robot, **settings)
+            return TaskProblem(ordinary, robot=robot, where=None, **settings)
 
         key = (yaml_dump_typed(config), num_points, tuple(failed_jets),
                config.mode if mode is None else str(getattr(mode, "name", mode)),
@@ -75,9 +72,4 @@ def LoadTask(task: "TaskConfig | str | os.PathLike", num_points: int = 1000,
             while len(_SEARCHES) > _KEPT_SEARCHES:
                 _SEARCHES.pop(next(iter(_SEARCHES)))
         problem = load(search.config)
-    except SpacebotError as e:
-        if e.source == where:
-            raise
-        raise type(e)(f"{where}: {e}", source=where) from None
-    name = os.path.splitext(os.path.basename(where))[0]
     return dataclasses.replace(problem, name=name, path_search=search)

@@ -76,9 +76,7 @@ def NearestTurn(robot: SpaceRobot, q: np.ndarray, near: np.ndarray) -> np.ndarra
     """q (na,) with each joint angle moved by whole turns (2 pi k) to the one
     nearest near[j] within the joint's limits: the same tip pose, reached
     without winding a joint the long way round."""
-    plant = robot.plant
-    lower = plant.GetPositionLowerLimits()[robot.arm_q_indices]
-    upper = plant.GetPositionUpperLimits()[robot.arm_q_indices]
+    lower, upper = robot.arm_joint_limits
     out = np.array(q, dtype=float)
     for j in range(out.size):
         turns = np.round((near[j] - out[j]) / (2.0 * np.pi))
@@ -92,9 +90,7 @@ def NearestTurn(robot: SpaceRobot, q: np.ndarray, near: np.ndarray) -> np.ndarra
 
 def CheckJointLimits(robot: SpaceRobot, q: np.ndarray, where: str) -> None:
     """Refuses (ConfigError) arm angles q (na,) outside the joint limits."""
-    plant = robot.plant
-    lower = plant.GetPositionLowerLimits()[robot.arm_q_indices]
-    upper = plant.GetPositionUpperLimits()[robot.arm_q_indices]
+    lower, upper = robot.arm_joint_limits
     bad = np.flatnonzero((q < lower) | (q > upper))
     if bad.size:
         j = int(bad[0])
@@ -108,7 +104,7 @@ def CheckEndpointClear(scene, q: np.ndarray, required_m: float, where: str) -> N
     required_m (or overlap), naming the pair."""
     if scene is None or not scene.pairs:
         return
-    distances, _ = scene.Evaluate(q[None, :])
+    distances = scene.Distances(q[None, :])
     k = int(np.argmin(distances[0]))
     d = float(distances[0, k])
     if d < required_m or d < 0.0:

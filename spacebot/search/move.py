@@ -31,6 +31,7 @@ import time
 from typing import Callable, Optional
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 
 from spacebot.config.files import MODELS_DIR
 from spacebot.config.task import (
@@ -190,9 +191,7 @@ def StartingGuesses(config: TaskConfig, robot, q_start, q_goal, seed: int = 0,
             guesses.append(Guess("cartesian_line", _with_path(config, PathConfig(
                 line=LinePathConfig(start=p0.tolist(), end=p1.tolist())), orientation)))
     rng = np.random.default_rng(seed)
-    plant = robot.plant
-    lower = plant.GetPositionLowerLimits()[robot.arm_q_indices]
-    upper = plant.GetPositionUpperLimits()[robot.arm_q_indices]
+    lower, upper = robot.arm_joint_limits
     for i in range(NUM_BUMPED_GUESSES):
         direction = rng.normal(size=q_start.size)
         direction *= BUMP_RAD / max(np.max(np.abs(direction)), 1e-12)
@@ -203,8 +202,6 @@ def StartingGuesses(config: TaskConfig, robot, q_start, q_goal, seed: int = 0,
 
 
 def _fingerprint(config: TaskConfig) -> str:
-    from pydrake.common.yaml import yaml_dump_typed
-
     return yaml_dump_typed(config)
 
 
@@ -351,8 +348,6 @@ def WriteFoundTask(search: PathSearch, filename: "str | os.PathLike",
     """Writes the found path as an ordinary task file (atomically): `plan`
     on it gives search.time_s on the same grid.  The system is written
     relative to the file (a package:// URL as it is)."""
-    from pydrake.common.yaml import yaml_dump_typed
-
     config = copy.deepcopy(search.config)
     folder = os.path.dirname(os.path.abspath(os.fspath(filename)))
     if not config.system.startswith("package://"):

@@ -74,11 +74,6 @@ region; a step that makes one bind is refused by the true time).  Measured on
 the reference move: the program's solve 175 -> 78 ms, the found time within
 0.1 %."""
 
-
-STEP_SIDES = (0, 1)
-"""Which ends of the intervals a step's program holds the rows at (0: left,
-1: right)."""
-
 _STEP_SOLVER_OPTIONS = SolverOptions()
 # A step needs no more digits than its acceptance test resolves: the true
 # time decides (on the reference move: 42 -> 38 interior-point iterations).
@@ -214,8 +209,6 @@ def _linearize(family: JointPathFamily, current: Candidate) -> Optional[_Lineari
     scale = row_scale(norm)
     bounded = np.isfinite(norm.lower.ravel()) | np.isfinite(norm.upper.ravel())
     keep = [bounded & (np.abs(v) * scale >= KEEP_ROW_SHARE) for v in values]
-    for side in set(range(2)) - set(STEP_SIDES):
-        keep[side][:] = False
     jac = [np.zeros((k.sum(), P)) for k in keep]
     lin = _Linearization(norm, sides, scale, keep, jac)
     if current.distances is not None:
@@ -240,7 +233,7 @@ def _linearize(family: JointPathFamily, current: Candidate) -> Optional[_Lineari
         except SpacebotError:
             return None
         norm_j = _normalised(problem_j)
-        for side in STEP_SIDES:
+        for side in range(2):
             moved = LimitRows(norm_j, bool(side)) @ z0
             jac[side][:, j] = (moved - values[side])[keep[side]] / FD_STEP_RAD
         if lin.near is not None:
@@ -264,7 +257,7 @@ def _step(family: JointPathFamily, current: Candidate, lin: _Linearization,
     prog.AddBoundingBoxConstraint(-radius, radius, dtheta)
     variables = np.concatenate([z, dtheta])
     lower, upper, scale = norm.lower.ravel(), norm.upper.ravel(), lin.scale
-    for side in STEP_SIDES:
+    for side in range(2):
         k = lin.keep[side]
         if not np.any(k):
             continue

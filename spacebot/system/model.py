@@ -124,6 +124,14 @@ class SpaceRobot:
         return CompilePoseTerms(self)
 
     @property
+    def arm_joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm joints' position limits (lower (na,), upper (na,)) [rad]
+        (-inf, inf where a joint has none)."""
+        plant = self.plant
+        return (plant.GetPositionLowerLimits()[self.arm_q_indices],
+                plant.GetPositionUpperLimits()[self.arm_q_indices])
+
+    @property
     def jet_names(self) -> list[str]:
         return list(self.jets.names)
 
