@@ -1,4 +1,4 @@
-"""The command line: plan, simulate, check, size, compare, montecarlo, reproduce.
+"""The command line: plan, simulate, check, size, compare, montecarlo, export, reproduce.
 
 The contract: ``--json`` prints one JSON object on stdout; any problem exits
 with code 2 and one line on stderr naming it (usage errors included), no
@@ -187,6 +187,31 @@ def _simulate(args):
     )
 
 
+def _export(args):
+    from spacebot.export.basilisk import ExportBasilisk, PeriodFromControlHz
+    from spacebot.planning import PlanPath
+    from spacebot.planning.plan import Plan
+
+    PeriodFromControlHz(args.control_hz)  # before the task loads: fail fast
+    if args.plan is not None:
+        saved = Plan.Load(args.plan)  # its grid: the problem is loaded on it
+        args.grid_points = len(saved.s)
+        plan = Plan.Load(args.plan, _load(args, args.task))
+    else:
+        plan = PlanPath(_load(args, args.task), args.method, _Accuracy(args))
+    source = {"task": os.fspath(args.task)}
+    if args.plan is not None:
+        source["plan"] = os.fspath(args.plan)
+    exported = ExportBasilisk(plan, args.out, args.control_hz, source=source)
+    summary = exported.Summary() | {"task": os.fspath(args.task), "to": args.to,
+                                    "method": plan.method, "time_s": plan.duration}
+    if args.json:
+        return summary
+    return (f"wrote a Basilisk scenario of the {plan.duration:.4f} s plan to {args.out} "
+            f"({summary['periods']} control periods at {summary['control_hz']:g} Hz): "
+            f"run it with  python {os.path.join(os.fspath(args.out), 'replay.py')}")
+
+
 def _reproduce(args):
     from spacebot.cli.reproduce import Reproduce
 
@@ -357,6 +382,26 @@ def build_parser() -> argparse.ArgumentParser:
     AddSharedFlags(simulate, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
                    "payload-mass", "json")
     simulate.set_defaults(run=_simulate)
+
+    from spacebot.export.basilisk import DEFAULT_CONTROL_HZ, EXPORT_TARGETS
+
+    export = sub.add_parser(
+        "export", help="write a plan for another tool: a Basilisk scenario and its replay")
+    export.add_argument("task", help="task YAML file")
+    export.add_argument("--to", choices=EXPORT_TARGETS, required=True,
+                        help="the tool to export to")
+    export.add_argument("--out", required=True, metavar="DIR",
+                        help="the folder to write (replaced whole if it holds an "
+                        "earlier export)")
+    export.add_argument("--control-hz", type=float, default=DEFAULT_CONTROL_HZ,
+                        metavar="F", help="control rate of the commands [Hz] (default "
+                        f"{DEFAULT_CONTROL_HZ:g})")
+    export.add_argument("--plan", default=None, metavar="FILE.npz",
+                        help="export this plan ('plan --save') instead of planning")
+    export.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    AddSharedFlags(export, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
+                   "payload-mass", "json")
+    export.set_defaults(run=_export)
 
     reproduce = sub.add_parser("reproduce", help="the paper's example end to end")
     reproduce.add_argument("--out", default="results", help="output folder")

@@ -63,6 +63,7 @@ from spacebot.simulation.controllers import AddBaseHoldFeedback, AddJointPd
 from spacebot.simulation.jets import AddImpulseIntegrator, AddPulseWidthModulation
 from spacebot.simulation.modes import AddWheelDrive, CheckModeOptions, PlanActuation
 from spacebot.simulation.options import SimulationOptions
+from spacebot.simulation.pwm import PeriodFromHz, PeriodMeanTrajectory
 from spacebot.simulation.simulated_plant import (
     ActuationMatrix,
     SetMotorLimits,
@@ -246,7 +247,15 @@ def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOp
     feedforward_trajectory = plan.FeedforwardTrajectory(hold_s=options.hold_s)
     feedforward = builder.AddSystem(TrajectorySource(feedforward_trajectory))
     split = builder.AddSystem(Demultiplexer([nj, na]))
-    builder.Connect(feedforward.get_output_port(), split.get_input_port())
+    played = feedforward.get_output_port()
+    if options.pwm_hz is not None:
+        # Flight at a control rate: each period's planned impulse of every jet
+        # and motor (its mean force and torque, held from the period's start:
+        # `PeriodMeanTrajectory`), what the pulse-width modulator samples.
+        means = PeriodMeanTrajectory(feedforward_trajectory, PeriodFromHz(options.pwm_hz),
+                                     plan.duration + options.hold_s)
+        played = builder.AddSystem(TrajectorySource(means)).get_output_port()
+    builder.Connect(played, split.get_input_port())
     jet_ff = split.get_output_port(0)
     if not options.jet_feedforward:
         zero = builder.AddSystem(Gain(0.0, nj))

@@ -84,12 +84,14 @@ from pydrake.systems.framework import (
     UnrestrictedUpdateEvent,
     WitnessFunctionDirection,
 )
+from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.checks import CheckNumber, CheckPositive
 from spacebot.core.errors import ConfigError
 
 __all__ = [
-    "PeriodFromHz", "ModulateSequence", "PulseWidthModulator", "AdvanceThroughSwitches",
+    "PeriodFromHz", "ModulateSequence", "PeriodMeans", "PeriodMeanTrajectory",
+    "PulseWidthModulator", "AdvanceThroughSwitches",
 ]
 
 
@@ -177,6 +179,44 @@ def ModulateSequence(
     for n, request in enumerate(U):
         on_times[n], carry = _Decide(request, carry, F, T, min_on, carry_forward)
     return on_times
+
+
+def PeriodMeans(trajectory, period: float, num_periods: int) -> np.ndarray:
+    """The mean of a piecewise-cubic Drake PiecewisePolynomial over each
+    control period [n T, (n + 1) T), n < num_periods: (num_periods, rows),
+    exact to rounding (two-point Gauss-Legendre on every piece between the
+    union of its breaks and the period boundaries; past its end the
+    trajectory counts as zero).  pydrake binds no antiderivative of a
+    PiecewisePolynomial, hence the quadrature."""
+    end = trajectory.end_time()
+    bounds = np.arange(num_periods + 1) * period
+    cuts = np.union1d(bounds, np.asarray(trajectory.get_segment_times()))
+    cuts = cuts[(cuts >= trajectory.start_time()) & (cuts <= min(end, bounds[-1]))]
+    a, b = cuts[:-1], cuts[1:]
+    mid, half = 0.5 * (a + b), 0.5 * (b - a)
+    offset = half / math.sqrt(3.0)
+    values = trajectory.vector_values(np.concatenate([mid - offset, mid + offset]))
+    m = len(a)
+    piece = (values[:, :m] + values[:, m:]) * half  # each piece's integral
+    which = np.minimum((mid / period).astype(int), num_periods - 1)
+    out = np.zeros((num_periods, values.shape[0]))
+    np.add.at(out, which, piece.T)
+    return out / period
+
+
+def PeriodMeanTrajectory(trajectory, period: float, end_time: float,
+                         rows: "int | None" = None):
+    """The feedforward of on/off flight: each control period's mean of
+    trajectory (a piecewise-cubic PiecewisePolynomial), held over the period
+    from its start, up to end_time [s] (a Drake zero-order hold).  Sampled at
+    the period boundaries by `PulseWidthModulator`, it requests each period's
+    planned impulse: what a flight computer playing a plan asks of its valves
+    (a sample of the force at the period's start would miss the impulse by the
+    force's change over the period).  rows: only the first rows of it."""
+    n = max(1, int(math.ceil(end_time / period - 1e-9)))
+    means = PeriodMeans(trajectory, period, n)[:, :rows]
+    breaks = np.arange(n + 1) * period
+    return PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([means, means[-1:]]).T)
 
 
 class PulseWidthModulator(LeafSystem):
