@@ -16,11 +16,23 @@ $(STAMP): requirements.txt pyproject.toml
 
 setup: $(STAMP)
 
+## Basilisk, test-only, in a virtualenv of its own (tests/requirements-basilisk.txt
+## says why): the replay of an exported plan runs there.  Where it cannot be
+## installed, make test goes on and tests/test_basilisk.py skips, saying so.
+BSK_VENV := .venv-basilisk
+BSK_STAMP := $(BSK_VENV)/.installed
+
+$(BSK_STAMP): tests/requirements-basilisk.txt
+	@test -x $(BSK_VENV)/bin/python || $(PYTHON) -m venv $(BSK_VENV)
+	@if $(BSK_VENV)/bin/python -m pip install --quiet -r tests/requirements-basilisk.txt; \
+	then touch $(BSK_STAMP); \
+	else echo "warning: Basilisk did not install: tests/test_basilisk.py will skip"; fi
+
 ## Every test: the library's and, at the same time on the machine's second
 ## core, every notebook under nbval (its report printed after the library's;
 ## either failing fails the target).  The property tests run hypothesis's "ci"
 ## profile (fixed seed, small budget) and print how many examples they ran.
-test: $(STAMP)
+test: $(STAMP) $(BSK_STAMP)
 	@status=0; nb=; \
 	if ls notebooks/*.ipynb >/dev/null 2>&1; then \
 	  $(PY) -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env \
@@ -84,4 +96,4 @@ lint: $(STAMP)
 	$(PY) -m ruff check spacebot tests benchmarks
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) $(BSK_VENV) results .pytest_cache

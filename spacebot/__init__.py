@@ -11,9 +11,11 @@ The public API, in the order data flows::
     result = spacebot.Simulate(plan, "nominal")       # the full nonlinear model
     verdict = spacebot.CheckMotion(problem, motion)   # any given motion
     report = spacebot.SizeTasks([...], times)         # the smallest actuators
+    spacebot.ExportBasilisk(plan, "to_basilisk")      # a Basilisk scenario and replay
 
 The stages are packages (`spacebot.config`, `system`, `geometry`, `path`, `kinematics`,
-`dynamics`, `planning`, `search`, `simulation`, `sizing`, `analysis`, `plots`, `cli`);
+`dynamics`, `planning`, `search`, `simulation`, `sizing`, `analysis`, `export`, `plots`,
+`cli`);
 each exports its public names.
 """
 
@@ -39,6 +41,7 @@ from spacebot.core.errors import (
     SpacebotError,
     UnreachableError,
 )
+from spacebot.export import ExportBasilisk, ReadReplayLog, RunReplay
 from spacebot.geometry import Clearance, RobotScene
 from spacebot.planning import (
     AccuracyTarget,
@@ -72,6 +75,7 @@ __all__ = [
     "Clearance",
     "CheckResult",
     "CompareModes",
+    "ExportBasilisk",
     "CollisionError",
     "ConfigError",
     "InfeasibleError",
@@ -99,7 +103,9 @@ __all__ = [
     "PlannerError",
     "PredictAccuracy",
     "REFERENCE_TASK_URL",
+    "ReadReplayLog",
     "RobotScene",
+    "RunReplay",
     "RunCampaign",
     "RunMonteCarlo",
     "SimulationOptions",

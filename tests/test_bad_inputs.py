@@ -1150,9 +1150,56 @@ MOVE_CASES = [
          ("--write-path must name a .yaml file", "found.txt")),
 ]
 
+def _export(c, *extra, task=REFERENCE_TASK, out=None):
+    return ["export", os.fspath(task), "--to", "basilisk", "--out",
+            os.fspath(out if out is not None else c.tmp / "export"), "--grid-points",
+            "200", *extra]
+
+
+def _reference_plan(c):
+    path = c.tmp / "reference.npz"
+    PlanBdg(LoadTask(REFERENCE_TASK, 200, robot=c.robot)).Save(path)
+    return path
+
+
+def _folder_with_notes(c):
+    folder = c.tmp / "mine"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("not an export")
+    return folder
+
+
+EXPORT_CASES = [
+    Case("cli-export-unknown-target", "CLI", "export --to mujoco",
+         lambda c: ["export", os.fspath(REFERENCE_TASK), "--to", "mujoco", "--out",
+                    os.fspath(c.tmp / "x")], USAGE,
+         ("--to", "invalid choice: 'mujoco'", "basilisk")),
+    Case("cli-export-control-hz-zero", "CLI", "export --control-hz 0",
+         lambda c: _export(c, "--control-hz", "0"), ConfigError,
+         ("--control-hz must be a positive number of hertz", "0")),
+    Case("cli-export-period-below-min-on-time", "CLI",
+         "export --control-hz 100 with 20 ms thrusters",
+         lambda c: _export(c, "--control-hz", "100", task=REFERENCE_RCS16), ConfigError,
+         ("--control-hz 100", "shorter than jet A_px's minimum on-time 0.02 s",
+          "at most 50 Hz")),
+    Case("cli-export-unwritable-out", "CLI", "export --out below a file",
+         lambda c: _export(c, out=c.write("x", "file.txt") / "export"), OutputError,
+         ("cannot write", "file.txt is a file, not a folder")),
+    Case("cli-export-out-holds-other-files", "CLI", "export --out a folder of other files",
+         lambda c: _export(c, out=_folder_with_notes(c)), OutputError,
+         ("holds other files than a Basilisk export",)),
+    Case("cli-export-plan-for-another-model", "CLI", "export --plan of another system",
+         lambda c: _export(c, "--plan", os.fspath(_reference_plan(c)),
+                           task=REFERENCE_RCS16),
+         ConfigError, ("the plan was made for another model", "paper_system.yaml")),
+    Case("cli-export-wheels-mode", "CLI", "export a plan in wheels mode",
+         lambda c: _export(c, task=MODELS_DIR / "tasks" / "reference_wheels.yaml"),
+         ConfigError, ("mode wheels", "reaction wheels", "--mode held")),
+]
+
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
          + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES
-         + MOVE_CASES)
+         + MOVE_CASES + EXPORT_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

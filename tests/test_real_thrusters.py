@@ -87,11 +87,19 @@ def test_nominal_simulation_holds_the_base_and_counts_the_propellant(plan16):
         result.total_impulse_Ns / (229.5 * 9.80665), rel=1e-12)
 
 
-def test_pwm_drift_falls_as_the_control_rate_rises(rcs16):
+def test_on_off_flight_delivers_each_jets_planned_impulse(rcs16):
+    """Each period requests the plan's impulse over it: at any control rate
+    every jet delivers its planned impulse (the closed-form integral of its
+    allocated force) within one minimum impulse bit (22 N x 20 ms), the
+    sigma-delta's carried remainder.  (Sampling the force at the period's
+    start instead missed up to a period's change of it: measured 41 mm of
+    base drift at 5 Hz, 9.3 mm now.)"""
     plan = PlanBdg(LoadTask(REFERENCE, 400, robot=rcs16))
-    drift = {hz: Simulate(plan, "pwm", VariantOptions("pwm", pwm_hz=hz))
-             .max_base_displacement_m for hz in (5.0, 50.0)}
-    assert drift[50.0] < drift[5.0] / 3  # measured: 5.7 mm against 41 mm
+    planned = np.array(plan.Propellant()["impulse_per_jet_Ns"])
+    for hz in (5.0, 50.0):
+        result = Simulate(plan, "pwm", VariantOptions("pwm", pwm_hz=hz))
+        error = np.abs(result.jet_impulse_Ns - planned)
+        assert error.max() <= 22.0 * 0.020 + 1e-6, (hz, error)  # measured 0.29, 0.39
 
 
 def test_every_single_jet_failure_plans_and_is_no_faster(rcs16):

@@ -15,7 +15,7 @@ import numpy as np
 from spacebot.core.errors import OutputError
 
 
-def _reason(path: Path, error: OSError) -> str:
+def WhyUnwritable(path: Path, error: OSError) -> str:
     """Why path cannot be written, in words (a file where a folder must be...)."""
     for parent in path.parents:
         if parent.exists():
@@ -40,7 +40,7 @@ def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
             dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
         )
     except OSError as e:
-        raise OutputError(f"cannot write {path}: {_reason(path, e)}") from None
+        raise OutputError(f"cannot write {path}: {WhyUnwritable(path, e)}") from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -54,7 +54,7 @@ def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(e, OSError) and not isinstance(e, OutputError):
-            raise OutputError(f"cannot write {path}: {_reason(path, e)}") from None
+            raise OutputError(f"cannot write {path}: {WhyUnwritable(path, e)}") from None
         raise
     return path
 
@@ -65,7 +65,7 @@ def make_output_folder(folder: "str | os.PathLike") -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        reason = _reason(path / "x", e)
+        reason = WhyUnwritable(path / "x", e)
         raise OutputError(f"cannot create output folder {path}: {reason}") from None
     return path
 

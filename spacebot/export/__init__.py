@@ -5,7 +5,9 @@ Modules:
 - `basilisk`: `ExportBasilisk` writes a plan as a Basilisk scenario (the
   spacecraft in Basilisk's conventions, the thruster on-times and joint
   torques per control period, the planned joint trajectory) with a runnable
-  replay; `BasiliskSpacecraft`, `OnTimeCommands`, `SystemMassProperties`.
+  replay; `RunReplay` runs it in a Python with Basilisk (`BasiliskPython`),
+  `ReadReplayLog` reads its log; `BasiliskSpacecraft`, `OnTimeCommands`,
+  `SystemMassProperties`.
 - `basilisk_replay`: the replay script itself (copied into the export as
   replay.py; it imports Basilisk and NumPy only, never spacebot).
 
@@ -16,9 +18,12 @@ from spacebot.export.basilisk import (
     DEFAULT_CONTROL_HZ,
     EXPORT_TARGETS,
     BasiliskExport,
+    BasiliskPython,
     BasiliskSpacecraft,
     ExportBasilisk,
     OnTimeCommands,
+    ReadReplayLog,
+    RunReplay,
     SystemMassProperties,
 )
 
@@ -26,8 +31,11 @@ __all__ = [
     "DEFAULT_CONTROL_HZ",
     "EXPORT_TARGETS",
     "BasiliskExport",
+    "BasiliskPython",
     "BasiliskSpacecraft",
     "ExportBasilisk",
     "OnTimeCommands",
+    "ReadReplayLog",
+    "RunReplay",
     "SystemMassProperties",
 ]

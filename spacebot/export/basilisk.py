@@ -58,6 +58,8 @@ import json
 import math
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import Optional
@@ -66,14 +68,14 @@ import numpy as np
 from pydrake.multibody.tree import BodyIndex
 
 from spacebot.core.errors import ConfigError, OutputError
-from spacebot.core.files import _reason, atomic_write_csv, atomic_write_text
+from spacebot.core.files import WhyUnwritable, atomic_write_csv, atomic_write_text
 from spacebot.planning.accuracy import HOLD_S
 from spacebot.simulation.pwm import ModulateSequence, PeriodMeans
 
 __all__ = [
     "DEFAULT_CONTROL_HZ", "EXPORT_TARGETS", "REPLAY_STEP_S", "ExportBasilisk",
-    "BasiliskSpacecraft", "BasiliskExport", "OnTimeCommands",
-    "SystemMassProperties", "Valves",
+    "BasiliskSpacecraft", "BasiliskExport", "BasiliskPython", "OnTimeCommands",
+    "ReadReplayLog", "RunReplay", "SystemMassProperties", "Valves",
 ]
 
 EXPORT_TARGETS = ("basilisk",)
@@ -286,7 +288,7 @@ def _StageFolder(out: Path) -> Path:
         return Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
                                      suffix=".tmp"))
     except OSError as e:
-        raise OutputError(f"cannot write {out}: {_reason(out / 'x', e)}") from None
+        raise OutputError(f"cannot write {out}: {WhyUnwritable(out / 'x', e)}") from None
 
 
 def _Publish(stage: Path, out: Path) -> None:
@@ -403,3 +405,51 @@ def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_C
         raise
     return BasiliskExport(folder=out, control_period_s=period, duration_s=len(t) * period,
                           t=t, on_times=on_times, torques=torques, valves=valves)
+
+
+def BasiliskPython() -> Optional[str]:
+    """An interpreter that imports Basilisk: $SPACEBOT_BASILISK_PYTHON, else
+    the checkout's .venv-basilisk (`make test` makes it), else this one if it
+    has Basilisk; None when there is none."""
+    here = Path(__file__).resolve().parents[2] / ".venv-basilisk" / "bin" / "python"
+    for python in (os.environ.get("SPACEBOT_BASILISK_PYTHON"), os.fspath(here),
+                   sys.executable):
+        if python and os.path.isfile(python) and subprocess.run(
+                [python, "-c", "import Basilisk.simulation.spacecraft"],
+                capture_output=True, check=False,
+                env=os.environ | {"MPLBACKEND": "Agg"}).returncode == 0:
+            return python
+    return None
+
+
+def RunReplay(folder: "str | os.PathLike", *options: str,
+              python: Optional[str] = None) -> dict:
+    """Runs an export's replay.py in Basilisk (python: its interpreter,
+    default `BasiliskPython`) with replay.py's options; returns its JSON.
+    ConfigError when no interpreter has Basilisk or the replay fails."""
+    python = python or BasiliskPython()
+    if python is None:
+        raise ConfigError(
+            "no Python with Basilisk found: pip install bsk==2.12.1 in a virtualenv and "
+            "set SPACEBOT_BASILISK_PYTHON to its python (make test makes .venv-basilisk)")
+    folder = Path(folder)
+    # Basilisk imports matplotlib: a backend of this process (a notebook's
+    # inline one) may not exist there.
+    env = os.environ | {"MPLBACKEND": "Agg"}
+    run = subprocess.run([python, os.fspath(folder / "replay.py"), os.fspath(folder),
+                          *options], capture_output=True, text=True, check=False, env=env)
+    if run.returncode != 0:
+        last = (run.stderr.strip().splitlines() or ["(no message)"])[-1]
+        raise ConfigError(f"{folder}: the Basilisk replay failed: {last}")
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def ReadReplayLog(folder: "str | os.PathLike") -> dict:
+    """The replay's log (replay_log.csv) as arrays: t [s], the base
+    displacement [m] and rotation [rad] from the start, q (M, na) [rad]."""
+    path = Path(folder) / "replay_log.csv"
+    if not path.is_file():
+        raise ConfigError(f"{path}: no replay log (run replay.py first)")
+    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {"t": table[:, 0], "base_displacement_m": table[:, 1],
+            "base_rotation_rad": table[:, 2], "q": table[:, 3:]}

@@ -28,7 +28,7 @@ exported on-times as they are).  --step: the integration step [s] (RK4; it
 must divide the servo's tick).
 --mass-properties Q: only print the system's mass [kg], centre of mass in B
 [m] and inertia about it in B [kg m^2] with the arm at Q [rad], as Basilisk
-computes them (its SCMassPropsMsg).
+computes them (its SCMassPropsMsg); Q1;Q2;...: a list, one per configuration.
 
 Units SI.  Needs Basilisk (pip install bsk) and NumPy; not spacebot.
 """
@@ -384,16 +384,18 @@ def main(argv=None):
     parser.add_argument("--step", type=float, default=None,
                         help="integration step [s] (default: spacecraft.json's)")
     parser.add_argument("--mass-properties", default=None, metavar="Q1,Q2,...",
-                        help="print the mass properties at these joint angles [rad]")
+                        help="print the mass properties at these joint angles [rad] "
+                        "(several configurations: separated by ';', a JSON list)")
     args = parser.parse_args(argv)
-    theta = None
     if args.mass_properties is not None:
-        theta = [float(x) for x in args.mass_properties.split(",")]
-    replay = Replay(args.folder, open_loop=args.open_loop, step_s=args.step, theta=theta,
-                    compensate=not args.no_timing_compensation)
-    if theta is not None:
-        print(json.dumps(replay.MassProperties()))
+        configurations = [[float(x) for x in text.split(",")]
+                          for text in args.mass_properties.split(";")]
+        found = [Replay(args.folder, theta=theta).MassProperties()
+                 for theta in configurations]
+        print(json.dumps(found[0] if len(found) == 1 else found))
         return 0
+    replay = Replay(args.folder, open_loop=args.open_loop, step_s=args.step,
+                    compensate=not args.no_timing_compensation)
     print(json.dumps(replay.Run()))
     return 0
 
