@@ -298,3 +298,25 @@ def test_cli_export(tmp_path):
     assert {p.name for p in out.iterdir()} == CONTRACT_FILES
     spacecraft = json.loads((out / "spacecraft.json").read_text())
     assert spacecraft["replay"]["control_period_s"] == pytest.approx(0.04)
+
+
+@pytest.mark.parametrize("task", sorted(TASKS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_task_exports(task, tmp_path):
+    """Every shipped task (move tasks: their found path; the reaction-wheel
+    tasks in held mode, as their own mode is refused) exports, its on-times
+    within the period and the spacecraft's mass the plant's."""
+    from spacebot.search import LoadTask as LoadAnyTask
+
+    problem = LoadAnyTask(task)
+    if problem.actuation.uses_wheels:
+        problem = LoadAnyTask(task, mode="held")
+    plan = PlanPath(problem, "bdg", None)
+    export = ExportBasilisk(plan, tmp_path / task.stem)
+    assert {p.name for p in export.folder.iterdir()} == CONTRACT_FILES
+    assert np.all((export.on_times >= 0) & (export.on_times <= 0.02 + 1e-15))
+    if not problem.actuation.uses_jets:  # free floating: the jets stay shut
+        assert not export.on_times.any()
+    spacecraft = json.loads((export.folder / "spacecraft.json").read_text())
+    masses = spacecraft["hub"]["mHub_kg"] + sum(j["mass_kg"] for j in spacecraft["joints"])
+    assert masses == pytest.approx(spacecraft["system_at_start"]["mass_kg"], rel=1e-12)
+    assert len(spacecraft["joints"]) == problem.robot.num_arm_joints
