@@ -1140,10 +1140,11 @@ MOVE_CASES = [
     Case("cli-negative-start-speed", "CLI", "plan --start-speed -1",
          lambda c: ["plan", os.fspath(REFERENCE_TASK), "--start-at", "1.0",
                     "--start-speed", "-1"], ConfigError, ("start speed", ">= 0", "-1")),
-    Case("cli-start-speed-above-the-curve", "CLI", "plan from a speed the limits cannot "
-         "hold", lambda c: ["plan", os.fspath(REFERENCE_TASK), "--start-at", "1.0",
-                            "--start-speed", "5"], InfeasibleError,
-         ("the start speed S' = 5 at S = 1 m is above the Limit Curve",)),
+    Case("cli-start-speed-beyond-braking", "CLI", "plan from a speed no braking can "
+         "take", lambda c: ["plan", os.fspath(REFERENCE_TASK), "--start-at", "1.0",
+                            "--start-speed", "1000"], InfeasibleError,
+         ("the start speed S' = 1000 at S = 1 m is above the Limit Curve",
+          "cannot be braked even at 1000 times the limits")),
     Case("cli-write-path-not-yaml", "CLI", "plan --write-path found.txt",
          lambda c: ["plan", os.fspath(REFERENCE_TASK), "--write-path",
                     os.fspath(c.tmp / "found.txt")], ConfigError,

@@ -339,3 +339,25 @@ def test_bad_requests():
         ModulateSequence(np.zeros((4, 3)), [1.0, 1.0], 0.1)
     with pytest.raises(ConfigError, match="finite"):
         ModulateSequence([[0.1, math.nan]], [1.0, 1.0], 0.1)
+
+
+def test_period_means_of_a_piecewise_cubic_by_hand():
+    """t^3 on [0, 1] as two cubic pieces (break at 0.3) and t^2 on a second
+    row, a period of 0.25: each period's mean is (b^4 - a^4) / (4 (b - a))
+    and (b^3 - a^3) / (3 (b - a)); past the end the trajectory counts as 0."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from spacebot.simulation.pwm import PeriodMeans, PeriodMeanTrajectory
+
+    t = np.array([0.0, 0.3, 1.0])
+    values = np.vstack([t**3, t**2])
+    slopes = np.vstack([3 * t**2, 2 * t])
+    cubic = PiecewisePolynomial.CubicHermite(t, values, slopes)
+    means = PeriodMeans(cubic, 0.25, 5)
+    a, b = np.array([0.0, 0.25, 0.5, 0.75]), np.array([0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(means[:4, 0], (b**4 - a**4) / (4 * (b - a)), rtol=1e-12)
+    np.testing.assert_allclose(means[:4, 1], (b**3 - a**3) / (3 * (b - a)), rtol=1e-12)
+    np.testing.assert_array_equal(means[4], [0.0, 0.0])
+    held = PeriodMeanTrajectory(cubic, 0.25, 1.0)
+    assert held.value(0.5)[0, 0] == pytest.approx(means[2, 0], rel=1e-15)  # from t_n on
+    assert held.value(0.4999)[0, 0] == pytest.approx(means[1, 0], rel=1e-15)

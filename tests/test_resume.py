@@ -57,18 +57,59 @@ def test_a_jet_lost_mid_path_slows_the_rest():
     plan = PlanBdg(problem)
     k = 350
     failed = problem.WithFailedJets([problem.dynamics.jets.names[0]])
-    try:
-        rest = PlanFromState(failed, problem.s[k], plan.sdot[k])
-    except InfeasibleError as e:  # the rest cannot hold the speed there
-        assert "above the Limit Curve" in str(e)
-        rest = PlanFromState(failed, problem.s[k], 0.0)
+    rest = PlanFromState(failed, problem.s[k], plan.sdot[k])
     assert rest.duration >= plan.t[-1] - plan.t[k] - 1e-9
 
 
-def test_a_state_above_the_limit_curve_is_refused(reference):
+def test_a_state_above_the_limit_curve_brakes(reference):
+    """Braking through the excess: refused with brake=False; braked, the
+    excess reported (the largest use of any limit, as computed from the
+    plan's own forces), the limits held again from the handover on, and from
+    the handover state the rest plans within the limits on its own, in the
+    same time (Bellman)."""
     problem, bdg, _ = reference
+    k, v0 = 300, 3.0 * bdg.sdot[300]
     with pytest.raises(InfeasibleError, match="above the Limit Curve there"):
-        PlanFromState(problem, problem.s[300], 3.0 * bdg.sdot[300])
+        PlanFromState(problem, problem.s[k], v0, brake=False)
+    plan = PlanFromState(problem, problem.s[k], v0)
+    assert plan.sdot[0] == pytest.approx(v0) and plan.sdot[-1] == 0.0
+    assert plan.status.startswith("braked from")
+    overload = plan.diagnostics.braking_overload
+    assert overload > 1.0
+    use = plan.problem.dynamics.LimitUse(plan.sdot, plan.sddot_at_grid).max(axis=1)
+    assert use.max() == pytest.approx(overload, rel=1e-9)
+    over = np.flatnonzero(use > 1 + 1e-6)
+    handover = over[-1] + 1
+    assert plan.sdot[handover] < v0  # slowed (at first S'' may have to rise:
+    # the lowest S'' the overloaded limits allow is positive there)
+    rest = PlanFromState(plan.problem, plan.s[handover], plan.sdot[handover], brake=False)
+    assert rest.duration == pytest.approx(plan.t[-1] - plan.t[handover], rel=1e-6)
+    # The feedforward exists: the jets saturate where the plan is over.
+    assert np.all(np.isfinite(plan.PeakJetForces()))
+
+
+def test_random_jet_losses_mid_path_brake_or_plan():
+    """Seeded: a random jet of the 16 lost at a random point of the
+    reference plan, the rest planned from the plan's state there: it brakes
+    (then holds the limits) or plans outright, and never crashes."""
+    problem = LoadTask(RCS16, 400)
+    plan = PlanBdg(problem)
+    rng = np.random.default_rng(31)
+    braked = 0
+    for _ in range(8):
+        name = str(rng.choice(problem.dynamics.jets.names))
+        k = int(rng.integers(1, len(plan.s) - 2))
+        rest = PlanFromState(problem.WithFailedJets([name]), plan.s[k], plan.sdot[k])
+        assert rest.sdot[0] == pytest.approx(plan.sdot[k]) and rest.sdot[-1] == 0.0
+        if rest.diagnostics.braking_overload is not None:
+            braked += 1
+            assert rest.status.startswith("braked from")
+        use = rest.problem.dynamics.LimitUse(rest.sdot, rest.sddot_at_grid).max(axis=1)
+        last_over = np.flatnonzero(use > 1 + 1e-6)
+        if last_over.size:  # only while braking, and within its overload
+            assert rest.diagnostics.braking_overload is not None
+            assert use.max() <= rest.diagnostics.braking_overload * (1 + 1e-9)
+    assert braked >= 1  # measured: 3 of 8
 
 
 @pytest.mark.parametrize("s0, v0, words", [(-0.1, 0.0, "start-at S0"),

@@ -98,10 +98,17 @@ class PlanFeedforward:
         if not self._dyn().actuation.uses_jets:  # jets off (`spacebot.dynamics.modes`)
             jets = np.zeros((4 * n, self._dyn().jets.num_jets))
         else:
-            jets = self._dyn().jets.Allocate(values[..., :6].reshape(4 * n, 6))
+            # A plan braking over its limits saturates the jets there.
+            jets = self._dyn().jets.Allocate(values[..., :6].reshape(4 * n, 6),
+                                             saturate=self._overloaded)
         out = (np.concatenate([jets.reshape(n, 4, -1), values[..., 6:]], axis=-1), dt)
         self._cache[key] = out
         return out
+
+    @property
+    def _overloaded(self) -> bool:
+        """True for a plan that brakes over its limits (its jets saturate)."""
+        return getattr(self.diagnostics, "braking_overload", None) is not None
 
     def CommandCubics(self) -> tuple[np.ndarray, np.ndarray]:
         """The cubics in r through `CommandSamples`: coefficients
@@ -170,7 +177,8 @@ class PlanFeedforward:
             wrench_c = CubicsThrough(values[unsteady][..., :6])  # (u, 4, 6)
             W = np.einsum("pj,ujk->upk", np.vander(fine, 4, increasing=True), wrench_c)
             W[:, 0], W[:, -1] = values[unsteady, 0, :6], values[unsteady, 3, :6]
-            F_fine = jets.Allocate(W.reshape(-1, 6)).reshape(len(unsteady), len(fine), nj)
+            F_fine = jets.Allocate(W.reshape(-1, 6), saturate=self._overloaded).reshape(
+                len(unsteady), len(fine), nj)
             F_fine[:, 0], F_fine[:, -1] = F[unsteady, 0], F[unsteady, 3]
             motor_c = c[unsteady][..., nj:]
             motors = np.einsum("pj,ujk->upk", np.vander(fine, 4, increasing=True), motor_c)

@@ -56,7 +56,10 @@ class PlanDiagnostics:
     tightened at their ends so that the limits hold inside them too, and the
     rounds of re-planning it took (`HoldInsideIntervals`); peak_interval_use:
     the largest demand over capability inside any interval; time_scale: the
-    factor a scaled plan's time was multiplied by.
+    factor a scaled plan's time was multiplied by; braking_s,
+    braking_overload: a plan from a state above its Limit Curve braked for
+    braking_s [s] with the limits' use up to braking_overload (> 1;
+    `spacebot.planning.resume`).
     """
 
     plan_time_s: Optional[float] = None
@@ -79,6 +82,8 @@ class PlanDiagnostics:
     # Rows the plan was found on when planned on an active subset
     # (`spacebot.planning.active_rows`); None: on all.
     active_rows: Optional[int] = None
+    braking_s: Optional[float] = None
+    braking_overload: Optional[float] = None
 
 
 @dataclasses.dataclass

@@ -209,6 +209,21 @@ class PathProblem:
         jets = self.dynamics.jets.WithFailed(failed)
         return dataclasses.replace(self, dynamics=self.dynamics.WithJets(jets))
 
+    def WithStuckJets(self, stuck_jets) -> "PathProblem":
+        """A copy planned with these jets (names) stuck fully open: each a
+        constant force the others counter (`JetSet.WithStuck`).  Raises
+        ConfigError for an unknown or already failed name and when the rest
+        cannot counter them, naming the wrench direction they cannot make."""
+        jets = self.dynamics.jets.WithStuck(stuck_jets)
+        if jets is self.dynamics.jets:
+            return self
+        return dataclasses.replace(self, dynamics=self.dynamics.WithJets(jets))
+
+    @property
+    def stuck_jets(self) -> tuple:
+        """The jets planned as stuck fully open (names)."""
+        return tuple(self.dynamics.jets.stuck) if self.dynamics.jets is not None else ()
+
     def WithMargin(self, margin: float) -> "PathProblem":
         """A copy planned with (1 - margin) of every actuator's limits, the
         rest kept for feedback (`PathDynamics.WithMargin`; margin in [0, 1))."""

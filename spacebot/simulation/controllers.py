@@ -36,8 +36,11 @@ def AddBaseHoldFeedback(builder, robot: SpaceRobot, plan: Plan,
     I_full = M_base.Shift(M_base.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
     I_base = np.diag(I_full)
     mass = plant.CalcTotalMass(context)
+    jets = plan.problem.dynamics.jets
+    if options.hold_without_jets:  # told of a failure: the others hold the base
+        jets = jets.WithFailed(options.hold_without_jets)
     gains = (robot, I_base * w**2, 2 * zeta * I_base * w, mass * w**2,
-             2 * zeta * mass * w, RigidTransform(), plan.problem.dynamics.jets)
+             2 * zeta * mass * w, RigidTransform(), jets)
     if options.control_period_s is None:
         return AddBaseHold(builder, plant, gains, options.attitude_law)
     controller = builder.AddSystem(

@@ -215,8 +215,55 @@ def _SourceOf(builder, system, index: int = 0) -> Optional[OutputPort]:
     return owner.get_output_port(int(output))
 
 
+class JetFailureGate(LeafSystem):
+    """Jet forces (nj) in, the same out until at_s [s]; from then on the
+    failing jets give zero (stuck off) or their stuck force.  The switch is a
+    discrete state flipped by a timed event at at_s (the simulator stops
+    there), so that the output is constant between events and no Runge-Kutta
+    step straddles the jump."""
+
+    def __init__(self, num_jets: int, failing: np.ndarray, stuck_N: np.ndarray,
+                 at_s: float):
+        super().__init__()
+        self._keep = np.where(failing, 0.0, 1.0)
+        self._push = np.asarray(stuck_N, dtype=float)
+        self._forces = self.DeclareVectorInputPort("forces", num_jets)
+        state = self.DeclareDiscreteState(np.array([1.0 if at_s <= 0 else 0.0]))
+        self._state = state
+        self.DeclareVectorOutputPort("forces", num_jets, self._Output,
+                                     prerequisites_of_calc={self.all_sources_ticket()})
+        if at_s > 0:
+            self.DeclarePeriodicDiscreteUpdateEvent(1e9, at_s, self._Fail)
+
+    def _Fail(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._state).SetAtIndex(0, 1.0)
+
+    def _Output(self, context, output):
+        forces = self._forces.Eval(context)
+        if context.get_discrete_state(self._state).GetAtIndex(0) > 0.5:
+            forces = forces * self._keep + self._push
+        output.SetFromVector(forces)
+
+
+def _AddJetFailure(builder, forces: OutputPort, jets, options) -> OutputPort:
+    """The jet forces (an output port of nj) with options.failing_jets failed
+    from options.failing_at_s on (`JetFailureGate`)."""
+    if options.failing_at_s is None:
+        raise ConfigError("simulation option failing_jets needs failing_at_s")
+    unknown = [n for n in options.failing_jets if n not in jets.names]
+    if unknown:
+        raise ConfigError(f"failing jet {unknown[0]!r} is not a jet; the jets are "
+                          f"{', '.join(jets.names)}")
+    failing = np.array([n in options.failing_jets for n in jets.names])
+    stuck = np.where(failing & options.failing_stuck_open, jets.upper, 0.0)
+    gate = builder.AddSystem(JetFailureGate(len(jets.names), failing, stuck,
+                                            float(options.failing_at_s)))
+    builder.Connect(forces, gate.get_input_port())
+    return gate.get_output_port()
+
+
 def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOptions,
-                      system=None) -> PlanSimulation:
+                      system=None, feedforward=None) -> PlanSimulation:
     """Adds to builder the simulation of plan (see the module docstring): a
     continuous MultibodyPlant of the simulated robot (finalized), its jets
     (a Propeller on the base), the plan's feedforward, the base hold and
@@ -229,7 +276,10 @@ def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOp
     (ConfigError), as are invalid options.  The body errors of options are
     not in the plant's default parameters: set them in the context
     (`spacebot.simulation.run.InitializePlanSimulator`, which also sets the
-    plan's initial state).
+    plan's initial state).  feedforward: the commands to play instead of the
+    plan's own (a PiecewisePolynomial of nj + na rows with breaks at the
+    plan's grid times, through its hold: a motion replanned in flight,
+    `spacebot.analysis.in_flight`).
     """
     options.check()
     if plan.problem is None:
@@ -244,7 +294,8 @@ def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOp
     )
     _CheckModel(plan, robot)
     nj, na = robot.num_jets, robot.num_arm_joints
-    feedforward_trajectory = plan.FeedforwardTrajectory(hold_s=options.hold_s)
+    feedforward_trajectory = (plan.FeedforwardTrajectory(hold_s=options.hold_s)
+                              if feedforward is None else feedforward)
     feedforward = builder.AddSystem(TrajectorySource(feedforward_trajectory))
     split = builder.AddSystem(Demultiplexer([nj, na]))
     played = feedforward.get_output_port()
@@ -287,6 +338,8 @@ def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOp
     if options.pwm_hz is not None:
         applied, modulator = AddPulseWidthModulation(
             builder, applied, planned_jets, cap_lo, cap_hi, options)
+    if options.failing_jets:
+        applied = _AddJetFailure(builder, applied, planned_jets, options)
     jets = builder.AddSystem(Propeller(SimulatedJetInfos(robot, options)))
     builder.Connect(applied, jets.get_command_input_port())
     impulse = AddImpulseIntegrator(builder, applied, nj)
@@ -380,7 +433,7 @@ class SimulationDiagram:
 
 
 def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
-                          system=None) -> SimulationDiagram:
+                          system=None, feedforward=None) -> SimulationDiagram:
     """The whole Drake diagram that simulates plan (`AddPlanSimulation` in a
     builder of its own), with the record's ports exported by name: outputs
     `OUTPUT_PORT_NAMES` (then "wheel_torques_applied" in wheels mode),
@@ -390,7 +443,7 @@ def MakeSimulationDiagram(plan: Plan, options: SimulationOptions,
     made for another model is refused.
     """
     builder = DiagramBuilder()
-    parts = AddPlanSimulation(builder, plan, options, system)
+    parts = AddPlanSimulation(builder, plan, options, system, feedforward)
     for name in OUTPUT_PORT_NAMES + ("wheel_torques_applied",):
         port = getattr(parts, name)
         if port is not None:

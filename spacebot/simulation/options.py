@@ -69,7 +69,9 @@ class SimulationOptions:
     # the robot file's <effort> limits whatever the task asked.
     motor_limits: str = "plan"
     # On/off jets: a pulse-width modulator at this control rate [Hz] between
-    # the jets' saturation and the thrusters (None: continuous throttling).
+    # the jets' saturation and the thrusters (None: continuous throttling);
+    # the plan's jet forces and motor torques are then played as each
+    # period's mean, held (`spacebot.simulation.pwm.PeriodMeanTrajectory`).
     pwm_hz: Optional[float] = None
     # What happens to a pulse shorter than a jet's minimum on-time: carried
     # into the next period (sigma-delta) or dropped.
@@ -104,6 +106,14 @@ class SimulationOptions:
     # these standard deviations per axis and sample: attitude [rad], position
     # [m], angular rate [rad/s], velocity [m/s].
     control_period_s: Optional[float] = None
+    # A jet failure in flight (`spacebot.analysis.in_flight`): these jets
+    # (names) stop at failing_at_s [s] (stuck off: no force), or, with
+    # failing_stuck_open, push their largest force from then on; the base hold
+    # allocates to the other jets than hold_without_jets (names).
+    failing_jets: tuple = ()
+    failing_at_s: Optional[float] = None
+    failing_stuck_open: bool = False
+    hold_without_jets: tuple = ()
     sensor_delay_s: float = 0.0
     attitude_noise_rad: float = 0.0
     position_noise_m: float = 0.0

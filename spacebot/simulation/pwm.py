@@ -12,8 +12,11 @@ force as its force), and fires jet j for
 
     on_time = (request T + carried impulse) / max_force_N[j], clipped to [0, T]
 
-from t_n; the jet is off for the rest of the period.  A pulse shorter than the
-jet's minimum on-time cannot be fired: it is dropped.  `ModulateSequence` is
+from t_n; the jet is off for the rest of the period.  (A simulated plan
+requests each period's planned impulse: `PeriodMeanTrajectory` holds the
+plan's mean force over each period from its start, so the sample at t_n is
+that mean.)  A pulse shorter than the jet's minimum on-time cannot be fired:
+it is dropped.  `ModulateSequence` is
 the same rule in NumPy, period by period, for analysis and as the tests'
 reference.
 
@@ -204,17 +207,16 @@ def PeriodMeans(trajectory, period: float, num_periods: int) -> np.ndarray:
     return out / period
 
 
-def PeriodMeanTrajectory(trajectory, period: float, end_time: float,
-                         rows: "int | None" = None):
+def PeriodMeanTrajectory(trajectory, period: float, end_time: float):
     """The feedforward of on/off flight: each control period's mean of
     trajectory (a piecewise-cubic PiecewisePolynomial), held over the period
     from its start, up to end_time [s] (a Drake zero-order hold).  Sampled at
     the period boundaries by `PulseWidthModulator`, it requests each period's
     planned impulse: what a flight computer playing a plan asks of its valves
     (a sample of the force at the period's start would miss the impulse by the
-    force's change over the period).  rows: only the first rows of it."""
+    force's change over the period)."""
     n = max(1, int(math.ceil(end_time / period - 1e-9)))
-    means = PeriodMeans(trajectory, period, n)[:, :rows]
+    means = PeriodMeans(trajectory, period, n)
     breaks = np.arange(n + 1) * period
     return PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([means, means[-1:]]).T)
 

@@ -166,13 +166,15 @@ def _logged_poses(plant, robot: SpaceRobot, context, x: np.ndarray):
 
 
 def Simulate(plan: Plan, variant: str = "nominal",
-             options: Optional[SimulationOptions] = None, system=None) -> SimulationResult:
+             options: Optional[SimulationOptions] = None, system=None,
+             feedforward=None) -> SimulationResult:
     """Simulates plan in the full nonlinear model; returns the logs and metrics.
 
     variant: its name in the result (one of `VARIANTS`); options default to
     `VariantOptions(variant, actuation)` for the plan's actuation.  system: the
     simulated robot's system file (default: the plan's; a plan made for
-    another model is refused).  The diagram is `MakeSimulationDiagram`'s.
+    another model is refused).  feedforward: the commands to play instead of
+    the plan's (`AddPlanSimulation`).  The diagram is `MakeSimulationDiagram`'s.
     """
     if options is None:
         options = VariantOptions(variant, HeldBase if plan.problem is None
@@ -181,7 +183,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
         raise ConfigError(
             f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}"
         )
-    built = MakeSimulationDiagram(plan, options, system)
+    built = MakeSimulationDiagram(plan, options, system, feedforward)
     parts = built.parts
     robot, plant = parts.robot, parts.plant
     ff_t, ff_T, ff_qdot, ff_at_grid = _sample_feedforward(

@@ -97,6 +97,9 @@ class JetSet:
     min_on_time_s: np.ndarray
     failed: tuple = ()
     source: str = ""
+    # Jets stuck fully open (names): each pushes its largest force, always
+    # (limits max, max); the rest must counter it (`WithStuck`).
+    stuck: tuple = ()
 
     @property
     def num_jets(self) -> int:
@@ -145,6 +148,38 @@ class JetSet:
         out.CheckHolds(f"with {', '.join(out.failed)} failed")
         return out
 
+    def WithStuck(self, stuck: Sequence[str]) -> "JetSet":
+        """The set with the named jets stuck fully open: each gives its largest
+        force along its direction, always (limits max, max: a constant wrench
+        the others must counter, which shifts every facet's bounds).
+
+        Raises ConfigError for an unknown or already failed name, and when the
+        rest cannot counter the stuck jets and still hold the base (naming
+        the wrench direction they cannot make).
+        """
+        stuck = tuple(dict.fromkeys(str(n).strip() for n in stuck if str(n).strip()))
+        if not stuck:
+            return self
+        for name in stuck:
+            if name not in self.names:
+                raise ConfigError(f"--jet-fails: no jet named {name!r}; the jets are "
+                                  f"{', '.join(self.names)}")
+            if name in self.failed or name in self.stuck:
+                raise ConfigError(f"--jet-fails: jet {name} has already failed")
+        mask = np.array([n in stuck for n in self.names])
+        out = dataclasses.replace(
+            self, lower=np.where(mask, self.upper, self.lower),
+            upper=np.where(mask, self.upper, self.upper),
+            stuck=tuple(n for n in self.names if n in stuck or n in self.stuck))
+        out.CheckHolds(f"with {', '.join(out.stuck)} stuck open")
+        return out
+
+    @property
+    def stuck_wrench(self) -> np.ndarray:
+        """(6,) the base wrench [M; F] the stuck-open jets make (zero: none)."""
+        fixed = np.array([n in self.stuck for n in self.names])
+        return self.allocation[:, fixed] @ self.upper[fixed]
+
     def _failing(self, failed: Sequence[str]) -> "JetSet":
         mask = np.array([n in failed for n in self.names])
         return dataclasses.replace(
@@ -169,8 +204,10 @@ class JetSet:
         d = normals @ A
         d[:, ~act] = 0.0
         d[np.abs(d) < 1e-12] = 0.0
-        lower = np.minimum(d * self.lower, d * self.upper).sum(axis=1)
-        upper = np.maximum(d * self.lower, d * self.upper).sum(axis=1)
+        # A stuck-open jet's constant wrench shifts every facet's bounds.
+        shift = normals @ self.stuck_wrench
+        lower = np.minimum(d * self.lower, d * self.upper).sum(axis=1) + shift
+        upper = np.maximum(d * self.lower, d * self.upper).sum(axis=1) + shift
         names = ["+".join(self.names[j] for j in np.flatnonzero(row)) for row in d]
         return WrenchFacets(normals, lower, upper, d, names)
 
@@ -210,13 +247,21 @@ class JetSet:
         act = self.active
         return bool(act.sum() == 6 and not np.any(self.one_way[act]))
 
-    def Allocate(self, W: np.ndarray) -> np.ndarray:
+    def Allocate(self, W: np.ndarray, saturate: bool = False) -> np.ndarray:
         """Jet forces (M, nj) [N] that make the base wrenches W (M, 6) at the
         least propellant (`spacebot.system.allocation.MinPropellantAllocation`).
 
         For six two-way working jets the allocation is unique: A^-1 W.
+        saturate: a wrench outside the achievable set (a plan braking over its
+        limits, `spacebot.planning.resume`) is first scaled back onto its
+        boundary, towards zero, so that the jets saturate (else refused).
         """
         W = np.atleast_2d(np.asarray(W, dtype=float))
+        if saturate:
+            facets = self.Facets()
+            value = W @ facets.normals.T
+            use = np.maximum(value / facets.upper, value / facets.lower).max(axis=1)
+            W = W / np.maximum(use, 1.0)[:, None]
         act = self.active
         if self.linear_allocation:
             F = np.zeros((W.shape[0], self.num_jets))
