@@ -531,3 +531,220 @@ def test_rcs16_minimum_propellant_of_a_smooth_wrench():
     assert np.all(F >= 0) and Residual(A, F, W, lower, upper).max() <= 1e-10
     print(f"rcs16, smooth wrench over {t[-1]:.0f} s: {out['total_impulse_Ns']:.1f} N s, "
           f"{out['propellant_kg'] * 1e3:.1f} g of hydrazine")
+
+
+# ------------------------------------------------ fast path (basis walk)
+
+
+def HighsPerPoint(A, lower, upper, w, W, tie_break=False):
+    """The plain per-point linear program, by HiGHS (scipy's linprog), in a
+    formulation of its own: variables F and t with -t <= F <= t, minimise
+    w . t subject to A F = W_i and the bounds (forces scaled by the largest
+    bound, weights by the largest weight).  With tie_break, second program:
+    minimise (phi w) . t with w . t at most its minimum (1 + 1e-11).
+    Returns F (M, nj) [N] and the minimum propellant w . |F| (M,)."""
+    nj = A.shape[1]
+    f = float(np.max(np.maximum(np.abs(lower), np.abs(upper))))
+    ws = w / w.max()
+    eye = np.eye(nj)
+    A_ub = np.block([[eye, -eye], [-eye, -eye]])
+    A_eq = np.hstack([A, np.zeros((6, nj))])
+    bounds = [(lo / f, hi / f) for lo, hi in zip(lower, upper)] + [(0, None)] * nj
+    c1 = np.r_[np.zeros(nj), ws]
+    c2 = np.r_[np.zeros(nj), ws * allocation.TieBreakFactors(nj)]
+    options = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+    F, cost = [], []
+    for wrench in W:
+        res = linprog(c1, A_ub=A_ub, b_ub=np.zeros(2 * nj), A_eq=A_eq, b_eq=wrench / f,
+                      bounds=bounds, method="highs", options=options)
+        assert res.status == 0, res.message
+        cost.append(res.fun * w.max() * f)
+        if tie_break:
+            res2 = linprog(c2, A_ub=np.vstack([A_ub, c1]),
+                           b_ub=np.r_[np.zeros(2 * nj), res.fun * (1 + 1e-11) + 1e-13],
+                           A_eq=A_eq, b_eq=wrench / f, bounds=bounds, method="highs",
+                           options=options)
+            assert res2.status == 0, res2.message
+            res = res2
+        F.append(res.x[:nj] * f)
+    return np.array(F), np.array(cost)
+
+
+def FreeJets(F, lower, upper, tol=1e-9):
+    """(M, nj) True where a jet is strictly between its bounds (and, two-way,
+    not at zero): the part of the optimal basis a sample shows."""
+    two_way = (lower < 0) & (upper > 0)
+    return ((F > lower + tol) & (F < upper - tol) & ~(two_way & (np.abs(F) <= tol)))
+
+
+def CountingLinprog(monkeypatch):
+    """Counts the module's linear programs (the fast path solves none)."""
+    calls = []
+    real = allocation._Linprog
+
+    def Counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(allocation, "_Linprog", Counted)
+    return calls
+
+
+def FastPathWrenches(rng, A, lower, upper, w):
+    """Wrenches that exercise the fast path: random ones inside (some the
+    images of the box's vertices), a path across many bases, the points on
+    it where the optimal basis changes (found by bisection: primal
+    degenerate), the zonotope's vertices (one allocation, on the bounds), a
+    few just inside its boundary and zero.  Returns (W (M, 6), the number of
+    distinct optimal active sets on the path, the vertices' allocations)."""
+    inside = InsideWrenches(rng, A, lower, upper, 30)
+    # Straight lines between wrenches near four of the zonotope's vertices.
+    corners = 0.9 * np.where(rng.normal(size=(4, 6)) @ A > 0, upper, lower) @ A.T
+    s = np.linspace(0.0, 3.0, 61)
+    k = np.minimum(s.astype(int), 2)
+    path = corners[k] + (s - k)[:, None] * (corners[k + 1] - corners[k])
+    free = FreeJets(MinPropellantAllocation(A, lower, upper, w, path), lower, upper)
+    patterns = len({row.tobytes() for row in free})
+    switches = []
+    for i in np.flatnonzero(np.any(free[1:] != free[:-1], axis=1))[:10]:
+        a, b = 0.0, 1.0  # the basis changes between path[i] + a d and + b d
+        d = path[i + 1] - path[i]
+        start = free[i]
+        for _ in range(45):
+            mid = 0.5 * (a + b)
+            F = MinPropellantAllocation(A, lower, upper, w, path[i] + mid * d)
+            if np.array_equal(FreeJets(F[None], lower, upper)[0], start):
+                a = mid
+            else:
+                b = mid
+        switches.append(path[i] + b * d)
+    directions = rng.normal(size=(4, 6))
+    vertices = np.where(directions @ A > 0, upper, lower)
+    near = np.array([(1 - 1e-7) * Capacity(A, lower, upper, d) * d
+                     for d in directions[:3]])
+    W = np.vstack([inside, path, np.array(switches).reshape(-1, 6), vertices @ A.T, near,
+                   np.zeros((1, 6))])
+    return W, patterns, vertices
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fast_path_matches_per_point_highs_on_random_layouts(seed, monkeypatch):
+    """The fast path (`allocation._BasisWalk`) on random one-way, two-way and
+    mixed layouts (each with a failed jet too) against the per-point linear
+    program by HiGHS (`HighsPerPoint`, its own formulation) and against the
+    module's own block-diagonal HiGHS programs (the allocation before the
+    fast path): the same propellant to 1e-9, the same forces (generic
+    layouts: one minimum), bounds exact, residual <= 1e-10, on random
+    wrenches, a path across many bases and the points where the basis
+    changes, the zonotope's vertices, points just inside its boundary and
+    zero; no linear program solved."""
+    rng = np.random.default_rng(300 + seed)
+    nj = int(rng.integers(7, 19))
+    A, lower, upper = RandomOneWayLayout(rng, nj)
+    lower = lower.copy()
+    kind = ("one-way", "two-way", "mixed")[seed % 3]
+    two_way = {"one-way": np.zeros(nj, bool), "two-way": np.ones(nj, bool),
+               "mixed": rng.uniform(size=nj) < 0.5}[kind]
+    lower[two_way] = -upper[two_way] * rng.uniform(0.3, 1.0, two_way.sum())
+    # And a failed jet (bounds 0, 0: a fixed variable).
+    A = np.hstack([A, RandomOneWayLayout(rng, 7)[0][:, :1]])
+    lower, upper = np.r_[lower, 0.0], np.r_[upper, 0.0]
+    nj += 1
+    w = rng.uniform(0.5, 2.0, nj) if seed % 2 else np.ones(nj)
+    W, patterns, vertices = FastPathWrenches(rng, A, lower, upper, w)
+    assert patterns >= 3, f"the path met only {patterns} bases"
+
+    calls = CountingLinprog(monkeypatch)
+    F = MinPropellantAllocation(A, lower, upper, w, W)
+    assert not calls, f"{len(calls)} linear programs ({kind}, {nj} jets)"
+    assert np.all(F >= lower) and np.all(F <= upper)
+    assert Residual(A, F, W, lower, upper).max() <= 1e-10
+    np.testing.assert_array_equal(F[-8:-4], vertices)
+    np.testing.assert_array_equal(F[-1], 0.0)
+
+    F_ref, cost_ref = HighsPerPoint(A, lower, upper, w, W)
+    scale = upper.max() * w.max()
+    np.testing.assert_allclose(np.abs(F) @ w, cost_ref, rtol=1e-9, atol=1e-11 * scale)
+    np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-6 * upper.max())
+
+    # The module's HiGHS programs, the fast path turned off.
+    monkeypatch.setattr(allocation, "_WalkOf", lambda *args: None)
+    F_lp = MinPropellantAllocation(A, lower, upper, w, W)
+    assert calls
+    np.testing.assert_allclose(F, F_lp, rtol=0, atol=1e-7 * upper.max())
+    print(f"{kind}, {nj} jets: {len(W)} wrenches, {patterns} bases on the path, "
+          f"|F - HiGHS per point| <= {np.abs(F - F_ref).max():.1e} N, "
+          f"|F - block programs| <= {np.abs(F - F_lp).max():.1e} N")
+
+
+@pytest.mark.parametrize("two_way", [False, True])
+def test_fast_path_breaks_exact_ties_as_the_lexicographic_programs(two_way, monkeypatch):
+    """Dual degenerate programs: a random layout with four of its jets
+    duplicated (same column, bounds and weight: exact ties).  The fast path
+    gives the lexicographic minimum (least propellant, then least
+    sum phi_j w_j |F_j|) of the per-point HiGHS programs, which puts a
+    duplicate's force on the jet listed first until it saturates; on the
+    symmetric rcs16 layout too."""
+    rng = np.random.default_rng(41 + two_way)
+    A8, lower8, upper8 = RandomOneWayLayout(rng, 8)
+    lower8 = lower8.copy()
+    if two_way:
+        lower8[:3] = -upper8[:3]
+    A = np.hstack([A8, A8[:, :4]])
+    lower, upper = np.r_[lower8, lower8[:4]], np.r_[upper8, upper8[:4]]
+    w8 = rng.uniform(0.5, 2.0, 8)
+    w = np.r_[w8, w8[:4]]
+    s = np.linspace(0.0, 1.0, 40)[:, None]
+    W = np.vstack([InsideWrenches(rng, A, lower, upper, 40, fill=0.7),
+                   (0.8 * (lower + (upper - lower) * (0.2 + 0.6 * s))) @ A.T])
+    calls = CountingLinprog(monkeypatch)
+    F = MinPropellantAllocation(A, lower, upper, w, W)
+    assert not calls
+    F_ref, cost_ref = HighsPerPoint(A, lower, upper, w, W, tie_break=True)
+    np.testing.assert_allclose(np.abs(F) @ w, cost_ref, rtol=1e-9)
+    np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-6 * upper.max())
+    # A duplicate fires only with its original at the bound in its direction.
+    tol = 1e-9 * upper.max()
+    for j in range(4):
+        copy = F[:, 8 + j]
+        assert np.all((copy <= tol) | (F[:, j] >= upper[j] - tol))
+        assert np.all((copy >= -tol) | (F[:, j] <= lower[j] + tol))
+    assert np.any(np.abs(F[:, 8:]) > tol)  # the duplicates are used somewhere
+
+    A, lower, upper, isp, _ = Layout(RCS16)
+    w = PropellantWeights(isp)
+    W = SmoothWrench(60)[1]
+    F = MinPropellantAllocation(A, lower, upper, w, W)
+    assert not calls
+    F_ref, cost_ref = HighsPerPoint(A, lower, upper, w, W, tie_break=True)
+    np.testing.assert_allclose(F @ w, cost_ref, rtol=1e-9)
+    np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-6 * upper.max())
+
+
+def test_fast_path_does_not_depend_on_where_the_walk_starts(monkeypatch):
+    """Every sample's answer is its own unique (tie-broken) minimum: the same
+    whatever the seeds (every sample one, or one for all), the order of the
+    samples and the table of bases left by earlier calls; and the same (to
+    HiGHS's precision) when the walk gives up on most samples after two
+    pivots and leaves them to the linear programs."""
+    A, lower, upper, isp, _ = Layout(RCS16)
+    w = PropellantWeights(isp)
+    _, W = SmoothWrench(300)
+    W = np.vstack([W, InsideWrenches(np.random.default_rng(12), A, lower, upper, 100)])
+    allocation._WALKS.clear()
+    F = MinPropellantAllocation(A, lower, upper, w, W)
+    for stride in (1, 7, 10_000):
+        monkeypatch.setattr(allocation, "SEED_STRIDE", stride)
+        allocation._WALKS.clear()
+        np.testing.assert_allclose(
+            MinPropellantAllocation(A, lower, upper, w, W), F, rtol=0, atol=1e-11)
+    order = np.random.default_rng(13).permutation(len(W))
+    np.testing.assert_allclose(
+        MinPropellantAllocation(A, lower, upper, w, W[order]), F[order], rtol=0, atol=1e-11)
+    monkeypatch.setattr(allocation, "_MAX_PIVOTS", 2)
+    allocation._WALKS.clear()
+    calls = CountingLinprog(monkeypatch)
+    np.testing.assert_allclose(
+        MinPropellantAllocation(A, lower, upper, w, W), F, rtol=0, atol=1e-7 * upper.max())
+    assert calls
+    allocation._WALKS.clear()

@@ -121,8 +121,22 @@ class PlanFeedforward:
     def _FeedforwardPieces(self) -> list:
         """The cubic Hermite pieces the feedforward plays, per interval:
         [(r (2,), values (2, K), d/dr (2, K)), ...] with r in the interval's
-        normalised time; computed once a plan."""
+        normalised time (views of `_FeedforwardArrays`); computed once a plan."""
         key = ("pieces", self.sdot.tobytes(), self.t.tobytes(), id(self.problem))
+        if key in self._cache:
+            return self._cache[key]
+        interval, r, value, deriv = self._FeedforwardArrays()
+        starts = np.searchsorted(interval, np.arange(len(self.s)))
+        pieces = [[(r[k], value[k], deriv[k]) for k in range(starts[i], starts[i + 1])]
+                  for i in range(len(self.s) - 1)]
+        self._cache[key] = pieces
+        return pieces
+
+    def _FeedforwardArrays(self) -> tuple:
+        """The pieces of `_FeedforwardPieces` stacked in their order: the
+        interval of each (P,), r (P, 2), values (P, 2, K) and d/dr (P, 2, K);
+        computed once a plan."""
+        key = ("piece arrays", self.sdot.tobytes(), self.t.tobytes(), id(self.problem))
         if key in self._cache:
             return self._cache[key]
         c, _ = self.CommandCubics()
@@ -131,16 +145,15 @@ class PlanFeedforward:
             ends = np.array([0.0, 1.0])
             value = np.stack([c[:, 0], c.sum(axis=1)], axis=1)
             deriv = np.stack([c[:, 1], c[:, 1] + 2.0 * c[:, 2] + 3.0 * c[:, 3]], axis=1)
-            pieces = [[(ends, value[i], deriv[i])] for i in range(len(c))]
+            out = (np.arange(len(c)), np.tile(ends, (len(c), 1)), value, deriv)
         else:
-            pieces = self._allocated_pieces(c)
-        self._cache[key] = pieces
-        return pieces
+            out = self._allocated_pieces(c)
+        self._cache[key] = out
+        return out
 
-    def _allocated_pieces(self, c: np.ndarray) -> list:
+    def _allocated_pieces(self, c: np.ndarray) -> tuple:
         """The feedforward pieces of every interval for a layout whose
-        allocation is not linear: [(r (2,), values (2, K), d/dr (2, K)), ...]
-        an interval.
+        allocation is not linear, stacked as `_FeedforwardArrays` returns them.
 
         The minimum-propellant allocation is piecewise linear in the wrench
         (a linear program's): where every jet keeps its state (at its lower
@@ -167,16 +180,30 @@ class PlanFeedforward:
         deriv = np.einsum("pj,njk->npk", slopes, c)
         fixed = state[:, 0] != 1  # (n, nj): jets at a limit all interval long
         ends = np.array([0, 3])
+        n, K = len(samples), samples.shape[2]
+        # One piece a steady interval, _SUBSAMPLES an unsteady one, in order.
+        count = np.where(steady, 1, _SUBSAMPLES)
+        first = np.cumsum(count) - count  # each interval's first piece
+        interval = np.repeat(np.arange(n), count)
+        P = int(count.sum())
+        rs, values, derivs = np.empty((P, 2)), np.empty((P, 2, K)), np.empty((P, 2, K))
+        # Steady: the cubic through the samples, the jets at a limit fixed there.
+        i = np.flatnonzero(steady)
+        d = deriv[i][:, ends]
+        d[:, :, :nj] = np.where(fixed[i][:, None, :], 0.0, d[:, :, :nj])
+        rs[first[i]] = r[ends]
+        values[first[i]] = samples[i][:, ends]
+        derivs[first[i]] = d
         # Where the state changes, the wrench's cubic (through the force
         # samples) is allocated at _SUBSAMPLES more points and played as
         # straight lines between them.
         unsteady = np.flatnonzero(~steady)
-        fine = np.linspace(0.0, 1.0, _SUBSAMPLES + 1)
         if unsteady.size:
-            values, _ = self.IntervalForces()
-            wrench_c = CubicsThrough(values[unsteady][..., :6])  # (u, 4, 6)
+            fine = np.linspace(0.0, 1.0, _SUBSAMPLES + 1)
+            values_in, _ = self.IntervalForces()
+            wrench_c = CubicsThrough(values_in[unsteady][..., :6])  # (u, 4, 6)
             W = np.einsum("pj,ujk->upk", np.vander(fine, 4, increasing=True), wrench_c)
-            W[:, 0], W[:, -1] = values[unsteady, 0, :6], values[unsteady, 3, :6]
+            W[:, 0], W[:, -1] = values_in[unsteady, 0, :6], values_in[unsteady, 3, :6]
             F_fine = jets.Allocate(W.reshape(-1, 6), saturate=self._overloaded).reshape(
                 len(unsteady), len(fine), nj)
             F_fine[:, 0], F_fine[:, -1] = F[unsteady, 0], F[unsteady, 3]
@@ -186,24 +213,18 @@ class PlanFeedforward:
                 [np.zeros_like(fine), np.ones_like(fine), 2 * fine, 3 * fine**2]), motor_c)
             motors[:, 0] = samples[unsteady, 0, nj:]
             motors[:, -1] = samples[unsteady, 3, nj:]
-        where = {int(i): u for u, i in enumerate(unsteady)}
-        pieces = []
-        for i in range(len(samples)):
-            if steady[i]:
-                d = deriv[i, ends].copy()
-                d[:, :nj][:, fixed[i]] = 0.0
-                pieces.append([(r[ends], samples[i, ends], d)])
-                continue
-            u = where[i]
-            value = np.concatenate([F_fine[u], motors[u]], axis=1)
-            secant = np.diff(F_fine[u], axis=0) / np.diff(fine)[:, None]
-            out = []
-            for p in range(len(fine) - 1):
-                d = np.concatenate([np.tile(secant[p], (2, 1)), motors_d[u, p : p + 2]],
-                                   axis=1)
-                out.append((fine[p : p + 2], value[p : p + 2], d))
-            pieces.append(out)
-        return pieces
+            value = np.concatenate([F_fine, motors], axis=2)  # (u, 13, K)
+            secant = np.diff(F_fine, axis=1) / np.diff(fine)[None, :, None]
+            k = (first[unsteady][:, None] + np.arange(_SUBSAMPLES)).ravel()
+            rs[k] = np.tile(np.column_stack([fine[:-1], fine[1:]]), (len(unsteady), 1))
+            values[k] = np.stack([value[:, :-1], value[:, 1:]], axis=2).reshape(-1, 2, K)
+            d = np.empty((len(unsteady), _SUBSAMPLES, 2, K))
+            d[:, :, 0, :nj] = secant
+            d[:, :, 1, :nj] = secant
+            d[:, :, 0, nj:] = motors_d[:, :-1]
+            d[:, :, 1, nj:] = motors_d[:, 1:]
+            derivs[k] = d.reshape(-1, 2, K)
+        return interval, rs, values, derivs
 
     def PlayedForcesAt(self, r: float) -> np.ndarray:
         """The generalized forces the feedforward plays at normalised time r
@@ -254,16 +275,13 @@ class PlanFeedforward:
         nj = jets.num_jets
         isp = IspOrNone(jets.isp_s)
         dt = np.diff(self.t)
-        coeffs, durations = [], []
-        for i, interval in enumerate(self._FeedforwardPieces()):
-            for r, value, deriv in interval:
-                h = r[1] - r[0]
-                p0, p1 = value[0, :nj], value[1, :nj]
-                m0, m1 = deriv[0, :nj] * h, deriv[1, :nj] * h
-                coeffs.append([p0, m0, -3 * p0 - 2 * m0 + 3 * p1 - m1,
-                               2 * p0 + m0 - 2 * p1 + m1])
-                durations.append(dt[i] * h)
-        return PropellantOfCubics(np.array(coeffs), np.array(durations), isp)
+        interval, r, value, deriv = self._FeedforwardArrays()
+        h = (r[:, 1] - r[:, 0])[:, None]
+        p0, p1 = value[:, 0, :nj], value[:, 1, :nj]
+        m0, m1 = deriv[:, 0, :nj] * h, deriv[:, 1, :nj] * h
+        coeffs = np.stack([p0, m0, -3 * p0 - 2 * m0 + 3 * p1 - m1,
+                           2 * p0 + m0 - 2 * p1 + m1], axis=1)
+        return PropellantOfCubics(coeffs, dt[interval] * h[:, 0], isp)
 
     def IntervalPeakUse(self) -> np.ndarray:
         """The largest demand over capability (N-1, K) of every row inside

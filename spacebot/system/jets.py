@@ -268,16 +268,22 @@ class JetSet:
             F[:, act] = np.linalg.solve(self.allocation[:, act], W.T).T
             return F
         weights = PropellantWeights(IspOrNone(self.isp_s))
-        # A plan keeps the facets to its planners' tolerance (1 + 1e-9): a
-        # wrench that far outside the set is drawn back onto it first (a
-        # change of at most 1e-8 of the wrench), so that the allocation
-        # exists.
         facets = self.Facets()
-        value = W @ facets.normals.T
-        use = np.maximum(value / facets.upper, value / facets.lower).max(axis=1)
-        over = (use > 1.0) & (use <= 1.0 + _PLAN_SLACK)
-        W = np.where(over[:, None], W / np.where(over, use, 1.0)[:, None], W)
-        F = MinPropellantAllocation(self.allocation, self.lower, self.upper, weights, W)
+
+        def DrawBack(W: np.ndarray) -> np.ndarray:
+            # A plan keeps the facets to its planners' tolerance (1 + 1e-9): a
+            # wrench that far outside the set is drawn back onto it (a change
+            # of at most 1e-8 of the wrench), so that the allocation exists.
+            # Only the wrenches the allocation's fast path cannot allocate get
+            # here (the others are inside the set, to 1e-12), which saves the
+            # facet rows' product with every wrench.
+            value = W @ facets.normals.T
+            use = np.maximum(value / facets.upper, value / facets.lower).max(axis=1)
+            over = (use > 1.0) & (use <= 1.0 + _PLAN_SLACK)
+            return np.where(over[:, None], W / np.where(over, use, 1.0)[:, None], W)
+
+        F = MinPropellantAllocation(self.allocation, self.lower, self.upper, weights, W,
+                                    draw_back=DrawBack)
         # Rounding must not leave a one-way jet pulling (by 1e-15 N).
         return np.clip(F, self.lower, self.upper)
 
