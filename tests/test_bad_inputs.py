@@ -1170,6 +1170,39 @@ def _folder_with_notes(c):
     return folder
 
 
+def _jet_fails(*extra, task=REFERENCE_RCS16):
+    return ["simulate", os.fspath(task), "--grid-points", "200", *extra]
+
+
+IN_FLIGHT_CASES = [
+    Case("cli-jet-fails-at-outside-the-plan", "CLI", "simulate --jet-fails A_px --at 9",
+         lambda c: _jet_fails("--jet-fails", "A_px", "--at", "9"), ConfigError,
+         ("--at must be a time within the plan", "got 9.0")),
+    Case("cli-jet-fails-unknown-jet", "CLI", "simulate --jet-fails nope",
+         lambda c: _jet_fails("--jet-fails", "nope", "--at", "0.5"), ConfigError,
+         ("--jet-fails: no jet named 'nope'", "A_px")),
+    Case("cli-jet-fails-already-failed", "CLI",
+         "simulate --failed-jets A_px --jet-fails A_px",
+         lambda c: _jet_fails("--failed-jets", "A_px", "--jet-fails", "A_px",
+                              "--at", "0.5"),
+         ConfigError, ("jet A_px has already failed",)),
+    Case("cli-jet-fails-negative-delay", "CLI", "simulate --detection-delay -0.01",
+         lambda c: _jet_fails("--jet-fails", "A_px", "--at", "0.5", "--detection-delay",
+                              "-0.01"), ConfigError,
+         ("--detection-delay must be >= 0 s", "-0.01")),
+    Case("cli-jet-fails-without-at", "CLI", "simulate --jet-fails A_px (no --at)",
+         lambda c: _jet_fails("--jet-fails", "A_px"), ConfigError,
+         ("--jet-fails needs --at T",)),
+    Case("cli-at-without-jet-fails", "CLI", "simulate --at 0.5 (no --jet-fails)",
+         lambda c: _jet_fails("--at", "0.5"), ConfigError,
+         ("--at applies with --jet-fails",)),
+    Case("cli-jet-stuck-open-not-countered", "CLI",
+         "simulate --jet-fails jet1 --stuck on (the paper's six)",
+         lambda c: _jet_fails("--jet-fails", "jet1", "--at", "0.5", "--stuck", "on",
+                              task=REFERENCE_TASK), ConfigError,
+         ("with jet1 stuck open", "no wrench along", "cannot hold the base")),
+]
+
 EXPORT_CASES = [
     Case("cli-export-unknown-target", "CLI", "export --to mujoco",
          lambda c: ["export", os.fspath(REFERENCE_TASK), "--to", "mujoco", "--out",
@@ -1200,7 +1233,7 @@ EXPORT_CASES = [
 
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
          + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES
-         + MOVE_CASES + EXPORT_CASES)
+         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

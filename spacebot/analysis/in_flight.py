@@ -36,6 +36,7 @@ import time
 from typing import Optional
 
 import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.errors import ConfigError, InfeasibleError, SpacebotError
 from spacebot.planning.plan import Plan
@@ -162,7 +163,17 @@ def SplicedFeedforward(plan: Plan, replanning: Replanning, hold_s: float):
     breaks = np.asarray(old.get_segment_times())
     segments = int(np.searchsorted(breaks, plan.t[k] + 1e-12 * max(1.0, plan.duration))) - 1
     spliced = old.slice(0, segments) if segments > 0 else None
-    rest = replanning.rest.FeedforwardTrajectory(hold_s=hold_s)
+    rest = replanning.rest.FeedforwardTrajectory()
+    jets = replanning.rest.problem.dynamics.jets
+    if hold_s > 0:
+        # At rest after the motion the base wrench is zero; with a jet stuck
+        # open the others keep countering it (their allocation of zero).
+        held = np.zeros(rest.rows())
+        if jets.stuck:
+            held[:jets.num_jets] = jets.Allocate(np.zeros((1, 6)))[0]
+        end = rest.end_time()
+        rest.ConcatenateInTime(PiecewisePolynomial.ZeroOrderHold(
+            [end, end + hold_s], np.column_stack([held, held])))
     rest.shiftRight(float(plan.t[k]))
     if spliced is None:
         return rest

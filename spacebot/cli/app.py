@@ -164,11 +164,20 @@ def _simulate(args):
     if args.variant == "pwm":
         overrides["pwm_hz"] = DEFAULT_PWM_HZ if args.pwm_hz is None else args.pwm_hz
     VariantOptions(args.variant, **overrides)  # checks --pwm-hz before planning
+    failure = _JetFailure(args)  # its flags checked before planning
     problem = _load(args, args.task)
     options = VariantOptions(args.variant, problem.actuation, **overrides)
     plan = PlanPath(problem, args.method, _Accuracy(args))
-    result = Simulate(plan, args.variant, options)
-    summary = result.Summary()
+    if failure is None:
+        result = Simulate(plan, args.variant, options)
+        summary = result.Summary()
+    else:
+        from spacebot.analysis.in_flight import FlyWithJetFailure
+
+        flight = FlyWithJetFailure(plan, failure, args.variant, options,
+                                   replan=not args.no_replan)
+        result = flight.result
+        summary = flight.Summary()
     clearance = SimulatedClearance(result, plan)
     summary.update(clearance.Summary())
     summary["clearance_violation"] = (
@@ -210,6 +219,32 @@ def _export(args):
     return (f"wrote a Basilisk scenario of the {plan.duration:.4f} s plan to {args.out} "
             f"({summary['periods']} control periods at {summary['control_hz']:g} Hz): "
             f"run it with  python {os.path.join(os.fspath(args.out), 'replay.py')}")
+
+
+def _JetFailure(args):
+    """The `JetFailure` of simulate's --jet-fails flags (None without them);
+    the flags' consistency checked here, the jets and time against the plan
+    by `spacebot.analysis.in_flight.CheckJetFailure`."""
+    given = [f for f, v in (("--at", args.at), ("--stuck", args.stuck),
+                            ("--detection-delay", args.detection_delay),
+                            ("--no-replan", args.no_replan or None)) if v is not None]
+    if args.jet_fails is None:
+        if given:
+            raise ConfigError(f"{given[0]} applies with --jet-fails NAME[,NAME...] only")
+        return None
+    from spacebot.analysis.in_flight import JetFailure
+    from spacebot.system.jets import ParseFailedJets
+
+    if args.at is None:
+        raise ConfigError("--jet-fails needs --at T: the time of the failure [s]")
+    delay = args.detection_delay
+    if delay is not None and not (np.isfinite(delay) and delay >= 0):
+        raise ConfigError(f"--detection-delay must be >= 0 s, got {delay!r}")
+    names = ParseFailedJets(args.jet_fails)
+    if not names:
+        raise ConfigError("--jet-fails: name at least one jet")
+    return JetFailure(jets=tuple(names), at_s=args.at, stuck=args.stuck or "off",
+                      detection_delay_s=delay)
 
 
 def _reproduce(args):
@@ -379,6 +414,19 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--method", choices=METHODS, default="bdg", help="planner")
     simulate.add_argument("--pwm-hz", type=float, default=None, metavar="F",
                           help="control rate of --variant pwm [Hz] (default 50)")
+    simulate.add_argument("--jet-fails", default=None, metavar="NAME[,NAME...]",
+                          help="these jets fail in flight at --at and the rest of the "
+                          "path is replanned after --detection-delay")
+    simulate.add_argument("--at", type=float, default=None, metavar="T",
+                          help="the time of the failure into the plan [s]")
+    simulate.add_argument("--stuck", choices=("off", "on"), default=None,
+                          help="a failed jet gives no force (off, default) or its "
+                          "largest (on: stuck open)")
+    simulate.add_argument("--detection-delay", type=float, default=None, metavar="DT",
+                          help="from the failure to the replanning [s] (default one "
+                          "control period of the base hold, 0.02 s at 50 Hz)")
+    simulate.add_argument("--no-replan", action="store_true",
+                          help="fly the old plan on with the jets failed (to compare)")
     AddSharedFlags(simulate, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
                    "payload-mass", "json")
     simulate.set_defaults(run=_simulate)
