@@ -12,6 +12,7 @@ payload_com_m: 0.01            # its centre of mass, per axis of E [m], not com_
 jet_misalignment_rad: 0.0087   # each jet's direction (0.5 degrees)
 jet_thrust_fraction: 0.02      # each jet's thrust per unit command, relative
 failed_jet_probability: 0.0    # one jet silent in a run, unknown to the plan
+jet_failure_probability: 0.0   # one jet stuck off in flight at a random time, replanned
 control_rate_hz: 100.0         # the base hold's sampling rate [Hz]
 attitude_bandwidth_rad_s: 4.0  # the base hold's PD bandwidth [rad/s]
 joint_kp: 200.0                # joint PD on the planned angles [N m/rad]

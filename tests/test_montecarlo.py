@@ -623,3 +623,38 @@ def test_cli_payload_mass_zero_is_the_task_without_it(payload_task, serial, tmp_
                   "--seed", "1"])
     assert exit.value.code == 2
     assert "--payload-mass" in capsys.readouterr().err
+
+
+def test_in_flight_failures_are_drawn_on_a_stream_of_their_own():
+    """jet_failure_probability: the failing jet (any working one) at its
+    probability, its time uniform over the plan; the other draws of a run
+    are those of the same campaign without it."""
+    from spacebot.analysis.montecarlo import DrawInFlightFailure
+
+    d = dataclasses.replace(DispersionConfig(), jet_failure_probability=0.4)
+    jets = [f"j{i}" for i in range(6)]
+    draws = [DrawInFlightFailure(d, RunSeed(2, i), jets, 2.0, planned_failed=["j3"])
+             for i in range(2000)]
+    jet = np.array([j for j, _ in draws])
+    at = np.array([a for j, a in draws if j >= 0])
+    assert np.mean(jet >= 0) == pytest.approx(0.4, abs=0.04)
+    assert 3 not in set(jet) and set(jet[jet >= 0]) == {0, 1, 2, 4, 5}
+    assert stats.kstest(at / 2.0, "uniform").pvalue > 0.01
+    assert np.all(np.isnan([a for j, a in draws if j < 0]))
+    (plain, failed), (other, failed_too) = (
+        DrawRunOptions(c, RunSeed(2, 5), ["a"], jets) for c in (DispersionConfig(), d))
+    assert failed == failed_too and plain.body_mass_errors == other.body_mass_errors
+    assert plain.jet_thrust_scales == other.jet_thrust_scales
+    assert plain.sensor_delay_s == other.sensor_delay_s
+
+
+def test_a_run_with_a_jet_failing_in_flight_replans():
+    from spacebot.analysis.montecarlo import MakeCampaignSpec, RunOne
+
+    d = dataclasses.replace(DispersionConfig(), jet_failure_probability=1.0)
+    spec = MakeCampaignSpec(MODELS_DIR / "tasks" / "reference_rcs16.yaml", dispersions=d,
+                            grid_points=400)
+    run = RunOne(spec, 0, RunSeed(3, 1))
+    assert run.in_flight_failed_jet >= 0 and run.failed_jet == -1
+    assert run.replanned_at_s >= run.failure_at_s + 1.0 / d.control_rate_hz - 1e-12
+    assert run.completion_time_s >= 1.37  # no sooner than the plan (1.3736 s)

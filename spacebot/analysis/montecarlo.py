@@ -57,7 +57,7 @@ from spacebot.config.studies import (
 )
 from spacebot.config.task import load_task_config
 from spacebot.core.checks import CheckInteger, CheckNumber
-from spacebot.core.errors import ConfigError
+from spacebot.core.errors import ConfigError, SpacebotError
 from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output_folder
 from spacebot.core.jobs import Progress, RunJobs
 from spacebot.dynamics.actuation import ParseActuation
@@ -82,6 +82,8 @@ _SATURATED = 1.0 + 1e-9
 PAYLOAD_STREAM = 1
 """The payload's draws: numpy's default_rng of SeedSequence(run_seed,
 spawn_key=(PAYLOAD_STREAM,)), a stream independent of the run's own."""
+FAILURE_STREAM = 2
+"""The in-flight jet failure's draws (`DrawInFlightFailure`), likewise."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,6 +131,13 @@ class RunResult:
     requirement_use: float
     max_orientation_error_rad: float = math.nan
     payload_mass_kg: float = math.nan
+    # A jet failing in flight (`DrawInFlightFailure`): its index (-1: none),
+    # when [s], when the rest was replanned [s] (nan: not replanned) and when
+    # the motion ended [s].
+    in_flight_failed_jet: int = -1
+    failure_at_s: float = math.nan
+    replanned_at_s: float = math.nan
+    completion_time_s: float = math.nan
 
 
 CSV_COLUMNS = tuple(f.name for f in dataclasses.fields(RunResult))
@@ -218,6 +227,22 @@ def DrawRunOptions(dispersions: DispersionConfig, run_seed: int, body_names: Seq
     return options, failed
 
 
+def DrawInFlightFailure(dispersions: DispersionConfig, run_seed: int,
+                        jet_names: Sequence[str], plan_duration_s: float,
+                        planned_failed: Sequence[str] = ()):
+    """The jet (index into jet_names, -1: none) failing in flight in run
+    run_seed and when [s] (uniform over the plan), from a stream of its own
+    (`FAILURE_STREAM`: the run's other draws are those of a campaign without
+    it); jets the plan already flies without are not drawn."""
+    rng = np.random.default_rng(
+        np.random.SeedSequence(int(run_seed), spawn_key=(FAILURE_STREAM,)))
+    fails = rng.uniform() < dispersions.jet_failure_probability
+    working = [j for j, n in enumerate(jet_names) if n not in set(planned_failed)]
+    jet = int(working[int(rng.integers(len(working)))]) if working else -1
+    at = float(rng.uniform(0.0, plan_duration_s))
+    return (jet, at) if fails and jet >= 0 else (-1, math.nan)
+
+
 @functools.lru_cache(maxsize=4)
 def _campaign_plan(task: str, grid_points: int, method: str, margin: float,
                    failed_jets: tuple, payload_mass_kg: Optional[float] = None):
@@ -266,7 +291,21 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
                                      list(robot.jets.names), plan.duration,
                                      planned_failed=spec.failed_jets,
                                      payload_body=None if payload is None else payload.name)
-    result = Simulate(plan, "model-error", options)
+    jet, at = DrawInFlightFailure(spec.dispersions, run_seed, list(robot.jets.names),
+                                  plan.duration, planned_failed=spec.failed_jets)
+    flight = None
+    if jet >= 0:
+        from spacebot.analysis.in_flight import FlyWithJetFailure, JetFailure
+
+        failure = JetFailure((robot.jets.names[jet],), at, "off",
+                             detection_delay_s=options.control_period_s)
+        try:
+            flight = FlyWithJetFailure(plan, failure, "model-error", options)
+        except SpacebotError:  # the rest cannot hold the base: flown on, unplanned
+            flight = FlyWithJetFailure(plan, failure, "model-error", options, replan=False)
+        result = flight.result
+    else:
+        result = Simulate(plan, "model-error", options)
     req = spec.dispersions.requirements
     metrics = METRICS if result.orientation_error is None else METRICS + (POSE_METRIC,)
     values = {m: float(getattr(result, m)) for m in metrics}
@@ -282,6 +321,10 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
         requirement_use=float(use),
         payload_mass_kg=math.nan if payload is None else float(
             payload.mass_kg * (1.0 + options.body_mass_errors[payload.name])),
+        in_flight_failed_jet=jet, failure_at_s=at,
+        replanned_at_s=math.nan if flight is None or flight.replanning is None
+        else flight.replanning.replanned_at_s,
+        completion_time_s=plan.duration if flight is None else flight.completion_time_s,
     )
 
 
@@ -509,6 +552,7 @@ __all__ = [
     "CSV_COLUMNS", "CampaignPayloadMass", "CampaignPlan", "CampaignSpec", "CheckConfidence",
     "CheckRuns", "CheckSeed", "MakeCampaignSpec", "RunCampaign",
     "ClopperPearsonLower", "DrawRunOptions", "METRICS", "MonteCarloResult", "POSE_METRIC",
-    "OrderStatisticIndex", "PAYLOAD_STREAM", "PERCENTILES", "RequirementsConfig",
+    "OrderStatisticIndex", "PAYLOAD_STREAM", "FAILURE_STREAM", "DrawInFlightFailure",
+    "PERCENTILES", "RequirementsConfig",
     "RerunOne", "RunMonteCarlo", "RunOne", "RunResult", "RunSeed",
 ]

@@ -94,6 +94,11 @@ class DispersionConfig:
     # Probability that one jet of a run (any, equally likely) gives no
     # thrust, unknown to the plan and to the base hold (0..1).
     failed_jet_probability: float = 0.0
+    # Probability that one jet of a run (any working one, equally likely)
+    # fails in flight, stuck off at a time uniform over the plan; detected one
+    # base-hold period later, the rest of the path is replanned
+    # (`spacebot.analysis.in_flight`) (0..1).
+    jet_failure_probability: float = 0.0
     # The base hold's control rate [Hz] and PD bandwidth [rad/s].
     control_rate_hz: float = 100.0
     attitude_bandwidth_rad_s: float = 4.0
@@ -130,7 +135,7 @@ def check_dispersion_config(config: DispersionConfig, where: str = "dispersions"
     for field in dataclasses.fields(DispersionConfig):
         key, value = field.name, getattr(config, field.name)
         if key in ("requirements", "pwm_hz", "control_rate_hz",
-                   "failed_jet_probability"):
+                   "failed_jet_probability", "jet_failure_probability"):
             continue
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
             raise ConfigError(f"{where}: {key} must be a spread >= 0, got {value!r}")
@@ -139,9 +144,10 @@ def check_dispersion_config(config: DispersionConfig, where: str = "dispersions"
             raise ConfigError(
                 f"{where}: {key} must be < 1/3 (a 3-sigma error of -100 % or more "
                 f"would make it vanish), got {getattr(config, key)!r}")
-    p = config.failed_jet_probability
-    if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
-        raise ConfigError(f"{where}: failed_jet_probability must be in [0, 1], got {p!r}")
+    for key in ("failed_jet_probability", "jet_failure_probability"):
+        p = getattr(config, key)
+        if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
+            raise ConfigError(f"{where}: {key} must be in [0, 1], got {p!r}")
     for key in ("control_rate_hz", "pwm_hz"):
         value = getattr(config, key)
         if value is not None and not (math.isfinite(value) and value > 0):
