@@ -34,6 +34,14 @@ class Targets:
     linear_slope_max: float = 1.2
     # Largest end-to-end time of the 16-jet layout over the 6-jet one.
     thruster_layout_ratio: float = 2.0
+    # The 16-jet plan's minimum-propellant allocation [s] and its nominal
+    # simulation's smallest real-time factor; replanning its rest after a jet
+    # fails (median over the failures drawn) [s]; the smallest speed-up over
+    # toppra end to end at N = 1000 of the in-flight issue.
+    thruster_allocation_budget_s: float = 0.100
+    thruster_real_time_factor: float = 20.0
+    replan_budget_s: float = 0.005
+    toppra_speedup_in_flight: float = 8.0
     # Budgets of the convex planner's linear program (grid plan, program
     # "auto") by N [s], and its largest relative difference from BDG's time.
     convex_lp_budget_s: tuple[tuple[int, float], ...] = ((1000, 0.060), (10000, 1.0))

@@ -153,6 +153,38 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
                 f"{_ms(thrusters[0][planner + '_s'])} ms wall)",
                 row[planner + "_vs_6_jets"] <= targets.thruster_layout_ratio,
             ))
+    if len(thrusters) >= 2:
+        row = thrusters[-1]
+        out.append(Target(
+            f"16-jet plan's minimum-propellant allocation <= "
+            f"{_ms(targets.thruster_allocation_budget_s)} ms (N = {row['N']})",
+            f"{_ms(row['allocation_s'])} ms wall",
+            row["allocation_s"] <= targets.thruster_allocation_budget_s,
+        ))
+        out.append(Target(
+            f"16-jet nominal simulation >= {targets.thruster_real_time_factor:g}x "
+            "real time",
+            f"{row['real_time_factor']:.1f}x",
+            row["real_time_factor"] >= targets.thruster_real_time_factor,
+        ))
+    flights = results.get("in_flight", [])
+    if flights:
+        median = float(np.median([r["replan_s"] for r in flights]))
+        out.append(Target(
+            f"replanning the rest after a jet fails <= {_ms(targets.replan_budget_s)} ms "
+            f"(16 jets, N = {flights[0]['N']}, median of {len(flights)})",
+            f"{_ms(median)} ms wall (max {_ms(max(r['replan_s'] for r in flights))}; "
+            f"{sum(r['braked'] for r in flights)} braked)",
+            median <= targets.replan_budget_s,
+        ))
+    row = {r["N"]: r for r in results.get("end_to_end", [])}.get(1000)
+    if row is not None and "speedup_vs_toppra" in row:
+        out.append(Target(
+            f"end to end >= {targets.toppra_speedup_in_flight:g}x faster than toppra "
+            "(N = 1000; the in-flight budget)",
+            f"{row['speedup_vs_toppra']:.2f}x",
+            row["speedup_vs_toppra"] >= targets.toppra_speedup_in_flight,
+        ))
     for row in results.get("accuracy", [])[:1]:  # the reference task
         out.append(Target(
             "default plan (grid to the accuracy target) on the reference task within "
@@ -574,6 +606,22 @@ SEARCH_INTRO = ("The path search of the shipped move tasks (docs/motion_search.m
                 "refinement's 80-point grid; the wall time per timing includes the "
                 "steps' programs), the found time and the straight lines'.")
 SECTIONS.append(Section("Path search", "path_search", SEARCH_COLUMNS, SEARCH_INTRO))
+
+IN_FLIGHT_COLUMNS = [
+    Value("N", "N"), Value("jet", "jet"), Value("failure at [s]", "failure_at_s", ".3f"),
+    Value("S0 [m]", "S0", ".4f"), Ms("replan [ms]", "replan_s"),
+    Ms("plan of the rest [ms]", "plan_of_rest_s"), Value("braked", "braked"),
+    Value("completion [s]", "completion_time_s", ".4f"),
+    Value("unfailed [s]", "unfailed_time_s", ".4f"),
+]
+IN_FLIGHT_INTRO = ("A jet of the 16-jet reference plan stuck off at a seeded random "
+                   "time, detected 20 ms later: the rest replanned from the plan's state "
+                   "at the next grid time (`spacebot.analysis.in_flight.Replan`: the "
+                   "problem with the jet failed, its rows re-chosen, then "
+                   "`PlanFromState` with the limits held inside the intervals, braking "
+                   "where the rest cannot hold the speed).")
+SECTIONS.append(Section("In flight: replanning after a jet fails", "in_flight",
+                        IN_FLIGHT_COLUMNS, IN_FLIGHT_INTRO))
 
 
 def _body(results: dict) -> list[str]:

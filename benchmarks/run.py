@@ -637,6 +637,40 @@ def BenchPathSearch(suite: Suite) -> list[dict]:
     return rows
 
 
+def BenchInFlight(suite: Suite, num_points: int = 1000) -> list[dict]:
+    """Replanning the rest of the 16-jet reference plan after a jet fails
+    (`spacebot.analysis.in_flight.Replan`: the problem with the jet failed,
+    then `PlanFromState` on its rows from the plan's state at the handover),
+    at seeded random failure times and jets, stuck off, detected 20 ms later;
+    each once (a replanning's own time is what a flight computer spends)."""
+    from spacebot.analysis.in_flight import CheckJetFailure, JetFailure, Replan
+
+    task = TaskCase.Load("package://spacebot/tasks/reference_rcs16.yaml")
+    plan = PlanBdg(task.MakeProblem(num_points))
+    rng = np.random.default_rng(31)
+    names = plan.problem.dynamics.jets.names
+    rows = []
+    for _ in range(3 if suite.quick else 8):
+        failure = CheckJetFailure(plan, JetFailure(
+            (str(rng.choice(names)),), float(rng.uniform(0.05, 0.9) * plan.duration),
+            "off", 0.02))
+        started = time.perf_counter()
+        replanning = Replan(plan, failure)
+        wall = time.perf_counter() - started
+        rest = replanning.rest
+        rows.append({
+            "N": num_points, "jet": failure.jets[0], "failure_at_s": failure.at_s,
+            "S0": float(rest.s[0]), "replan_s": wall,
+            "plan_of_rest_s": replanning.compute_s,
+            "braked": rest.diagnostics.braking_overload is not None,
+            "completion_time_s": replanning.completion_time_s,
+            "unfailed_time_s": plan.duration,
+        })
+        _logger.info("in flight %s at %.3f s: replanned in %.1f ms", failure.jets[0],
+                     failure.at_s, 1e3 * wall)
+    return rows
+
+
 # Plant derivative evaluations of the machine-speed probe (`MachineSpeed`).
 PROBE_EVALUATIONS = 1000
 
@@ -679,6 +713,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
         ("accuracy", lambda: BenchAccuracy(suite)),
         ("clearance", lambda: BenchClearance(suite)),
         ("path_search", lambda: BenchPathSearch(suite)),
+        ("in_flight", lambda: BenchInFlight(suite, 300 if suite.quick else 1000)),
     ]
     results["machine_speed_s"] = {}
     for name, bench in sections:
