@@ -38,7 +38,8 @@ from typing import Optional
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from spacebot.core.errors import ConfigError, InfeasibleError, SpacebotError
+from spacebot.core.errors import ConfigError, SpacebotError
+from spacebot.planning import PlanPath
 from spacebot.planning.plan import Plan
 from spacebot.planning.resume import PlanFromState
 from spacebot.simulation.options import DEFAULT_PWM_HZ, SimulationOptions, VariantOptions
@@ -46,7 +47,8 @@ from spacebot.simulation.result import SimulationResult
 from spacebot.simulation.run import Simulate
 
 __all__ = ["STUCK", "JetFailure", "Replanning", "InFlightResult", "CheckJetFailure",
-           "DetectionDelay", "Replan", "FlyWithJetFailure"]
+           "DetectionDelay", "FailedProblem", "Replan", "SplicedFeedforward",
+           "FlyWithJetFailure"]
 
 STUCK = ("off", "on")
 
@@ -234,8 +236,6 @@ def FlyWithJetFailure(plan: Plan, failure: JetFailure, variant: str = "nominal",
     replanning = Replan(plan, failure) if replan else None
     known, note = None, None
     try:
-        from spacebot.planning import PlanPath
-
         known = PlanPath(FailedProblem(plan.problem, failure), plan.method, None).duration
     except SpacebotError as e:  # the failure known from the start cannot be planned
         note = " ".join(str(e).split())
@@ -253,7 +253,3 @@ def FlyWithJetFailure(plan: Plan, failure: JetFailure, variant: str = "nominal",
                           replanned=replanning is not None,
                           unfailed_time_s=plan.duration, known_failure_time_s=known,
                           known_failure_note=note)
-
-
-__all__ += ["FailedProblem", "SplicedFeedforward"]
-_ = InfeasibleError  # raised by Replan through PlanFromState (documented)
