@@ -79,16 +79,9 @@ def CheckJetFailure(plan: Plan, failure: JetFailure,
     """failure with its delay resolved; ConfigError (one line) for a jet
     that is unknown or failed already, a time outside [0, the plan's
     duration], a stuck mode other than off/on or a negative delay."""
-    jets = plan.problem.dynamics.jets
-    names = tuple(dict.fromkeys(str(n).strip() for n in failure.jets if str(n).strip()))
+    names = plan.problem.dynamics.jets.WorkingJets(failure.jets)
     if not names:
         raise ConfigError("--jet-fails: name at least one jet")
-    for name in names:
-        if name not in jets.names:
-            raise ConfigError(f"--jet-fails: no jet named {name!r}; the jets are "
-                              f"{', '.join(jets.names)}")
-        if name in jets.failed or name in jets.stuck:
-            raise ConfigError(f"--jet-fails: jet {name} has already failed (--failed-jets)")
     at = failure.at_s
     if not (isinstance(at, (int, float)) and math.isfinite(at)
             and 0.0 <= at <= plan.duration):

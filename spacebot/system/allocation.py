@@ -833,12 +833,7 @@ def AbsCubicIntegrals(coeffs: np.ndarray) -> np.ndarray:
     near = (split > -0.5) & (split < 1.5)
     a = cn[np.nonzero(near)[0]]  # the cubic of each candidate
     r = split[near]
-    for _ in range(3):
-        p = a[:, 0] + r * (a[:, 1] + r * (a[:, 2] + r * a[:, 3]))
-        dp = a[:, 1] + r * (2 * a[:, 2] + r * 3 * a[:, 3])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(dp != 0, p / dp, 0.0)
-        r = np.where(np.abs(step) < 0.1, r - step, r)
+    r = _NewtonPolish(a, r)
     split = np.full((n, 3), np.nan)
     split[near] = np.where((r > 0) & (r < 1), r, np.nan)
     # Pieces [0, s1, s2, s3, 1] (sorted, NaN = absent, replaced by 1; the
@@ -854,6 +849,18 @@ def AbsCubicIntegrals(coeffs: np.ndarray) -> np.ndarray:
     return total.reshape(shape)
 
 
+def _NewtonPolish(a: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Roots r (m,) of the cubics a (m, 4) (coefficients r^0..r^3) after
+    three Newton steps (a step of 0.1 or more is not taken)."""
+    for _ in range(3):
+        p = a[:, 0] + r * (a[:, 1] + r * (a[:, 2] + r * a[:, 3]))
+        dp = a[:, 1] + r * (2 * a[:, 2] + r * 3 * a[:, 3])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(dp != 0, p / dp, 0.0)
+        r = np.where(np.abs(step) < 0.1, r - step, r)
+    return r
+
+
 def _AbsFlatIntegrals(cn: np.ndarray) -> np.ndarray:
     """`AbsCubicIntegrals` of normalised cubics cn (n, 4) of degree one to
     1e-13 (a jet's straight piece: most of the rest of a plan's), (n,): at
@@ -866,12 +873,7 @@ def _AbsFlatIntegrals(cn: np.ndarray) -> np.ndarray:
     near = (split > -0.5) & (split < 1.5)
     a = cn[near]
     r = split[near]
-    for _ in range(3):
-        p = a[:, 0] + r * (a[:, 1] + r * (a[:, 2] + r * a[:, 3]))
-        dp = a[:, 1] + r * (2 * a[:, 2] + r * 3 * a[:, 3])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(dp != 0, p / dp, 0.0)
-        r = np.where(np.abs(step) < 0.1, r - step, r)
+    r = _NewtonPolish(a, r)
     split = np.full(len(cn), np.nan)
     split[near] = np.where((r > 0) & (r < 1), r, np.nan)
     inside = ~np.isnan(split)

@@ -157,15 +157,9 @@ class JetSet:
         rest cannot counter the stuck jets and still hold the base (naming
         the wrench direction they cannot make).
         """
-        stuck = tuple(dict.fromkeys(str(n).strip() for n in stuck if str(n).strip()))
+        stuck = self.WorkingJets(stuck)
         if not stuck:
             return self
-        for name in stuck:
-            if name not in self.names:
-                raise ConfigError(f"--jet-fails: no jet named {name!r}; the jets are "
-                                  f"{', '.join(self.names)}")
-            if name in self.failed or name in self.stuck:
-                raise ConfigError(f"--jet-fails: jet {name} has already failed")
         mask = np.array([n in stuck for n in self.names])
         out = dataclasses.replace(
             self, lower=np.where(mask, self.upper, self.lower),
@@ -173,6 +167,18 @@ class JetSet:
             stuck=tuple(n for n in self.names if n in stuck or n in self.stuck))
         out.CheckHolds(f"with {', '.join(out.stuck)} stuck open")
         return out
+
+    def WorkingJets(self, names: Sequence[str], flag: str = "--jet-fails") -> tuple:
+        """names (stripped, once each) after checking that each is a jet that
+        has not failed or stuck already (ConfigError naming flag)."""
+        names = tuple(dict.fromkeys(str(n).strip() for n in names if str(n).strip()))
+        for name in names:
+            if name not in self.names:
+                raise ConfigError(f"{flag}: no jet named {name!r}; the jets are "
+                                  f"{', '.join(self.names)}")
+            if name in self.failed or name in self.stuck:
+                raise ConfigError(f"{flag}: jet {name} has already failed (--failed-jets)")
+        return names
 
     @property
     def stuck_wrench(self) -> np.ndarray:
