@@ -57,8 +57,9 @@ def flights(plan16):
 def test_a_jet_stuck_off_is_replanned_and_completes(flights, plan16):
     flight = flights[False, True]
     summary = flight.Summary()
-    assert summary["replanned_at_s"] >= 0.5 + 0.02 - 1e-12  # after detection
-    assert summary["replanned_at_s"] - 0.52 < plan16.t[1] - plan16.t[0] + 0.01
+    # The first grid time at or after detection (t = 0.52 s).
+    k = flight.replanning.index
+    assert plan16.t[k - 1] < 0.52 <= plan16.t[k] == summary["replanned_at_s"]
     assert summary["replan_compute_s"] > 0
     assert flight.completion_time_s >= plan16.duration - 1e-9
     assert summary["known_failure_time_s"] is not None  # measured 1.648 s
@@ -103,6 +104,31 @@ def test_every_stuck_open_jet_of_the_16_is_countered():
         assert plan.duration >= PlanBdg(problem).duration - 1e-9
         forces = plan.JetForcesAtIntervalEnds()
         assert np.all(forces[..., list(jets.names).index(name)] == pytest.approx(22.0))
+
+
+def test_a_stuck_open_jet_on_a_linear_layout_is_countered():
+    """Seven seeded two-way jets, one stuck open: the six that remain have a
+    unique (linear) allocation, which must make the wrench less the stuck
+    jet's own."""
+    from spacebot.system.jets import JetSet
+
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(6, 7))
+    limit = np.array([1.0] * 6 + [0.05])  # a small jet the others can counter
+    jets = JetSet(names=tuple(f"j{i}" for i in range(7)), allocation=A,
+                  lower=-limit, upper=limit, isp_s=np.full(7, np.nan),
+                  min_on_time_s=np.zeros(7)).WithStuck(["j6"])
+    assert jets.linear_allocation
+    W = rng.normal(size=(5, 6)) * 0.01
+    F = jets.Allocate(W)
+    np.testing.assert_allclose(F @ A.T, W, atol=1e-12)
+    np.testing.assert_array_equal(F[:, 6], 0.05)
+
+
+def test_a_stuck_open_jet_with_a_margin_is_refused():
+    problem = LoadTask(RCS16, 200).WithMargin(0.1)
+    with pytest.raises(ConfigError, match="not planned with a control margin"):
+        problem.WithStuckJets(["A_px"])
 
 
 def test_a_stuck_open_jet_of_the_papers_six_is_refused_naming_the_wrench():

@@ -76,7 +76,9 @@ def test_a_state_above_the_limit_curve_brakes(reference):
     assert plan.status.startswith("braked from")
     overload = plan.diagnostics.braking_overload
     assert overload > 1.0
-    use = plan.problem.dynamics.LimitUse(plan.sdot, plan.sddot_at_grid).max(axis=1)
+    dyn = plan.problem.dynamics  # both ends of every interval
+    use = np.maximum(dyn.LimitUse(plan.sdot, plan.sddot_at_grid).max(axis=1),
+                     dyn.LimitUse(plan.sdot, plan.sddot_before_grid).max(axis=1))
     assert use.max() == pytest.approx(overload, rel=1e-9)
     over = np.flatnonzero(use > 1 + 1e-6)
     handover = over[-1] + 1

@@ -53,6 +53,10 @@ __all__ = ["STUCK", "JetFailure", "Replanning", "InFlightResult", "CheckJetFailu
 STUCK = ("off", "on")
 
 
+class _NotAsked(Exception):
+    """No plan knowing the failure from the start was asked for."""
+
+
 @dataclasses.dataclass(frozen=True)
 class JetFailure:
     """Jets (names) failing at at_s [s] into the plan: stuck "off" (no force)
@@ -216,10 +220,11 @@ class InFlightResult:
 
 def FlyWithJetFailure(plan: Plan, failure: JetFailure, variant: str = "nominal",
                       options: Optional[SimulationOptions] = None,
-                      replan: bool = True) -> InFlightResult:
+                      replan: bool = True, known_failure: bool = True) -> InFlightResult:
     """plan flown with failure (see the module docstring), in the options of
     variant (default `VariantOptions(variant)`); replan=False: the old plan
-    flown on with the jets gone."""
+    flown on with the jets gone.  known_failure=False: no plan made knowing
+    the failure from the start (known_failure_time_s None)."""
     if options is None:
         options = VariantOptions(variant, plan.problem.actuation)
     if not plan.problem.actuation.uses_jets:
@@ -229,7 +234,11 @@ def FlyWithJetFailure(plan: Plan, failure: JetFailure, variant: str = "nominal",
     replanning = Replan(plan, failure) if replan else None
     known, note = None, None
     try:
+        if not known_failure:
+            raise _NotAsked
         known = PlanPath(FailedProblem(plan.problem, failure), plan.method, None).duration
+    except _NotAsked:
+        pass
     except SpacebotError as e:  # the failure known from the start cannot be planned
         note = " ".join(str(e).split())
     flown_options = dataclasses.replace(

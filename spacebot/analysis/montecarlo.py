@@ -57,7 +57,7 @@ from spacebot.config.studies import (
 )
 from spacebot.config.task import load_task_config
 from spacebot.core.checks import CheckInteger, CheckNumber
-from spacebot.core.errors import ConfigError, SpacebotError
+from spacebot.core.errors import ConfigError, InfeasibleError
 from spacebot.core.files import atomic_write_csv, atomic_write_text, make_output_folder
 from spacebot.core.jobs import Progress, RunJobs
 from spacebot.dynamics.actuation import ParseActuation
@@ -300,9 +300,12 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
         failure = JetFailure((robot.jets.names[jet],), at, "off",
                              detection_delay_s=options.control_period_s)
         try:
-            flight = FlyWithJetFailure(plan, failure, "model-error", options)
-        except SpacebotError:  # the rest cannot hold the base: flown on, unplanned
-            flight = FlyWithJetFailure(plan, failure, "model-error", options, replan=False)
+            flight = FlyWithJetFailure(plan, failure, "model-error", options,
+                                       known_failure=False)
+        except (ConfigError, InfeasibleError):  # the rest cannot hold the base or be
+            # planned: flown on, unplanned (replanned_at_s nan)
+            flight = FlyWithJetFailure(plan, failure, "model-error", options, replan=False,
+                                       known_failure=False)
         result = flight.result
     else:
         result = Simulate(plan, "model-error", options)

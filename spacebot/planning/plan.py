@@ -57,9 +57,9 @@ class PlanDiagnostics:
     rounds of re-planning it took (`HoldInsideIntervals`); peak_interval_use:
     the largest demand over capability inside any interval; time_scale: the
     factor a scaled plan's time was multiplied by; braking_s,
-    braking_overload: a plan from a state above its Limit Curve braked for
-    braking_s [s] with the limits' use up to braking_overload (> 1;
-    `spacebot.planning.resume`).
+    braking_overload: a plan from a state its limits cannot hold or slow in
+    time exceeded them for braking_s [s] while braking, by a use up to
+    braking_overload (> 1; `spacebot.planning.resume`).
     """
 
     plan_time_s: Optional[float] = None

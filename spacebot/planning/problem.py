@@ -214,6 +214,12 @@ class PathProblem:
         constant force the others counter (`JetSet.WithStuck`).  Raises
         ConfigError for an unknown or already failed name and when the rest
         cannot counter them, naming the wrench direction they cannot make."""
+        if self.margin > 0 and tuple(stuck_jets):
+            # WithMargin scales every facet's bounds, the stuck jet's constant
+            # wrench in them too: the others would counter too little of it.
+            raise ConfigError(f"a jet stuck open ({', '.join(stuck_jets)}) is not planned "
+                              f"with a control margin (--margin {self.margin:g}): plan it "
+                              "without")
         jets = self.dynamics.jets.WithStuck(stuck_jets)
         if jets is self.dynamics.jets:
             return self

@@ -86,12 +86,16 @@ def PlanFromState(problem: PathProblem, start_at: float, start_speed: float,
         return BrakeFromState(tail, plan_function)
     try:
         return plan_function(tail)
-    except InfeasibleError:
+    except InfeasibleError as first:
         if not brake:
             raise
         # Held at S0 but not slowed down in time for a dip of the Limit Curve
-        # ahead: braked through too.
-        return BrakeFromState(tail, plan_function)
+        # ahead: braked through too (where even that fails, the planner's own
+        # words say why).
+        try:
+            return BrakeFromState(tail, plan_function)
+        except InfeasibleError:
+            raise first from None
 
 
 # Braking: the overload factors tried reach at most this (beyond: refused).
@@ -167,12 +171,12 @@ def BrakeFromState(tail: PathProblem, plan_function=None) -> Plan:
     while found is None:
         found = attempt(high)
         if found is None:
-            low, high = high, 2.0 * high
-            if high > MAX_OVERLOAD:
+            if high >= MAX_OVERLOAD:
                 raise InfeasibleError(
                     f"the start speed S' = {v0:.6g} at S = {s[0]:.6g} {tail.s_unit} is "
                     f"above the Limit Curve there ({curve[0]:.6g}) and cannot be braked "
                     f"even at {MAX_OVERLOAD:g} times the limits")
+            low, high = high, min(2.0 * high, MAX_OVERLOAD)
     while high - low > OVERLOAD_TOLERANCE * high:
         middle = 0.5 * (low + high)
         got = attempt(middle)
@@ -182,12 +186,20 @@ def BrakeFromState(tail: PathProblem, plan_function=None) -> Plan:
             high, found = middle, got
     braking, rest = found
     k = len(braking) - 1
-    rest = rest_from(k, braking[-1], plan_function) or rest
+    final = rest_from(k, braking[-1], plan_function)
+    if final is None:  # the search's plan, its limits held at the grid points only
+        rest.status += " (the limits held at the grid points only)"
+    else:
+        rest = final
     sdot = np.concatenate([braking[:-1], rest.sdot])
     plan = Plan.FromSpeeds(tail, sdot, rest.method, rest.status)
     points = np.arange(k + 1)
-    use = plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_at_grid[points],
-                                         points).max(axis=1)
+    # Both ends of every interval: the S'' of the interval after and before.
+    use = np.maximum(
+        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_at_grid[points],
+                                       points).max(axis=1),
+        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_before_grid[points],
+                                       points).max(axis=1))
     over = use > 1 + 1e-9
     t = times_from_speeds(s[:k + 1], braking)
     over_s = float(np.sum(np.diff(t)[over[:-1]])) if k else 0.0

@@ -177,7 +177,8 @@ class JetSet:
                 raise ConfigError(f"{flag}: no jet named {name!r}; the jets are "
                                   f"{', '.join(self.names)}")
             if name in self.failed or name in self.stuck:
-                raise ConfigError(f"{flag}: jet {name} has already failed (--failed-jets)")
+                how = "stuck open" if name in self.stuck else "failed (--failed-jets)"
+                raise ConfigError(f"{flag}: jet {name} has already {how}")
         return names
 
     @property
@@ -270,8 +271,12 @@ class JetSet:
             W = W / np.maximum(use, 1.0)[:, None]
         act = self.active
         if self.linear_allocation:
+            # The working jets make the wrench less the stuck-open jets' own.
             F = np.zeros((W.shape[0], self.num_jets))
-            F[:, act] = np.linalg.solve(self.allocation[:, act], W.T).T
+            F[:, act] = np.linalg.solve(self.allocation[:, act],
+                                        (W - self.stuck_wrench).T).T
+            stuck = np.array([n in self.stuck for n in self.names])
+            F[:, stuck] = self.upper[stuck]
             return F
         weights = PropellantWeights(IspOrNone(self.isp_s))
         facets = self.Facets()
