@@ -22,6 +22,7 @@ each exports its public names.
 from spacebot.analysis.check import CheckMotion
 from spacebot.analysis.check_result import CheckResult
 from spacebot.analysis.compare import CompareModes
+from spacebot.analysis.in_flight import FlyWithJetFailure, JetFailure
 from spacebot.analysis.montecarlo import (
     MakeCampaignSpec,
     MonteCarloResult,
@@ -76,9 +77,11 @@ __all__ = [
     "CheckResult",
     "CompareModes",
     "ExportBasilisk",
+    "FlyWithJetFailure",
     "CollisionError",
     "ConfigError",
     "InfeasibleError",
+    "JetFailure",
     "JointMotion",
     "LightestDesign",
     "LimitCurve",

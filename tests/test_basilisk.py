@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -320,3 +321,28 @@ def test_every_shipped_task_exports(task, tmp_path):
     masses = spacecraft["hub"]["mHub_kg"] + sum(j["mass_kg"] for j in spacecraft["joints"])
     assert masses == pytest.approx(spacecraft["system_at_start"]["mass_kg"], rel=1e-12)
     assert len(spacecraft["joints"]) == problem.robot.num_arm_joints
+
+
+@needs_basilisk
+@pytest.mark.parametrize("args, words", [
+    (["--mass-properties=1,2"], "2 joint angles given, the arm has 3"),
+    (["--mass-properties=a,b,c"], "could not convert string to float"),
+    (["--step=0"], "--step must be a positive number of seconds"),
+])
+def test_replay_bad_inputs_say_one_line(exports, args, words):
+    run = subprocess.run([BASILISK, str(exports["reference"].folder / "replay.py"),
+                          str(exports["reference"].folder), *args],
+                         capture_output=True, text=True, check=False,
+                         env=os.environ | {"MPLBACKEND": "Agg"})
+    assert run.returncode == 2
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("replay: error:") and words in last
+    assert "Traceback" not in run.stderr
+
+
+@needs_basilisk
+def test_replay_of_a_folder_that_is_no_export(tmp_path, exports):
+    run = subprocess.run([BASILISK, str(exports["reference"].folder / "replay.py"),
+                          str(tmp_path)], capture_output=True, text=True, check=False,
+                         env=os.environ | {"MPLBACKEND": "Agg"})
+    assert run.returncode == 2 and "no spacecraft.json (not an export)" in run.stderr

@@ -191,12 +191,23 @@ class InFlightResult:
     unfailed_time_s: float
     known_failure_time_s: Optional[float]
     known_failure_note: Optional[str] = None
+    replanned_asked: bool = True
 
     @property
     def completion_time_s(self) -> float:
         if self.replanning is None:
             return self.unfailed_time_s
         return self.replanning.completion_time_s
+
+    def _ReplanStatus(self) -> str:
+        if self.replanning is not None:
+            return (f"replanned at {self.replanning.replanned_at_s:.6g} s: "
+                    f"{self.replanning.rest.status}")
+        if not self.replanned_asked:
+            return "not replanned (the old plan flown on)"
+        detected = self.failure.at_s + self.failure.detection_delay_s
+        return (f"not replanned: detected at {detected:.6g} s, when the motion "
+                f"ends ({self.unfailed_time_s:.6g} s)")
 
     def Summary(self) -> dict:
         out = self.result.Summary()
@@ -211,7 +222,11 @@ class InFlightResult:
             "completion_time_s": self.completion_time_s,
             "unfailed_time_s": self.unfailed_time_s,
             "known_failure_time_s": self.known_failure_time_s,
-            "replan_status": None if replanning is None else replanning.rest.status,
+            "replan_status": self._ReplanStatus(),
+            # The braking's largest use of any limit (> 1: over them, the jets
+            # saturating; the simulation's demand is after that saturation).
+            "replan_overload": None if replanning is None
+            else replanning.rest.diagnostics.braking_overload,
         })
         if self.known_failure_note:
             out["known_failure_note"] = self.known_failure_note
@@ -254,4 +269,4 @@ def FlyWithJetFailure(plan: Plan, failure: JetFailure, variant: str = "nominal",
     return InFlightResult(result=result, failure=failure, replanning=replanning,
                           replanned=replanning is not None,
                           unfailed_time_s=plan.duration, known_failure_time_s=known,
-                          known_failure_note=note)
+                          known_failure_note=note, replanned_asked=replan)

@@ -93,6 +93,8 @@ def _plan(args):
     if resume:
         summary["start_at_S"] = float(plan.s[0])
         summary["start_speed"] = float(plan.sdot[0])
+        summary["braking_s"] = plan.diagnostics.braking_s
+        summary["braking_overload"] = plan.diagnostics.braking_overload
     search = problem.path_search
     if search is not None:
         # The time is this command's plan of the found path (its grid and
@@ -114,7 +116,8 @@ def _plan(args):
         + ("n/a (no Isp)" if summary["propellant_kg"] is None
            else f"{summary['propellant_kg']:.6g} kg"),
     ]
-    lines.append("  " + plan.clearance.Describe(unit=problem.s_unit))
+    if plan.clearance is not None:  # (a braked rest has no clearance of its own)
+        lines.append("  " + plan.clearance.Describe(unit=problem.s_unit))
     if search is not None:
         lines.append(f"  path search: {search.found} in {search.search_s:.1f} s, "
                      f"{search.evaluations} timings; starting guesses: " + ", ".join(
@@ -189,8 +192,13 @@ def _simulate(args):
         summary["pwm_hz"] = options.pwm_hz
     if args.json:
         return summary
+    head = f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"
+    if failure is not None:
+        head += (f" with {', '.join(summary['jet_fails'])} stuck {summary['stuck']} at "
+                 f"{summary['failure_at_s']:g} s, the motion completed at "
+                 f"{summary['completion_time_s']:.4f} s; {summary['replan_status']}")
     return "\n".join(
-        [f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"]
+        [head]
         + [f"  {k}: {v:.6g}" for k, v in summary.items() if isinstance(v, float)]
         + ["  " + clearance.Describe(unit=problem.s_unit)]
     )
@@ -202,6 +210,9 @@ def _export(args):
     from spacebot.planning.plan import Plan
 
     PeriodFromControlHz(args.control_hz)  # before the task loads: fail fast
+    if args.plan is not None and args.method != "bdg":
+        raise ConfigError("--method plans the motion; with --plan the saved plan is "
+                          "exported as it is")
     if args.plan is not None:
         saved = Plan.Load(args.plan)  # its grid: the problem is loaded on it
         args.grid_points = len(saved.s)

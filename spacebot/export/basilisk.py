@@ -333,6 +333,9 @@ def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_C
             "held or free (--mode held)")
     robot = problem.robot
     _CheckMinOnTimes(robot, period, control_hz)
+    if period > plan.duration:
+        raise ConfigError(f"--control-hz {control_hz:g}: the control period {period:g} "
+                          f"s is longer than the plan ({plan.duration:.6g} s)")
     out = Path(out)
     duration = plan.duration + hold_s
     t, on_times, valves = OnTimeCommands(plan, period, duration)

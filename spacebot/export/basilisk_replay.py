@@ -387,15 +387,34 @@ def main(argv=None):
                         help="print the mass properties at these joint angles [rad] "
                         "(several configurations: separated by ';', a JSON list)")
     args = parser.parse_args(argv)
+    try:
+        return _Main(args)
+    except (OSError, ValueError, KeyError) as e:  # one line, no traceback
+        print(f"replay: error: {type(e).__name__}: {' '.join(str(e).split())}",
+              file=sys.stderr)
+        return 2
+
+
+def _Main(args) -> int:
+    if not os.path.isfile(os.path.join(args.folder, "spacecraft.json")):
+        raise FileNotFoundError(f"{args.folder}: no spacecraft.json (not an export)")
+    if args.step is not None and not (math.isfinite(args.step) and args.step > 0):
+        raise ValueError(f"--step must be a positive number of seconds, got {args.step!r}")
     if args.mass_properties is not None:
+        with open(os.path.join(args.folder, "spacecraft.json"), encoding="utf-8") as f:
+            na = len(json.load(f)["joints"])
         configurations = [[float(x) for x in text.split(",")]
                           for text in args.mass_properties.split(";")]
+        for q in configurations:
+            if len(q) != na:
+                raise ValueError(f"--mass-properties: {len(q)} joint angles given, the "
+                                 f"arm has {na}")
         found = [Replay(args.folder, theta=theta).MassProperties()
                  for theta in configurations]
         print(json.dumps(found[0] if len(found) == 1 else found))
         return 0
-    replay = Replay(args.folder, open_loop=args.open_loop, step_s=args.step,
-                    compensate=not args.no_timing_compensation)
+    replay = Replay(args.folder, open_loop=args.open_loop,
+                    step_s=args.step, compensate=not args.no_timing_compensation)
     print(json.dumps(replay.Run()))
     return 0
 

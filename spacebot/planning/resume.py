@@ -204,9 +204,18 @@ def BrakeFromState(tail: PathProblem, plan_function=None) -> Plan:
     t = times_from_speeds(s[:k + 1], braking)
     over_s = float(np.sum(np.diff(t)[over[:-1]])) if k else 0.0
     peak = float(use.max()) if k else 1.0
+    names = plan.problem.dynamics.limit_names
+    worst = np.maximum(
+        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_at_grid[points],
+                                       points),
+        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_before_grid[points],
+                                       points)).max(axis=0)
+    over_text = (f"{100 * (peak - 1):.3g} %" if peak < 2 else f"{peak:.3g}x")
+    over_part = ("all the way" if abs(over_s - t[-1]) <= 1e-9 * max(1.0, t[-1])
+                 else f"for {over_s:.4g} s of it")
     plan.status = (f"braked from S' = {v0:.6g} at S = {s[0]:.6g} {tail.s_unit} for "
-                   f"{t[-1]:.4g} s, the limits exceeded for {over_s:.4g} s by up to "
-                   f"{100 * max(peak - 1, 0):.3g} %; then {rest.status}")
+                   f"{t[-1]:.4g} s, over the limits {over_part}, by up to {over_text} "
+                   f"({names[int(np.argmax(worst))]}); then {rest.status}")
     plan.diagnostics = dataclasses.replace(plan.diagnostics, braking_s=over_s,
                                            braking_overload=peak)
     return plan
