@@ -1210,7 +1210,7 @@ EXPORT_CASES = [
          ("--to", "invalid choice: 'mujoco'", "basilisk")),
     Case("cli-export-control-hz-zero", "CLI", "export --control-hz 0",
          lambda c: _export(c, "--control-hz", "0"), ConfigError,
-         ("--control-hz must be a positive number of hertz", "0")),
+         ("--control-hz must be a positive number (> 0)", "got 0.0")),
     Case("cli-export-period-below-min-on-time", "CLI",
          "export --control-hz 100 with 20 ms thrusters",
          lambda c: _export(c, "--control-hz", "100", task=REFERENCE_RCS16), ConfigError,

@@ -47,14 +47,10 @@ from spacebot.simulation.result import SimulationResult
 from spacebot.simulation.run import Simulate
 
 __all__ = ["STUCK", "JetFailure", "Replanning", "InFlightResult", "CheckJetFailure",
-           "DetectionDelay", "FailedProblem", "Replan", "SplicedFeedforward",
-           "FlyWithJetFailure"]
+           "CheckDetectionDelay", "DetectionDelay", "FailedProblem", "Replan",
+           "SplicedFeedforward", "FlyWithJetFailure"]
 
 STUCK = ("off", "on")
-
-
-class _NotAsked(Exception):
-    """No plan knowing the failure from the start was asked for."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,6 +74,13 @@ def DetectionDelay(options: SimulationOptions) -> float:
     return 1.0 / (options.pwm_hz if options.pwm_hz is not None else DEFAULT_PWM_HZ)
 
 
+def CheckDetectionDelay(delay) -> float:
+    """delay [s] as a float >= 0 (ConfigError naming --detection-delay)."""
+    if not (isinstance(delay, (int, float)) and math.isfinite(delay) and delay >= 0):
+        raise ConfigError(f"--detection-delay must be >= 0 s, got {delay!r}")
+    return float(delay)
+
+
 def CheckJetFailure(plan: Plan, failure: JetFailure,
                     options: Optional[SimulationOptions] = None) -> JetFailure:
     """failure with its delay resolved; ConfigError (one line) for a jet
@@ -97,8 +100,7 @@ def CheckJetFailure(plan: Plan, failure: JetFailure,
     delay = failure.detection_delay_s
     if delay is None:
         delay = DetectionDelay(options or SimulationOptions())
-    if not (isinstance(delay, (int, float)) and math.isfinite(delay) and delay >= 0):
-        raise ConfigError(f"--detection-delay must be >= 0 s, got {delay!r}")
+    CheckDetectionDelay(delay)
     return dataclasses.replace(failure, jets=names, at_s=float(at),
                                detection_delay_s=float(delay))
 
@@ -248,14 +250,12 @@ def FlyWithJetFailure(plan: Plan, failure: JetFailure, variant: str = "nominal",
     failure = CheckJetFailure(plan, failure, options)
     replanning = Replan(plan, failure) if replan else None
     known, note = None, None
-    try:
-        if not known_failure:
-            raise _NotAsked
-        known = PlanPath(FailedProblem(plan.problem, failure), plan.method, None).duration
-    except _NotAsked:
-        pass
-    except SpacebotError as e:  # the failure known from the start cannot be planned
-        note = " ".join(str(e).split())
+    if known_failure:
+        try:
+            known = PlanPath(FailedProblem(plan.problem, failure), plan.method,
+                             None).duration
+        except SpacebotError as e:  # the failure known from the start cannot be planned
+            note = " ".join(str(e).split())
     flown_options = dataclasses.replace(
         options, failing_jets=failure.jets, failing_at_s=failure.at_s,
         failing_stuck_open=failure.stuck == "on",

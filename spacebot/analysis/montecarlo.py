@@ -48,6 +48,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from spacebot.analysis.in_flight import FlyWithJetFailure, JetFailure
 from spacebot.config.studies import (
     DEFAULT_DISPERSIONS_URL,
     DispersionConfig,
@@ -295,8 +296,6 @@ def RunOne(spec: CampaignSpec, index: int, run_seed: int) -> RunResult:
                                   plan.duration, planned_failed=spec.failed_jets)
     flight = None
     if jet >= 0:
-        from spacebot.analysis.in_flight import FlyWithJetFailure, JetFailure
-
         failure = JetFailure((robot.jets.names[jet],), at, "off",
                              detection_delay_s=options.control_period_s)
         try:

@@ -205,11 +205,12 @@ def _simulate(args):
 
 
 def _export(args):
-    from spacebot.export.basilisk import ExportBasilisk, PeriodFromControlHz
+    from spacebot.export.basilisk import ExportBasilisk
     from spacebot.planning import PlanPath
     from spacebot.planning.plan import Plan
+    from spacebot.simulation.pwm import PeriodFromHz
 
-    PeriodFromControlHz(args.control_hz)  # before the task loads: fail fast
+    PeriodFromHz(args.control_hz, "--control-hz")  # before the task loads: fail fast
     if args.plan is not None and args.method != "bdg":
         raise ConfigError("--method plans the motion; with --plan the saved plan is "
                           "exported as it is")
@@ -243,14 +244,14 @@ def _JetFailure(args):
         if given:
             raise ConfigError(f"{given[0]} applies with --jet-fails NAME[,NAME...] only")
         return None
-    from spacebot.analysis.in_flight import JetFailure
+    from spacebot.analysis.in_flight import CheckDetectionDelay, JetFailure
     from spacebot.system.jets import ParseFailedJets
 
     if args.at is None:
         raise ConfigError("--jet-fails needs --at T: the time of the failure [s]")
     delay = args.detection_delay
-    if delay is not None and not (np.isfinite(delay) and delay >= 0):
-        raise ConfigError(f"--detection-delay must be >= 0 s, got {delay!r}")
+    if delay is not None:
+        CheckDetectionDelay(delay)
     names = ParseFailedJets(args.jet_fails)
     if not names:
         raise ConfigError("--jet-fails: name at least one jet")

@@ -7,12 +7,20 @@ from __future__ import annotations
 
 import io
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from spacebot.core.errors import OutputError
+
+
+def _Umask() -> int:
+    """The process's file mode creation mask (read by setting it back)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 def WhyUnwritable(path: Path, error: OSError) -> str:
@@ -46,9 +54,7 @@ def atomic_write_bytes(filename: "str | os.PathLike", data: bytes) -> Path:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; use the usual mode
+        os.chmod(tmp, 0o666 & ~_Umask())  # mkstemp makes it private; the usual mode
         os.replace(tmp, path)
     except BaseException as e:
         if os.path.exists(tmp):
@@ -83,3 +89,44 @@ def atomic_write_csv(filename: "str | os.PathLike", columns, table,
     out.write(",".join(columns) + "\n")
     np.savetxt(out, np.asarray(table), delimiter=",", fmt=fmt)
     return atomic_write_text(filename, out.getvalue())
+
+
+def stage_folder(out: "str | os.PathLike", ours: str, kind: str) -> Path:
+    """A fresh temporary folder beside out, to write a whole folder into and
+    then `publish_folder` it.  Refused (OutputError) when out is a file, a
+    non-empty folder without the file named ours (an earlier output of the
+    same kind, which publishing replaces; kind names it), or its parent
+    cannot be written."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"cannot write {out}: it is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / ours).is_file():
+        raise OutputError(f"cannot write {out}: a folder that holds other files than "
+                          f"{kind} (give an empty or new folder)")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        return Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
+                                     suffix=".tmp"))
+    except OSError as e:
+        raise OutputError(f"cannot write {out}: {WhyUnwritable(out / 'x', e)}") from None
+
+
+def publish_folder(stage: Path, out: "str | os.PathLike") -> None:
+    """Moves a finished `stage_folder` to out: an earlier folder there is
+    replaced only once the new one is whole, and comes back if the move
+    fails."""
+    out, old = Path(out), None
+    try:
+        if out.exists():
+            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
+                                        suffix=".old"))
+            os.rmdir(old)
+            os.rename(out, old)
+        os.rename(stage, out)
+        os.chmod(out, 0o777 & ~_Umask())  # mkdtemp makes it private; the usual mode
+    except OSError as e:
+        if old is not None and old.exists() and not out.exists():
+            os.rename(old, out)
+        raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -60,17 +60,26 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 from pydrake.multibody.tree import BodyIndex
 
-from spacebot.core.errors import ConfigError, OutputError
-from spacebot.core.files import WhyUnwritable, atomic_write_csv, atomic_write_text
+from spacebot.core.errors import ConfigError
+from spacebot.core.files import (
+    atomic_write_csv,
+    atomic_write_text,
+    publish_folder,
+    stage_folder,
+)
 from spacebot.planning.accuracy import HOLD_S
-from spacebot.simulation.pwm import ModulateSequence, PeriodMeans
+from spacebot.simulation.pwm import (
+    CheckMinOnTimes,
+    ModulateSequence,
+    PeriodFromHz,
+    PeriodMeans,
+)
 
 __all__ = [
     "DEFAULT_CONTROL_HZ", "EXPORT_TARGETS", "REPLAY_STEP_S", "ExportBasilisk",
@@ -122,37 +131,22 @@ def Valves(robot) -> list[Valve]:
     return valves
 
 
-def PeriodFromControlHz(control_hz: float) -> float:
-    """The control period [s] of --control-hz (refused unless finite and > 0)."""
-    if not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz)
-            and control_hz > 0):
-        raise ConfigError(f"--control-hz must be a positive number of hertz, got "
-                          f"{control_hz!r}")
-    return 1.0 / float(control_hz)
-
-
-def OnTimeCommands(plan, period: float, duration_s: float):
-    """The valves' on-times per control period: (t (n,) [s], on_times (n, v)
-    [s], valves).  t: the periods' starts over duration_s (the plan and the
-    hold after it); the requests are the plan's mean jet forces over each
-    period (saturated at the plan's limits), split between the valves of
-    two-way jets, modulated by `ModulateSequence` (the jets' minimum on-times,
-    carry forward)."""
-    robot = plan.problem.robot
+def OnTimeCommands(plan, jet_means: np.ndarray, period: float):
+    """The valves' on-times per control period: (on_times (n, v) [s],
+    valves).  jet_means (n, nj) [N]: the plan's mean jet forces over each
+    period (`PeriodMeans`), saturated here at the plan's limits, split
+    between the valves of two-way jets and modulated by `ModulateSequence`
+    (the jets' minimum on-times, carry forward)."""
     jets = plan.problem.dynamics.jets
-    nj = robot.num_jets
-    n = int(math.ceil(duration_s / period - 1e-9))
-    trajectory = plan.FeedforwardTrajectory()
-    means = PeriodMeans(trajectory, period, n)[:, :nj]
     scale = plan.problem.dynamics.actuator_scale
-    means = np.clip(means, jets.lower * scale, jets.upper * scale)
-    valves = Valves(robot)
+    means = np.clip(jet_means, jets.lower * scale, jets.upper * scale)
+    valves = Valves(plan.problem.robot)
     requests = np.column_stack([np.maximum(v.sign * means[:, v.jet], 0.0)
                                 for v in valves])
     on_times = ModulateSequence(
         requests, [v.force_N for v in valves], period,
         [jets.min_on_time_s[v.jet] for v in valves], carry_forward=True)
-    return np.arange(n) * period, on_times, valves
+    return on_times, valves
 
 
 def _Bodies(plant, body) -> list:
@@ -266,53 +260,6 @@ class BasiliskExport:
         }
 
 
-def _CheckMinOnTimes(robot, period: float, control_hz: float) -> None:
-    for jet in robot.config.jets:
-        if jet.min_on_time_s > period:
-            raise ConfigError(
-                f"--control-hz {control_hz:g}: the control period {period:g} s is shorter "
-                f"than jet {jet.name}'s minimum on-time {jet.min_on_time_s:g} s (it could "
-                f"never fire); use at most {1.0 / jet.min_on_time_s:g} Hz")
-
-
-def _StageFolder(out: Path) -> Path:
-    """A fresh temporary folder beside out (refused when out is a file or an
-    unrelated non-empty folder, or its parent cannot be written)."""
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"cannot write {out}: it is a file, not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "spacecraft.json").is_file():
-        raise OutputError(f"cannot write {out}: a folder that holds other files than "
-                          "a Basilisk export (give an empty or new folder)")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        return Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
-                                     suffix=".tmp"))
-    except OSError as e:
-        raise OutputError(f"cannot write {out}: {WhyUnwritable(out / 'x', e)}") from None
-
-
-def _Publish(stage: Path, out: Path) -> None:
-    """Moves the finished stage folder to out (an earlier export there is
-    replaced only once the new one is complete)."""
-    old = None
-    try:
-        if out.exists():
-            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
-                                        suffix=".old"))
-            os.rmdir(old)
-            os.rename(out, old)
-        os.rename(stage, out)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(out, 0o777 & ~umask)  # mkdtemp makes it private; the usual mode
-    except OSError as e:
-        if old is not None and old.exists() and not out.exists():
-            os.rename(old, out)
-        raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_CONTROL_HZ,
                    hold_s: float = HOLD_S, source: Optional[dict] = None
                    ) -> BasiliskExport:
@@ -322,7 +269,7 @@ def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_C
     (written beside it, then renamed; an earlier export there is replaced).
     source: what the plan is of (task, system files), recorded in
     spacecraft.json."""
-    period = PeriodFromControlHz(control_hz)
+    period = PeriodFromHz(control_hz, "--control-hz")
     if plan.problem is None:
         raise ConfigError("the plan has no problem attached; load it with its task")
     problem = plan.problem
@@ -332,15 +279,19 @@ def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_C
             "reaction wheels, which the export does not write; export a plan in mode "
             "held or free (--mode held)")
     robot = problem.robot
-    _CheckMinOnTimes(robot, period, control_hz)
+    CheckMinOnTimes(problem.dynamics.jets, period, "--control-hz", control_hz)
     if period > plan.duration:
         raise ConfigError(f"--control-hz {control_hz:g}: the control period {period:g} "
                           f"s is longer than the plan ({plan.duration:.6g} s)")
     out = Path(out)
-    duration = plan.duration + hold_s
-    t, on_times, valves = OnTimeCommands(plan, period, duration)
+    # Whole periods over the plan and the hold after it; the commands' means
+    # over each (the feedforward built once, jets and motors together).
+    n = int(math.ceil((plan.duration + hold_s) / period - 1e-9))
+    t = np.arange(n) * period
+    means = PeriodMeans(plan.FeedforwardTrajectory(), period, n)
     nj, na = robot.num_jets, robot.num_arm_joints
-    torques = PeriodMeans(plan.FeedforwardTrajectory(), period, len(t))[:, nj:nj + na]
+    on_times, valves = OnTimeCommands(plan, means[:, :nj], period)
+    torques = means[:, nj:nj + na]
     t_ref = np.append(t, len(t) * period)
     state = plan.Evaluate(np.minimum(t_ref, plan.duration))
     qdot = np.where((t_ref <= plan.duration)[:, None], state["qdot"], 0.0)
@@ -388,7 +339,7 @@ def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_C
         },
     }
     names = robot.motor_names
-    stage = _StageFolder(out)
+    stage = stage_folder(out, ours="spacecraft.json", kind="a Basilisk export")
     try:
         atomic_write_text(stage / "spacecraft.json", json.dumps(document, indent=1) + "\n")
         atomic_write_csv(stage / "thruster_on_times.csv",
@@ -402,7 +353,7 @@ def ExportBasilisk(plan, out: "str | os.PathLike", control_hz: float = DEFAULT_C
                          + [f"qdot_{n}_rad_s" for n in names],
                          np.column_stack([t_ref, state["q"], qdot]), fmt="%.17g")
         shutil.copyfile(REPLAY_SOURCE, stage / "replay.py")
-        _Publish(stage, out)
+        publish_folder(stage, out)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise

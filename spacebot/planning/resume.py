@@ -194,28 +194,24 @@ def BrakeFromState(tail: PathProblem, plan_function=None) -> Plan:
     sdot = np.concatenate([braking[:-1], rest.sdot])
     plan = Plan.FromSpeeds(tail, sdot, rest.method, rest.status)
     points = np.arange(k + 1)
-    # Both ends of every interval: the S'' of the interval after and before.
-    use = np.maximum(
-        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_at_grid[points],
-                                       points).max(axis=1),
-        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_before_grid[points],
-                                       points).max(axis=1))
+    # Every limit's use at both ends of every interval (the S'' of the
+    # interval after and before each point): (k + 1, K).
+    dyn_rest = plan.problem.dynamics
+    uses = np.maximum(
+        dyn_rest.LimitUse(plan.sdot[points], plan.sddot_at_grid[points], points),
+        dyn_rest.LimitUse(plan.sdot[points], plan.sddot_before_grid[points], points))
+    use = uses.max(axis=1)
     over = use > 1 + 1e-9
     t = times_from_speeds(s[:k + 1], braking)
     over_s = float(np.sum(np.diff(t)[over[:-1]])) if k else 0.0
     peak = float(use.max()) if k else 1.0
-    names = plan.problem.dynamics.limit_names
-    worst = np.maximum(
-        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_at_grid[points],
-                                       points),
-        plan.problem.dynamics.LimitUse(plan.sdot[points], plan.sddot_before_grid[points],
-                                       points)).max(axis=0)
+    worst = dyn_rest.limit_names[int(np.argmax(uses.max(axis=0)))]
     over_text = (f"{100 * (peak - 1):.3g} %" if peak < 2 else f"{peak:.3g}x")
     over_part = ("all the way" if abs(over_s - t[-1]) <= 1e-9 * max(1.0, t[-1])
                  else f"for {over_s:.4g} s of it")
     plan.status = (f"braked from S' = {v0:.6g} at S = {s[0]:.6g} {tail.s_unit} for "
                    f"{t[-1]:.4g} s, over the limits {over_part}, by up to {over_text} "
-                   f"({names[int(np.argmax(worst))]}); then {rest.status}")
+                   f"({worst}); then {rest.status}")
     plan.diagnostics = dataclasses.replace(plan.diagnostics, braking_s=over_s,
                                            braking_overload=peak)
     return plan

@@ -250,11 +250,8 @@ def _AddJetFailure(builder, forces: OutputPort, jets, options) -> OutputPort:
     from options.failing_at_s on (`JetFailureGate`)."""
     if options.failing_at_s is None:
         raise ConfigError("simulation option failing_jets needs failing_at_s")
-    unknown = [n for n in options.failing_jets if n not in jets.names]
-    if unknown:
-        raise ConfigError(f"failing jet {unknown[0]!r} is not a jet; the jets are "
-                          f"{', '.join(jets.names)}")
-    failing = np.array([n in options.failing_jets for n in jets.names])
+    names = jets.WorkingJets(options.failing_jets, "simulation option failing_jets")
+    failing = np.array([n in names for n in jets.names])
     stuck = np.where(failing & options.failing_stuck_open, jets.upper, 0.0)
     gate = builder.AddSystem(JetFailureGate(len(jets.names), failing, stuck,
                                             float(options.failing_at_s)))

@@ -7,8 +7,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.primitives import Integrator, MatrixGain, Saturation
 
-from spacebot.core.errors import ConfigError
-from spacebot.simulation.pwm import PeriodFromHz, PulseWidthModulator
+from spacebot.simulation.pwm import CheckMinOnTimes, PeriodFromHz, PulseWidthModulator
 
 
 class FeedbackAllocation:
@@ -73,14 +72,7 @@ def AddPulseWidthModulation(builder, forces, jets, lower, upper, options):
     on-time.
     """
     period = PeriodFromHz(options.pwm_hz)
-    slow = np.flatnonzero(jets.active & (jets.min_on_time_s > period))
-    if slow.size:
-        j = int(slow[0])
-        raise ConfigError(
-            f"--pwm-hz {options.pwm_hz:g}: the control period {period:g} s is shorter "
-            f"than jet {jets.names[j]}'s minimum on-time {jets.min_on_time_s[j]:g} s "
-            f"(it could never fire); use at most {1.0 / jets.min_on_time_s[j]:g} Hz"
-        )
+    CheckMinOnTimes(jets, period, "--pwm-hz", options.pwm_hz)
     channels = [(j, 1.0, upper[j]) for j in range(len(upper)) if upper[j] > 0]
     channels += [(j, -1.0, -lower[j]) for j in range(len(lower)) if lower[j] < 0]
     S = np.zeros((len(channels), len(upper)))

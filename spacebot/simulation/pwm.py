@@ -93,17 +93,30 @@ from spacebot.core.checks import CheckNumber, CheckPositive
 from spacebot.core.errors import ConfigError
 
 __all__ = [
-    "PeriodFromHz", "ModulateSequence", "PeriodMeans", "PeriodMeanTrajectory",
-    "PulseWidthModulator", "AdvanceThroughSwitches",
+    "PeriodFromHz", "CheckMinOnTimes", "ModulateSequence", "PeriodMeans",
+    "PeriodMeanTrajectory", "PulseWidthModulator", "AdvanceThroughSwitches",
 ]
 
 
-def PeriodFromHz(hz: float) -> float:
-    """The control period [s] of a modulation frequency hz [Hz] (`--pwm-hz`).
+def PeriodFromHz(hz: float, flag: str = "--pwm-hz") -> float:
+    """The control period [s] of a control rate hz [Hz] (`--pwm-hz`, or the
+    option named flag).
 
     Refuses a frequency that is not a finite number > 0.
     """
-    return 1.0 / CheckPositive("--pwm-hz", hz)
+    return 1.0 / CheckPositive(flag, hz)
+
+
+def CheckMinOnTimes(jets, period: float, flag: str, hz: float) -> None:
+    """Refuses (ConfigError naming flag and hz) a control period [s] shorter
+    than a working jet's minimum on-time (`JetSet`): it could never fire."""
+    slow = np.flatnonzero(jets.active & (jets.min_on_time_s > period))
+    if slow.size:
+        j = int(slow[0])
+        raise ConfigError(
+            f"{flag} {hz:g}: the control period {period:g} s is shorter than jet "
+            f"{jets.names[j]}'s minimum on-time {jets.min_on_time_s[j]:g} s (it could "
+            f"never fire); use at most {1.0 / jets.min_on_time_s[j]:g} Hz")
 
 
 def _CheckParameters(max_force_N, control_period_s, min_on_time_s, carry_forward):
