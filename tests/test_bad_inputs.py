@@ -1238,9 +1238,60 @@ EXPORT_CASES = [
          ConfigError, ("mode wheels", "reaction wheels", "--mode held")),
 ]
 
+# --- flexible appendages (spacebot.system.appendages)
+FLEXIBLE_SYSTEM = MODELS_DIR / "arm7_flexible_system.yaml"
+
+
+def _flexible_system(c, old: str, new: str):
+    """The flexible 7-DOF servicer's system file with old replaced by new
+    (in its first appendage)."""
+    text = FLEXIBLE_SYSTEM.read_text()
+    assert old in text, old
+    return c.system(text.replace("package://spacebot/arm7_manipulator.sdf",
+                                 os.fspath(MODELS_DIR / "arm7_manipulator.sdf"))
+                    .replace(old, new, 1))
+
+
+def _appendage_case(id, bad, old, new, *fragments):
+    return Case(id, "system file", bad, lambda c: _flexible_system(c, old, new),
+                ConfigError, ("system.yaml",) + fragments)
+
+
+APPENDAGE_CASES = [
+    _appendage_case("system-appendage-frequency-zero", "an appendage frequency of zero",
+                    "frequency_Hz: 0.5", "frequency_Hz: 0.0",
+                    "appendages[0].frequency_Hz", "positive", "0.0"),
+    _appendage_case("system-appendage-damping-one", "a damping ratio of 1",
+                    "damping_ratio: 0.005", "damping_ratio: 1.0",
+                    "appendages[0].damping_ratio", "[0, 1)", "1.0"),
+    _appendage_case("system-appendage-damping-negative", "a negative damping ratio",
+                    "damping_ratio: 0.005", "damping_ratio: -0.1",
+                    "appendages[0].damping_ratio", "[0, 1)", "-0.1"),
+    _appendage_case("system-appendage-unknown-body", "an appendage on an unknown body",
+                    "    body: spacecraft", "    body: bus_panel",
+                    "appendages[0] (array_left)", "'bus_panel' is not a body"),
+    _appendage_case("system-appendage-axis-zero", "a hinge axis of zero length",
+                    "hinge_axis_B: [1.0, 0.0, 0.0]", "hinge_axis_B: [0.0, 0.0, 0.0]",
+                    "appendages[0].hinge_axis_B", "zero length"),
+    _appendage_case("system-appendage-no-mode", "an appendage with neither mode nor "
+                    "stiffness", "frequency_Hz: 0.5", "stiffness_Nm_per_rad: 60.0",
+                    "appendages[0] (array_left)", "needs either frequency_Hz",
+                    "not both"),
+    _appendage_case("system-appendage-mass-zero", "an appendage of zero mass",
+                    "mass_kg: 3.0", "mass_kg: 0.0", "appendages[0].mass_kg", "positive"),
+    _appendage_case("system-appendage-inertia-impossible",
+                    "inertia moments breaking the triangle inequality",
+                    "inertia_kgm2: [1.0, 0.16, 1.16]", "inertia_kgm2: [1.0, 0.16, 3.0]",
+                    "appendages[0]", "not a body's", "sum of the other two"),
+    _appendage_case("system-appendage-named-like-a-body",
+                    "an appendage named like a body of the model",
+                    "name: array_left", "name: spacecraft",
+                    "'spacecraft' is the name of a body"),
+]
+
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
          + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES
-         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES)
+         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES + APPENDAGE_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

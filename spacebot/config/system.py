@@ -71,6 +71,37 @@ class ReactionWheelConfig:
 
 
 @dataclasses.dataclass
+class AppendageConfig:
+    """A flexible appendage (a solar-array wing, an antenna): a rigid body on a
+    hinge of one body of the spacecraft, held by a torsional spring and
+    damper.  Positions and axes are in that body's frame B, at zero
+    deflection (`spacebot.system.appendages`)."""
+
+    # A name for logs and plots (also its body's name in the plant).
+    name: str = ""
+    # The body it hangs on (normally the spacecraft's base_body).
+    body: str = ""
+    # The hinge: a point on its axis and its direction, in B [m].
+    hinge_point_B_m: list[float] = dataclasses.field(default_factory=list)
+    hinge_axis_B: list[float] = dataclasses.field(default_factory=list)
+    # Its first mode with the spacecraft clamped: frequency [Hz] and damping
+    # ratio in [0, 1) ...
+    frequency_Hz: float = _NAN
+    damping_ratio: float = _NAN
+    # ... or the hinge's stiffness [N m/rad] and damping [N m s/rad] instead.
+    stiffness_Nm_per_rad: Optional[float] = None
+    damping_Nms_per_rad: Optional[float] = None
+    # Its mass [kg], centre of mass in B [m] and principal moments of inertia
+    # about the centre of mass along B's axes [kg m^2], with optional products
+    # (Ixy, Ixz, Iyz).  The mass is the appendage's own, beyond the body's.
+    mass_kg: float = _NAN
+    com_B_m: list[float] = dataclasses.field(default_factory=list)
+    inertia_kgm2: list[float] = dataclasses.field(default_factory=list)
+    inertia_products_kgm2: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclasses.dataclass
 class SystemConfig:
     """A space manipulator: robot model, arm, end effector and jets."""
 
@@ -95,6 +126,8 @@ class SystemConfig:
     # start of the inverse kinematics of pose paths and the target of the
     # "posture" redundancy objective (`spacebot.kinematics.pose`).
     nominal_posture: list[float] = dataclasses.field(default_factory=list)
+    # Optional flexible appendages (passive: planned rigid, simulated flexible).
+    appendages: list[AppendageConfig] = dataclasses.field(default_factory=list)
 
 
 def load_system_config(filename: "os.PathLike | str") -> SystemConfig:
@@ -172,7 +205,74 @@ def load_system_config(filename: "os.PathLike | str") -> SystemConfig:
                 f"{motor.free_speed_rad_s!r}"
             )
     check_reaction_wheels(config.reaction_wheels, filename)
+    check_appendages(config.appendages, filename)
     return config
+
+
+def check_appendages(appendages: list, filename) -> None:
+    """Refuses (ConfigError naming the file and key) an appendage without a
+    name or body, a hinge axis of zero length, a frequency that is not
+    positive, a damping ratio outside [0, 1), both or neither of the
+    (frequency, ratio) and (stiffness, damping) pairs, a mass that is not
+    positive, inertia moments that are not positive or break the triangle
+    inequality, and repeated names.  Whether the body exists is checked
+    where the plant is built (`spacebot.system.appendages`)."""
+    names = []
+    for i, a in enumerate(appendages):
+        where = f"appendages[{i}]"
+        RequireKey(filename, f"{where}.name", a.name)
+        RequireKey(filename, f"{where}.body", a.body)
+        names.append(a.name)
+        Vector3(filename, f"{where}.hinge_point_B_m", a.hinge_point_B_m)
+        axis = Vector3(filename, f"{where}.hinge_axis_B", a.hinge_axis_B)
+        if np.linalg.norm(axis) < 1e-9:
+            raise ConfigError(
+                f"{filename}: {where}.hinge_axis_B has zero length: {a.hinge_axis_B!r}")
+        modal = not (math.isnan(a.frequency_Hz) and math.isnan(a.damping_ratio))
+        physical = a.stiffness_Nm_per_rad is not None or a.damping_Nms_per_rad is not None
+        if modal == physical:
+            raise ConfigError(
+                f"{filename}: {where} ({a.name}) needs either frequency_Hz and "
+                "damping_ratio or stiffness_Nm_per_rad and damping_Nms_per_rad"
+                + (", not both" if modal else ""))
+        if modal:
+            if not (math.isfinite(a.frequency_Hz) and a.frequency_Hz > 0):
+                raise ConfigError(f"{filename}: {where}.frequency_Hz must be a positive "
+                                  f"number of hertz, got {a.frequency_Hz!r}")
+            if not (math.isfinite(a.damping_ratio) and 0.0 <= a.damping_ratio < 1.0):
+                raise ConfigError(f"{filename}: {where}.damping_ratio must be in [0, 1) "
+                                  f"(an underdamped mode), got {a.damping_ratio!r}")
+        else:
+            for key in ("stiffness_Nm_per_rad", "damping_Nms_per_rad"):
+                value = getattr(a, key)
+                if value is None:
+                    raise ConfigError(f"{filename}: {where}.{key} is missing (give "
+                                      "both stiffness and damping)")
+                low_ok = value > 0 if key.startswith("stiff") else value >= 0
+                if not (math.isfinite(value) and low_ok):
+                    raise ConfigError(f"{filename}: {where}.{key} must be "
+                                      f"{'positive' if key.startswith('stiff') else 'zero or positive'}"
+                                      f", got {value!r}")
+        if not (math.isfinite(a.mass_kg) and a.mass_kg > 0):
+            raise ConfigError(f"{filename}: {where}.mass_kg must be a positive number "
+                              f"of kilograms, got {a.mass_kg!r}")
+        Vector3(filename, f"{where}.com_B_m", a.com_B_m)
+        moments = Vector3(filename, f"{where}.inertia_kgm2", a.inertia_kgm2)
+        products = Vector3(filename, f"{where}.inertia_products_kgm2",
+                           a.inertia_products_kgm2)
+        inertia = np.diag(moments)
+        inertia[0, 1] = inertia[1, 0] = products[0]
+        inertia[0, 2] = inertia[2, 0] = products[1]
+        inertia[1, 2] = inertia[2, 1] = products[2]
+        principal = np.linalg.eigvalsh(inertia)
+        if principal[0] <= 0 or 2 * principal.max() > principal.sum() * (1 + 1e-9):
+            raise ConfigError(
+                f"{filename}: {where}: inertia_kgm2 {list(a.inertia_kgm2)!r} (products "
+                f"{list(a.inertia_products_kgm2)!r}) is not a body's: its principal "
+                "moments must be positive and each at most the sum of the other two")
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise ConfigError(f"{filename}: appendages: names must differ, {twice} repeat")
 
 
 def check_reaction_wheels(wheels: list, filename) -> None:

@@ -62,7 +62,7 @@ from spacebot.planning.plan import Plan
 from spacebot.simulation.controllers import AddBaseHoldFeedback, AddJointPd
 from spacebot.simulation.jets import AddImpulseIntegrator, AddPulseWidthModulation
 from spacebot.simulation.modes import AddWheelDrive, CheckModeOptions, PlanActuation
-from spacebot.simulation.options import SimulationOptions
+from spacebot.simulation.options import SimulationOptions, WithResidualHold
 from spacebot.simulation.pwm import PeriodFromHz, PeriodMeanTrajectory
 from spacebot.simulation.simulated_plant import (
     ActuationMatrix,
@@ -283,11 +283,14 @@ def AddPlanSimulation(builder: DiagramBuilder, plan: Plan, options: SimulationOp
         raise ConfigError("the plan has no problem attached; load it with its task")
     CheckModeOptions(plan, options)  # jets-off modes: no jet feedback
     planning_robot = plan.problem.robot
+    # Flexible appendages ring on after the motion: hold long enough to see it.
+    options = WithResidualHold(options, planning_robot.appendages)
     plant = builder.AddSystem(MultibodyPlant(time_step=0.0))
     robot = AddSpaceRobot(
         plant, planning_robot.config if system is None else system,
         wheel_bodies=PlanActuation(plan).uses_wheels,
         payload=planning_robot.payload,  # the plan's payload, in every variant
+        flexible=options.flexible_appendages,  # sprung hinges (planned welded)
     )
     _CheckModel(plan, robot)
     nj, na = robot.num_jets, robot.num_arm_joints

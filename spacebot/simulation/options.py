@@ -78,6 +78,13 @@ class SimulationOptions:
     pwm_carry_forward: bool = True
     # Time simulated after the plan ends, arm at rest [s].
     hold_s: float = HOLD_S
+    # Fly the system's appendages on their sprung hinges (False: welded, the
+    # rigid model the plan was made on).
+    flexible_appendages: bool = True
+    # With flexible appendages: the window after the plan ends over which
+    # their residual vibration is measured [s] (the hold is at least this
+    # long; None: two periods of the slowest appendage's clamped mode).
+    residual_window_s: Optional[float] = None
     # Integrator accuracy (Drake's error-controlled RK3).
     accuracy: float = 1e-9
     # The logs are taken at every grid time of the plan and at least every
@@ -130,9 +137,9 @@ class SimulationOptions:
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"simulation option {key} must be >= 0, got {value!r}")
         for key in ("jet_capability_scale", "jet_force_scale", "accuracy",
-                    "log_period_s"):
+                    "log_period_s", "residual_window_s"):
             value = getattr(self, key)
-            if key == "log_period_s" and value is None:
+            if key in ("log_period_s", "residual_window_s") and value is None:
                 continue
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"simulation option {key} must be > 0, got {value!r}")
@@ -226,3 +233,23 @@ def VariantOptions(variant: str, mode: "Actuation | str" = HeldBase,
     options = SimulationOptions(**{**preset, **overrides})
     options.check()
     return options
+
+
+def ResidualWindow(options: SimulationOptions, appendages: list) -> float:
+    """The window after the motion over which appendages' residual vibration
+    is measured [s]: options.residual_window_s, or two periods of the slowest
+    appendage's clamped mode (0 without appendages)."""
+    if not appendages or not options.flexible_appendages:
+        return 0.0
+    if options.residual_window_s is not None:
+        return float(options.residual_window_s)
+    return 2.0 / min(a.clamped_frequency_Hz for a in appendages)
+
+
+def WithResidualHold(options: SimulationOptions, appendages: list) -> SimulationOptions:
+    """options, its hold lengthened to the residual window (`ResidualWindow`)
+    where that is longer."""
+    window = ResidualWindow(options, appendages)
+    if window <= options.hold_s:
+        return options
+    return dataclasses.replace(options, hold_s=window)

@@ -113,6 +113,37 @@ class SimulationResult:
     # Pose paths (`spacebot.path.orientation`): the tool's rotation angle from the
     # path's orientation at the plan's S(t) (M,) [rad] (None: a position path).
     orientation_error: np.ndarray = None
+    # Flexible appendages (`spacebot.system.appendages`): their names, hinge
+    # deflections (M, n) [rad], the base's angular velocity in W (M, 3)
+    # [rad/s], and the window after the motion over which residual
+    # vibration is measured [s].
+    appendage_names: list = None
+    appendage_deflection_rad: np.ndarray = None
+    base_angular_velocity: np.ndarray = None
+    residual_window_s: float = 0.0
+
+    @property
+    def _after_motion(self) -> np.ndarray:
+        return self.t >= self.plan_duration_s - 1e-12
+
+    @property
+    def max_appendage_deflection_rad(self) -> list:
+        """Each appendage's largest |deflection| during the motion [rad]."""
+        during = self.t <= self.plan_duration_s + 1e-12
+        return np.abs(self.appendage_deflection_rad[during]).max(axis=0).tolist()
+
+    @property
+    def residual_appendage_deflection_rad(self) -> list:
+        """Each appendage's largest |deflection| over the residual window
+        after the motion ends [rad]."""
+        return np.abs(self.appendage_deflection_rad[self._after_motion]).max(
+            axis=0).tolist()
+
+    @property
+    def residual_base_rate_rad_s(self) -> float:
+        """The base's largest angular speed over the residual window [rad/s]."""
+        return float(np.linalg.norm(self.base_angular_velocity[self._after_motion],
+                                    axis=1).max())
 
     @property
     def sample_durations_s(self) -> np.ndarray:
@@ -250,4 +281,11 @@ class SimulationResult:
                 "max_wheel_momentum_Nms": self.max_wheel_momentum_Nms.tolist()}),
             **({} if self.orientation_error is None else {
                 "max_orientation_error_rad": self.max_orientation_error_rad}),
+            **({} if not self.appendage_names else {
+                "appendages": list(self.appendage_names),
+                "max_appendage_deflection_rad": self.max_appendage_deflection_rad,
+                "residual_appendage_deflection_rad":
+                    self.residual_appendage_deflection_rad,
+                "residual_window_s": self.residual_window_s,
+                "residual_base_rate_rad_s": self.residual_base_rate_rad_s}),
         }

@@ -36,6 +36,7 @@ from spacebot.simulation.jets import JetImpulse
 from spacebot.simulation.modes import InitialVelocities, ModeResult
 from spacebot.simulation.options import (
     VARIANTS,
+    ResidualWindow,
     SimulationOptions,
     VariantOptions,
 )
@@ -165,6 +166,20 @@ def _logged_poses(plant, robot: SpaceRobot, context, x: np.ndarray):
     return R_WB, p_WBo, p_WE, momentum
 
 
+def _AppendageLogs(robot: SpaceRobot, options, x: np.ndarray) -> dict:
+    """The SimulationResult fields of a flexible robot's appendages (none
+    without any): their hinge angles and the base's angular velocity."""
+    if not robot.appendage_joints:
+        return {}
+    nq = robot.plant.num_positions()
+    return dict(
+        appendage_names=[a.name for a in robot.appendages],
+        appendage_deflection_rad=x[:, [j.position_start() for j in robot.appendage_joints]],
+        base_angular_velocity=x[:, nq + robot.base_v_start + np.arange(3)],
+        residual_window_s=ResidualWindow(options, robot.appendages),
+    )
+
+
 def Simulate(plan: Plan, variant: str = "nominal",
              options: Optional[SimulationOptions] = None, system=None,
              feedforward=None) -> SimulationResult:
@@ -185,6 +200,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
         )
     built = MakeSimulationDiagram(plan, options, system, feedforward)
     parts = built.parts
+    options = parts.options  # its hold lengthened for appendages' residual vibration
     robot, plant = parts.robot, parts.plant
     ff_t, ff_T, ff_qdot, ff_at_grid = _sample_feedforward(
         plan, parts.feedforward_trajectory, options.jet_feedforward
@@ -240,6 +256,7 @@ def Simulate(plan: Plan, variant: str = "nominal",
         wall_time_s=wall,
         integrator_steps=int(integrator.get_num_steps_taken()),
         derivative_evaluations=int(integrator.get_num_derivative_evaluations()),
+        **_AppendageLogs(robot, options, x),
     )
     result = ModeResult(result, plan, robot, logs, x, p_W)
     _logger.info(

@@ -36,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 from spacebot.config.files import DEFAULT_SYSTEM_URL, PACKAGE_XML, resolve_url
 from spacebot.config.system import SystemConfig, load_system_config
 from spacebot.core.errors import ConfigError
+from spacebot.system.appendages import AddAppendageBodies, Appendage, MakeAppendages
 from spacebot.system.compiled_terms import CompileArmTerms, CompilePoseTerms
 from spacebot.system.jets import JetSet, MakeJetSet
 from spacebot.system.payload import AddPayloadBody, Payload
@@ -102,6 +103,11 @@ class SpaceRobot:
     # none) and its body.
     payload: Optional[Payload] = None
     payload_body: object = None
+    # The system file's flexible appendages (`spacebot.system.appendages`; []
+    # for none), and their hinges' joints when the plant is flexible (for
+    # simulation; [] when they are welded, as planned).
+    appendages: list = dataclasses.field(default_factory=list)
+    appendage_joints: list = dataclasses.field(default_factory=list)
     # What later stages build once per robot (the clearance scene).
     cache: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
@@ -257,6 +263,7 @@ def AddSpaceRobot(
     system: SystemConfig | str | os.PathLike = DEFAULT_SYSTEM_URL,
     wheel_bodies: bool = False,
     payload: Optional[Payload] = None,
+    flexible: bool = False,
 ) -> SpaceRobot:
     """Parses the robot of a system into ``plant``, finalizes it, returns it.
 
@@ -264,6 +271,9 @@ def AddSpaceRobot(
     wheel_bodies: also add the system's reaction wheels as bodies on
     actuated joints (`spacebot.system.wheels.AddWheelBodies`; for simulation).
     payload: a body welded to the end effector (`spacebot.system.payload`).
+    flexible: the system's appendages on their sprung hinges (for
+    simulation) rather than welded to their bodies (for planning; the same
+    masses either way).
     """
     if isinstance(system, SystemConfig):
         config, system_file = system, "<SystemConfig>"
@@ -294,6 +304,9 @@ def AddSpaceRobot(
             raise ConfigError(f"payload.name {payload.name!r} is the name of a body of "
                               f"the model {model_path.name}: give the payload another")
         payload_body = AddPayloadBody(plant, frame, payload, base.model_instance())
+    appendages: list[Appendage] = MakeAppendages(config)
+    appendage_joints = AddAppendageBodies(plant, appendages, base.model_instance(),
+                                          flexible, system_file)
     plant.Finalize()
     if not base.is_floating_base_body():
         raise ConfigError(
@@ -325,7 +338,8 @@ def AddSpaceRobot(
                 f"positive number, got {effort!r}"
             )
         motor_max.append(effort)
-    if plant.num_velocities() != 6 + len(joints) + len(wheel_joints):
+    if plant.num_velocities() != 6 + len(joints) + len(wheel_joints) + len(
+            appendage_joints):
         raise ConfigError(
             f"{system_file}: the model has {plant.num_velocities() - 6} joint "
             f"velocities but arm_joints names {len(joints)}; only the base and the "
@@ -373,6 +387,8 @@ def AddSpaceRobot(
             [float(j.velocity_upper_limits()[0]) for j in joints]),
         payload=payload,
         payload_body=payload_body,
+        appendages=appendages,
+        appendage_joints=appendage_joints,
     )
     _logger.debug("loaded %s with %d jets", system_file, robot.num_jets)
     return robot
@@ -381,10 +397,13 @@ def AddSpaceRobot(
 def MakeSpaceRobot(
     system: SystemConfig | str | os.PathLike = DEFAULT_SYSTEM_URL,
     payload: Optional[Payload] = None,
+    flexible: bool = False,
 ) -> SpaceRobot:
     """A standalone continuous-time plant of the system (default: the paper's),
-    with payload welded to its end effector (None: none)."""
-    return AddSpaceRobot(MultibodyPlant(time_step=0.0), system, payload=payload)
+    with payload welded to its end effector (None: none) and its appendages
+    welded (flexible=False, as planned) or on their sprung hinges."""
+    return AddSpaceRobot(MultibodyPlant(time_step=0.0), system, payload=payload,
+                         flexible=flexible)
 
 
 def AddSpaceRobotToBuilder(
