@@ -14,7 +14,7 @@ from pydrake.systems.analysis import Simulator
 
 from spacebot.config.files import MODELS_DIR
 from spacebot.planning import LoadTask, PlanPath
-from spacebot.simulation import SimulationOptions, Simulate
+from spacebot.simulation import Simulate, SimulationOptions
 from spacebot.system.appendages import AddAppendageBodies, CoupledFrequencies
 from spacebot.system.model import ConfigureParser, MakeSpaceRobot
 

@@ -248,11 +248,11 @@ def check_appendages(appendages: list, filename) -> None:
                 if value is None:
                     raise ConfigError(f"{filename}: {where}.{key} is missing (give "
                                       "both stiffness and damping)")
-                low_ok = value > 0 if key.startswith("stiff") else value >= 0
-                if not (math.isfinite(value) and low_ok):
-                    raise ConfigError(f"{filename}: {where}.{key} must be "
-                                      f"{'positive' if key.startswith('stiff') else 'zero or positive'}"
-                                      f", got {value!r}")
+                stiffness = key.startswith("stiff")
+                if not (math.isfinite(value) and (value > 0 if stiffness else value >= 0)):
+                    kind = "positive" if stiffness else "zero or positive"
+                    raise ConfigError(f"{filename}: {where}.{key} must be {kind}, got "
+                                      f"{value!r}")
         if not (math.isfinite(a.mass_kg) and a.mass_kg > 0):
             raise ConfigError(f"{filename}: {where}.mass_kg must be a positive number "
                               f"of kilograms, got {a.mass_kg!r}")

@@ -133,10 +133,10 @@ def AddAppendageBodies(plant, appendages: list[Appendage], model_instance,
             raise ConfigError(f"{where}: name {a.name!r} is the name of a body of the "
                               "model: give the appendage another")
         parent = plant.GetBodyByName(a.body, model_instance)
-        I = np.array(a.central_inertia_kgm2)
+        J = np.array(a.central_inertia_kgm2)
         M = SpatialInertia.MakeFromCentralInertia(
             a.mass_kg, np.array(a.com_from_hinge_m),
-            RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
+            RotationalInertia(J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]))
         body = plant.AddRigidBody(a.name, model_instance, M)
         X_PH = RigidTransform(np.array(a.hinge_point_B_m))
         if not flexible:
