@@ -61,9 +61,11 @@ from spacebot.analysis.motion import Motion, MotionFromTrajectory, ScaleMotion
 from spacebot.analysis.sampling import SampleMotion
 from spacebot.core.errors import ConfigError
 from spacebot.core.limits import JET
+from spacebot.dynamics.rates import RateSummary
 from spacebot.planning import PathClearance, PlanBdg
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
+from spacebot.planning.smooth import PlanSmooth
 
 _logger = logging.getLogger(__name__)
 
@@ -105,6 +107,24 @@ def _EveryFacet(problem: PathProblem) -> PathProblem:
     if len(dyn.jet_facets) == dyn.jets.Facets().num_rows:
         return problem
     return problem.WithJetFacets(None)
+
+
+def _MotionRates(problem: PathProblem, motion: Motion, samples) -> Optional[dict]:
+    """The motion's third-order numbers on the task's grid
+    (`spacebot.dynamics.rates.RateSummary`): a plan on that grid by its own
+    speeds, any other motion by S'^2 interpolated at the grid points from its
+    samples (None for a motion that does not move forward along the path)."""
+    plan = getattr(motion, "plan", None)
+    if plan is not None and len(plan.s) == problem.dynamics.num_points and np.allclose(
+            plan.s, problem.s, rtol=0.0, atol=1e-12):
+        x = plan.sdot**2
+    else:
+        s = np.asarray(samples.s)
+        if np.any(np.diff(s) < -1e-12 * max(problem.dynamics.length, 1.0)):
+            return None
+        x = np.interp(problem.s, s, np.asarray(samples.sdot) ** 2)
+    return RateSummary(problem.dynamics, x, problem.rate_limits,
+                       problem.robot.motor_names)
 
 
 def CheckMotion(
@@ -179,8 +199,10 @@ def CheckMotion(
     # path that collides is still the comparison asked for).
     clearance = PathClearance(problem)
     if optimal_plan is None and compute_optimal:
-        optimal_plan = PlanBdg(problem)
+        # The fastest motion under the same limits (third-order ones too).
+        optimal_plan = PlanSmooth(problem) if problem.rate_limits else PlanBdg(problem)
         optimal_plan.clearance = clearance
+    rates = _MotionRates(problem, motion, samples)
     result = CheckResult(
         motion=motion, problem=problem, t=samples.t, s=samples.s, sdot=samples.sdot,
         sddot=samples.sddot, Tstar=T[:, :rows.num_rows], use=use, time_scale=scale,
@@ -189,7 +211,7 @@ def CheckMotion(
         worst=worst, first_violation=first,
         min_time_scale=min_scale, time_scale_limit=names[j], scaled_motion=scaled,
         optimal_plan=optimal_plan, q=q_task, jet_use=jet_use, limit_groups=groups,
-        clearance=clearance,
+        clearance=clearance, rates=rates,
     )
     _logger.info("check: %s", result.status)
     return result

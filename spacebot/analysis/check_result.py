@@ -125,6 +125,23 @@ class CheckResult:
     # checked).  A motion closer than the task's clearance_m is a violation
     # of its own (`clearance_violation`), beside the limits' verdict.
     clearance: Optional[Clearance] = None
+    # The motion's third-order numbers on the task's grid
+    # (`spacebot.dynamics.rates.RateSummary`; None: it does not move forward
+    # along the path).  Exceeding a third-order limit is a violation of its
+    # own (`rate_violation`), beside the limits' verdict.
+    rates: Optional[dict] = None
+
+    @property
+    def rate_violation(self) -> Optional[str]:
+        """One line naming the third-order limit the motion exceeds most
+        (above 1 + FEASIBILITY_TOLERANCE), or None."""
+        use = (self.rates or {}).get("peak_rate_use")
+        if not use:
+            return None
+        name = max(use, key=use.get)
+        if use[name] <= 1 + FEASIBILITY_TOLERANCE:
+            return None
+        return f"{name} at {use[name]:.6g} of its limit"
 
     @property
     def clearance_violation(self) -> Optional[str]:
@@ -264,6 +281,9 @@ class CheckResult:
         # A clash comes first: the limits' verdict follows it.
         clash = ("" if self.clearance_violation is None
                  else f"clearance violated: {self.clearance_violation}; limits ")
+        if self.rate_violation is not None:
+            clash = f"third-order limit exceeded: {self.rate_violation}; " + (
+                clash or "limits ")
         if self.feasible:
             return (
                 f"{clash}feasible: worst use {w.ratio:.6g} of {where}; the motion takes "
@@ -313,6 +333,8 @@ class CheckResult:
             **(Clearance(checked=False).Summary() if self.clearance is None
                else self.clearance.Summary()),
             "clearance_violation": self.clearance_violation,
+            **(self.rates or {}),
+            "rate_violation": self.rate_violation,
         }
 
     def _ActuationSummary(self) -> dict:

@@ -97,7 +97,7 @@ def DefaultModes(task) -> list:
 
 
 def CompareModes(task: "str | os.PathLike", modes: Optional[Sequence[str]] = None,
-                 num_points: int = 1000, method: str = "bdg",
+                 num_points: int = 1000, method: Optional[str] = None,
                  margin: float = 0.0,
                  payload_mass_kg: Optional[float] = None) -> ModeComparison:
     """Plans and simulates (nominal) task in each of modes (None:

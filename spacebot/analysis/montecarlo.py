@@ -102,7 +102,7 @@ class CampaignSpec:
     margin: float = 0.0
     dispersions: DispersionConfig = dataclasses.field(default_factory=DispersionConfig)
     grid_points: int = 1000
-    method: str = "bdg"
+    method: Optional[str] = None
     failed_jets: tuple = ()
     payload_mass_kg: Optional[float] = None
 
@@ -245,7 +245,7 @@ def DrawInFlightFailure(dispersions: DispersionConfig, run_seed: int,
 
 
 @functools.lru_cache(maxsize=4)
-def _campaign_plan(task: str, grid_points: int, method: str, margin: float,
+def _campaign_plan(task: str, grid_points: int, method: Optional[str], margin: float,
                    failed_jets: tuple, payload_mass_kg: Optional[float] = None):
     """The plan of a campaign, once a process (each worker plans it itself:
     Drake objects do not pickle; planning is deterministic, so every worker
@@ -473,7 +473,7 @@ def _plain(value):
 
 def MakeCampaignSpec(task: "str | os.PathLike", margin: float = 0.0,
                      dispersions: "DispersionConfig | str | os.PathLike | None" = None,
-                     grid_points: int = 1000, method: str = "bdg",
+                     grid_points: int = 1000, method: Optional[str] = None,
                      failed_jets: Sequence[str] = (),
                      payload_mass_kg: Optional[float] = None) -> CampaignSpec:
     """What every run of a campaign shares, checked: margin in [0, 1);
@@ -517,7 +517,7 @@ def RunMonteCarlo(task: "str | os.PathLike", runs: int, seed: int = 0, margin: f
                   dispersions: "DispersionConfig | str | os.PathLike | None" = None,
                   executor=None, progress: Optional[Progress] = None,
                   confidence: float = DEFAULT_CONFIDENCE, grid_points: int = 1000,
-                  method: str = "bdg", failed_jets: Sequence[str] = (),
+                  method: Optional[str] = None, failed_jets: Sequence[str] = (),
                   payload_mass_kg: Optional[float] = None) -> MonteCarloResult:
     """A campaign of runs closed-loop simulations of task's plan.
 

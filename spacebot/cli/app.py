@@ -29,6 +29,9 @@ from spacebot.core.errors import ConfigError, OutputError, SpacebotError
 
 _logger = logging.getLogger("spacebot")
 
+METHOD_HELP = ("planner (default: bdg, the switching points; smooth for a task with "
+               "third-order limits)")
+
 
 def _load(args, task):
     """The task's problem with the command's grid and failed jets (a move
@@ -211,7 +214,7 @@ def _export(args):
     from spacebot.simulation.pwm import PeriodFromHz
 
     PeriodFromHz(args.control_hz, "--control-hz")  # before the task loads: fail fast
-    if args.plan is not None and args.method != "bdg":
+    if args.plan is not None and args.method is not None:
         raise ConfigError("--method plans the motion; with --plan the saved plan is "
                           "exported as it is")
     if args.plan is not None:
@@ -394,7 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = sub.add_parser("plan", help="plan the fastest motion along a task's path")
     plan.add_argument("task", help="task YAML file")
-    plan.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    plan.add_argument("--method", choices=METHODS, default=None, help=METHOD_HELP)
     plan.add_argument("--solver", default=None, help="Drake solver for --method convex")
     plan.add_argument("--save", default=None, help="write the plan to this .npz")
     plan.add_argument("--csv", default=None, help="write the feedforward table (CSV)")
@@ -423,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("task", help="task YAML file")
     simulate.add_argument("--variant", choices=VARIANTS, default="nominal",
                           help="simulation variant")
-    simulate.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    simulate.add_argument("--method", choices=METHODS, default=None, help=METHOD_HELP)
     simulate.add_argument("--pwm-hz", type=float, default=None, metavar="F",
                           help="control rate of --variant pwm [Hz] (default 50)")
     simulate.add_argument("--jet-fails", default=None, metavar="NAME[,NAME...]",
@@ -458,7 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{DEFAULT_CONTROL_HZ:g})")
     export.add_argument("--plan", default=None, metavar="FILE.npz",
                         help="export this plan ('plan --save') instead of planning")
-    export.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    export.add_argument("--method", choices=METHODS, default=None, help=METHOD_HELP)
     AddSharedFlags(export, "grid-points-or-accuracy", "failed-jets", "mode", "margin",
                    "payload-mass", "json")
     export.set_defaults(run=_export)
@@ -516,7 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--modes", default=None, metavar="MODE[,MODE...]",
                          help="modes to compare (default: held, free, and wheels "
                          "when the system has reaction wheels)")
-    compare.add_argument("--method", choices=METHODS, default="bdg", help="planner")
+    compare.add_argument("--method", choices=METHODS, default=None, help=METHOD_HELP)
     AddSharedFlags(compare, "grid-points", "margin", "payload-mass", "json")
     compare.set_defaults(run=_compare)
 

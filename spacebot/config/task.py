@@ -101,6 +101,12 @@ class LimitsConfig:
     jet_force_N: Optional[float] = None
     # |tau_j| <= motor_torque_Nm for every motor [N m]; None keeps the model's.
     motor_torque_Nm: Optional[float] = None
+    # Third-order limits (`spacebot.dynamics.rates`; None: none): the path's
+    # jerk, the third derivative of S [m/s^3, rad/s^3 on a joint-space path],
+    # every joint's jerk [rad/s^3] and every motor's torque rate [N m/s].
+    max_path_jerk: Optional[float] = None
+    max_joint_jerk_rad_s3: Optional[float] = None
+    max_torque_rate_Nm_s: Optional[float] = None
 
 
 @dataclasses.dataclass
@@ -204,6 +210,9 @@ class TaskConfig:
     max_tip_speed_m_s: Optional[float] = None
     # A payload held at the end effector (None: none).
     payload: Optional[PayloadConfig] = None
+    # The largest residual vibration of the system's flexible appendages
+    # after the motion [rad] (None: none asked; `spacebot.planning.vibration`).
+    max_residual_deflection_rad: Optional[float] = None
     # The least distance [m] between the arm (and payload) and the spacecraft,
     # and between links not joined to each other, along the motion (>= 0).
     clearance_m: float = 0.0
@@ -284,6 +293,10 @@ def check_task_config(config: TaskConfig, where: str = "task") -> None:
         )
     CheckPositiveLimit(where, "limits.jet_force_N", config.limits.jet_force_N)
     CheckPositiveLimit(where, "limits.motor_torque_Nm", config.limits.motor_torque_Nm)
+    for key in ("max_path_jerk", "max_joint_jerk_rad_s3", "max_torque_rate_Nm_s"):
+        CheckPositiveLimit(where, f"limits.{key}", getattr(config.limits, key))
+    CheckPositiveLimit(where, "max_residual_deflection_rad",
+                       config.max_residual_deflection_rad)
     for key in ("start_speed", "end_speed"):
         value = getattr(config, key)
         if not (math.isfinite(value) and value >= 0):

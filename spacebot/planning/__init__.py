@@ -21,6 +21,10 @@ Modules, each with one job:
   program and its certificate); `interval_sides`: the sides of the intervals'
   rows and those that can bind.
 * `conventional`: the conventional trapezoid (`PlanConventional`).
+* `smooth`: the fastest plan under third-order limits (`PlanSmooth`, rounds
+  of convex programs on the rate rows of `spacebot.dynamics.rates`);
+  `smooth_nlp`: the same problem as one nonlinear program (SNOPT, IPOPT),
+  for cross-checks.
 * `intervals`, `active_rows`: planning with the limits held inside the
   intervals, and on the rows that can bind.
 * `drake_toppra`: Drake's TOPPRA on the same problem, for comparison.
@@ -49,22 +53,35 @@ from spacebot.planning.convex_cone import CONVEX_MIN_SPACING
 from spacebot.planning.limit_curve import CalcLimitCurve, LimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import LoadTask, MakePathProblem, PathProblem
+from spacebot.planning.smooth import CheckMethodHoldsRates, PlanSmooth
 
-METHODS = ("bdg", "convex", "conventional")
+METHODS = ("bdg", "convex", "conventional", "smooth")
+"""The planners `PlanPath` runs.  "smooth" (`spacebot.planning.smooth`) is the
+one that holds a task's third-order limits, and the default when it has any."""
 
-def PlanPath(problem: PathProblem, method: str = "bdg",
+def DefaultMethod(problem: PathProblem) -> str:
+    """The planner a problem gets unless told: "smooth" with third-order
+    limits, else "bdg"."""
+    return "smooth" if problem.rate_limits else "bdg"
+
+
+def PlanPath(problem: PathProblem, method: Optional[str] = None,
              accuracy: Optional[AccuracyTarget] = None, **options) -> Plan:
     """Plans the motion along problem's path with the named method: on the
     problem's grid, or with accuracy (an `AccuracyTarget`) on a grid refined
     until the plan's predicted discretisation error meets it
-    (`PlanToAccuracy`; the problem's grid is the first).
+    (`PlanToAccuracy`; the problem's grid is the first).  method None: the
+    problem's default (`DefaultMethod`); a time-optimal method other than
+    "smooth" on a problem with third-order limits is refused (ConfigError).
 
     The path's clearance is checked first (`CheckPathClearance`): a path on
     which the robot's shapes collide, or come closer than the problem's
     clearance_m, is refused (ConfigError naming the pair and S).  The plan
     carries it (`Plan.clearance`)."""
+    method = DefaultMethod(problem) if method is None else method
     if method not in METHODS:
         raise ConfigError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    CheckMethodHoldsRates(problem, method)
     clearance = CheckPathClearance(problem)
     if accuracy is not None:
         plan = PlanToAccuracy(problem, lambda p: _Plan(p, method, options), accuracy)
@@ -81,6 +98,8 @@ def _Plan(problem: PathProblem, method: str, options: dict) -> Plan:
         return PlanConvex(problem, **options)
     if method == "conventional":
         return PlanConventional(problem, **options)
+    if method == "smooth":
+        return PlanSmooth(problem, **options)
     raise ConfigError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
 
 
@@ -102,5 +121,6 @@ __all__ = [
     "PlanConventional",
     "PlanConvex",
     "PlanPath",
+    "PlanSmooth",
     "PredictAccuracy",
 ]

@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from spacebot.core.errors import ConfigError
+from spacebot.dynamics.rates import RateSummary
 from spacebot.geometry.clearance import Clearance
 from spacebot.planning.accuracy import PredictAccuracy
 from spacebot.planning.cubics import PolynomialFromCoefficients
@@ -272,6 +273,14 @@ class Plan(PlanFeedforward, PlanFiles):
         t, q, qdot = self._cache[key]
         return PiecewisePolynomial.CubicHermite(t, q, qdot)
 
+    def RateSummary(self) -> dict:
+        """The plan's third-order numbers (`spacebot.dynamics.rates.RateSummary`:
+        peak path jerk, joint jerks, torque rates at the grid's resolution, and
+        with the task's third-order limits each one's peak use)."""
+        problem = self.problem
+        return RateSummary(problem.dynamics, self.sdot**2, problem.rate_limits,
+                           problem.robot.motor_names)
+
     def Summary(self, predict: bool = False) -> dict:
         """The plan's key numbers, as plain Python (for JSON); predict: with
         the plan's predicted errors (`PredictAccuracy`, as `plan --json`
@@ -295,6 +304,7 @@ class Plan(PlanFeedforward, PlanFiles):
             "predicted_base_drift_m": None if accuracy is None else accuracy.base_drift_m,
             "predicted_path_error_m": None if accuracy is None else accuracy.path_error_m,
             **propellant,
+            **self.RateSummary(),
             **self.problem.actuation.Summary(self),
             **(self.clearance.Summary() if self.clearance is not None else {}),
         }

@@ -21,6 +21,7 @@ from spacebot.config.task import (
 from spacebot.core.checks import CheckGridPoints, CheckNumber, CheckPositive
 from spacebot.core.errors import ConfigError, SpacebotError
 from spacebot.dynamics.actuation import Actuation, HeldBase, ParseActuation
+from spacebot.dynamics.rates import MakeRateRows, RateLimits
 from spacebot.dynamics.rows import PathDynamics, Rows, UniformGrid
 from spacebot.dynamics.tip_speed import TipSpeedBounds
 from spacebot.kinematics.common import DEFAULT_SINGULARITY_TOLERANCE
@@ -102,6 +103,16 @@ class PathProblem:
     # The path search that found this path (`spacebot.search.PathSearch`;
     # None: the task gave its path).
     path_search: Optional[object] = None
+    # The task's third-order limits (`spacebot.dynamics.rates`; empty: none).
+    rate_limits: RateLimits = RateLimits()
+    # The largest residual appendage vibration the task allows [rad] (None:
+    # none asked; `spacebot.planning.vibration`).
+    max_residual_deflection_rad: Optional[float] = None
+
+    def RateRows(self):
+        """The rate rows of the third-order limits on this problem's grid
+        (`spacebot.dynamics.rates.MakeRateRows`; None without any)."""
+        return MakeRateRows(self.dynamics, self.rate_limits, self.robot.motor_names)
 
     @property
     def actuation(self) -> Actuation:
@@ -258,6 +269,9 @@ class PathProblem:
             mode=self.actuation, frame=self.frame, clearance_m=self.clearance_m)
         if self.max_tip_speed_m_s is not None:
             problem = WithTipSpeedLimit(problem, self.max_tip_speed_m_s)
+        problem = dataclasses.replace(
+            problem, rate_limits=self.rate_limits,
+            max_residual_deflection_rad=self.max_residual_deflection_rad)
         return problem.WithMargin(self.margin)
 
 
@@ -432,6 +446,10 @@ def TaskProblem(config: TaskConfig, num_points: int = 1000,
         )
         if config.max_tip_speed_m_s is not None:
             problem = WithTipSpeedLimit(problem, config.max_tip_speed_m_s)
+        problem = dataclasses.replace(problem, rate_limits=RateLimits(
+            config.limits.max_path_jerk, config.limits.max_joint_jerk_rad_s3,
+            config.limits.max_torque_rate_Nm_s),
+            max_residual_deflection_rad=config.max_residual_deflection_rad)
         CheckShapesFor(robot, config.clearance_m)
         CheckHeldPayload(robot, problem.dynamics.kinematics.q[0])
     return problem
