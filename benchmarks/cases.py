@@ -65,6 +65,9 @@ class Targets:
         ("nominal", 20.0), ("model-error", 15.0))
     # Budget of `size` on the two shipped tasks (problems + SizeTasks) [s].
     sizing_budget_s: float = 2.0
+    # Budget of a plan under third-order limits (the smooth planner, limits
+    # held inside the intervals) at N = 1000 on the reference task [s].
+    smooth_budget_s: float = 1.0
     # Budget of the 7-DOF pose task end to end (pose-path IK + redundancy +
     # m*, b* + BDG) at N = 1000 [s].
     arm7_end_to_end_budget_s: float = 0.100

@@ -177,6 +177,13 @@ def CheckTargets(results: dict, targets: Targets = Targets()) -> list[Target]:
             f"{sum(r['braked'] for r in flights)} braked)",
             median <= targets.replan_budget_s,
         ))
+    for row in results.get("smooth", [])[:1]:  # the jerk-limited plan
+        out.append(Target(
+            f"plan under third-order limits ({row['limits']}) <= "
+            f"{targets.smooth_budget_s:g} s (N = {row['N']})",
+            f"{_ms(row['smooth_s'])} ms wall ({row['rounds']} rounds)",
+            row["smooth_s"] <= targets.smooth_budget_s,
+        ))
     row = {r["N"]: r for r in results.get("end_to_end", [])}.get(1000)
     if row is not None and "speedup_vs_toppra" in row:
         out.append(Target(
@@ -622,6 +629,18 @@ IN_FLIGHT_INTRO = ("A jet of the 16-jet reference plan stuck off at a seeded ran
                    "where the rest cannot hold the speed).")
 SECTIONS.append(Section("In flight: replanning after a jet fails", "in_flight",
                         IN_FLIGHT_COLUMNS, IN_FLIGHT_INTRO))
+
+
+SMOOTH_COLUMNS = [
+    Value("N", "N"), Value("limits", "limits"), WallCpu("plan", "smooth"),
+    Value("time [s]", "time_s", ".4f"), Value("bang-bang [s]", "bang_bang_time_s", ".4f"),
+    Value("slower", "slower_than_bang_bang", ".1%"), Value("rounds", "rounds"),
+    Value("peak rate use", "peak_rate_use", ".9f"),
+]
+SMOOTH_INTRO = ("The reference task under third-order limits (docs/smooth_plans.md): "
+                "the smooth planner's rounds of convex programs, the limits held "
+                "inside every interval, against the bang-bang plan.")
+SECTIONS.append(Section("Smooth plans", "smooth", SMOOTH_COLUMNS, SMOOTH_INTRO))
 
 
 def _body(results: dict) -> list[str]:

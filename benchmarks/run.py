@@ -671,6 +671,32 @@ def BenchInFlight(suite: Suite, num_points: int = 1000) -> list[dict]:
     return rows
 
 
+def BenchSmooth(task: TaskCase, suite: Suite, num_points: int = 1000) -> list[dict]:
+    """The smooth planner (`spacebot.planning.smooth.PlanSmooth`, limits held
+    inside every interval) on the reference task at N points, under a path
+    jerk bound and under all three third-order limits, against the
+    bang-bang plan's time."""
+    from spacebot.dynamics.rates import RateLimits
+    from spacebot.planning.smooth import PlanSmooth
+
+    problem = task.MakeProblem(num_points)
+    bang = PlanBdg(problem)
+    rows = []
+    for name, limits in (("path jerk 10", RateLimits(10.0)),
+                         ("jerk 30, joint jerk 20, torque rate 50",
+                          RateLimits(30.0, 20.0, 50.0))):
+        limited = dataclasses.replace(problem, rate_limits=limits)
+        wall, _, plan = timed(lambda: PlanSmooth(limited), max(1, suite.repeats // 2))
+        d = plan.diagnostics
+        rows.append({"N": num_points, "limits": name, "smooth_s": wall,
+                     "smooth_cpu_s": wall.cpu, "time_s": plan.duration,
+                     "bang_bang_time_s": bang.duration,
+                     "slower_than_bang_bang": plan.duration / bang.duration - 1.0,
+                     "rounds": d.rounds, "peak_rate_use": d.peak_rate_use})
+        _logger.info("smooth %s: %.3f s in %.3f s", name, plan.duration, wall)
+    return rows
+
+
 # Plant derivative evaluations of the machine-speed probe (`MachineSpeed`).
 PROBE_EVALUATIONS = 1000
 
@@ -714,6 +740,7 @@ def RunSuite(suite: Suite, task: TaskCase, case: JointCase = JointCase()) -> dic
         ("clearance", lambda: BenchClearance(suite)),
         ("path_search", lambda: BenchPathSearch(suite)),
         ("in_flight", lambda: BenchInFlight(suite, 300 if suite.quick else 1000)),
+        ("smooth", lambda: BenchSmooth(task, suite, 300 if suite.quick else 1000)),
     ]
     results["machine_speed_s"] = {}
     for name, bench in sections:

@@ -1238,6 +1238,32 @@ EXPORT_CASES = [
          ConfigError, ("mode wheels", "reaction wheels", "--mode held")),
 ]
 
+SMOOTH_CASES = [
+    _task_case("task-path-jerk-zero", "a path-jerk limit of zero",
+               LINE + "limits: {max_path_jerk: 0.0}\n", ConfigError,
+               "limits.max_path_jerk", "positive", "0.0"),
+    _task_case("task-joint-jerk-negative", "a negative joint-jerk limit",
+               LINE + "limits: {max_joint_jerk_rad_s3: -2.0}\n", ConfigError,
+               "limits.max_joint_jerk_rad_s3", "positive", "-2.0"),
+    _task_case("task-torque-rate-zero", "a torque-rate limit of zero",
+               LINE + "limits: {max_torque_rate_Nm_s: 0}\n", ConfigError,
+               "limits.max_torque_rate_Nm_s", "positive"),
+    _task_case("task-residual-deflection-zero", "a residual deflection bound of zero",
+               LINE + "max_residual_deflection_rad: 0.0\n", ConfigError,
+               "max_residual_deflection_rad", "positive"),
+    Case("cli-plan-jerk-too-small-for-end-speed", "CLI",
+         "a jerk limit too small for the path's end conditions",
+         lambda c: ["plan", _cli_task(c, LINE + "start_speed: 0.5\n"
+                                      "limits: {max_path_jerk: 0.01}\n")],
+         InfeasibleError, ("max_path_jerk 0.01 is too small for the path's end "
+                           "conditions", "from S' = 0.5 to 0", "at least")),
+    Case("cli-plan-bdg-with-jerk-limit", "CLI",
+         "--method bdg on a task with a jerk limit",
+         lambda c: ["plan", _cli_task(c, LINE + "limits: {max_path_jerk: 5.0}\n"),
+                    "--method", "bdg"],
+         ConfigError, ("method bdg cannot hold", "max_path_jerk 5", "method smooth")),
+]
+
 # --- flexible appendages (spacebot.system.appendages)
 FLEXIBLE_SYSTEM = MODELS_DIR / "arm7_flexible_system.yaml"
 
@@ -1291,7 +1317,7 @@ APPENDAGE_CASES = [
 
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
          + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES
-         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES + APPENDAGE_CASES)
+         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES + APPENDAGE_CASES + SMOOTH_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

@@ -21,7 +21,8 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
     for heading in ("## Targets", "## End to end", "## Path dynamics against N",
                     "## Planning against N", "## Drake's Toppra", "## Simulation",
                     "## Reaction control systems", "## Sizing", "## Accuracy",
-                    "## Clearance", "## Path search", "## In flight"):
+                    "## Clearance", "## Path search", "## In flight",
+                    "## Smooth plans"):
         assert heading in table
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["machine"]["cpu"] and data["machine"]["versions"]["drake"]
@@ -29,7 +30,7 @@ def test_quick_benchmark_writes_the_tables(tmp_path):
     speed = data["machine_speed_s"]
     assert set(speed) == {"path_dynamics", "planning", "end_to_end", "drake_toppra",
                           "simulation", "thrusters", "sizing", "arms", "accuracy",
-                          "clearance", "path_search", "in_flight", "end"}
+                          "clearance", "path_search", "in_flight", "smooth", "end"}
     assert all(0 < t < 10 for t in speed.values())
     assert "Machine speed before each section" in table
     assert {row["N"] for row in data["end_to_end"]} == {100, 1000}

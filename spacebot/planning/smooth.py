@@ -219,10 +219,11 @@ def TimeHessianBlocks(s: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.column_stack([h00, h01, h11])
 
 
-def _round(prog_parts, x_hat, D, rates, free, x_lower, x_upper, elastic, solves):
+def _round(prog_parts, x_hat, D, linearised, free, x_lower, x_upper, elastic, solves):
     """One round: the quadratic model of the time about x_hat (in y = x / D)
-    on the rows and the rate rows linearised there.  Returns (x of the
-    model's minimum, its largest rate excess (elastic) or 0, result)."""
+    on the rows and the rate rows linearised there (linearised: (A, upper),
+    `_rate_constraints`).  Returns (x of the model's minimum, its largest
+    rate excess (elastic) or 0, result)."""
     s, A_rows, lo_rows, up_rows = prog_parts
     N = len(x_hat)
     prog = MathematicalProgram()
@@ -230,7 +231,7 @@ def _round(prog_parts, x_hat, D, rates, free, x_lower, x_upper, elastic, solves)
     prog.AddBoundingBoxConstraint(x_lower / D, x_upper / D, y)
     Dm = sp.diags(D)
     prog.AddLinearConstraint((A_rows @ Dm).tocsc(), lo_rows, up_rows, y)
-    A_rate, up_rate = _rate_constraints(rates, x_hat, free)
+    A_rate, up_rate = linearised
     A_rate = (A_rate @ Dm).tocsc()
     g = -TimeGradient(s, x_hat, free) * D
     H = TimeHessianBlocks(s, x_hat) * HESSIAN_SCALE
@@ -321,8 +322,9 @@ def _plan_on_grid(problem: PathProblem, solver: str, warm: Optional[Plan] = None
     for rounds in range(1, MAX_ROUNDS + 1):
         D = np.where(free & (x_hat > 0), x_hat, np.maximum(x_upper, 1.0))
         D = np.where(np.isfinite(D), D, 1.0)
-        x_new, excess, result = _round(parts, x_hat, D, rates, free, x_lower, x_upper,
-                                       elastic, solves)
+        linearised = _rate_constraints(rates, x_hat, free)
+        x_new, excess, result = _round(parts, x_hat, D, linearised, free, x_lower,
+                                       x_upper, elastic, solves)
         if x_new is None:
             if rounds > 1 and not elastic:
                 # Every round's profile is feasible: keep the last one.
