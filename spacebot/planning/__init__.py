@@ -25,6 +25,9 @@ Modules, each with one job:
   of convex programs on the rate rows of `spacebot.dynamics.rates`);
   `smooth_nlp`: the same problem as one nonlinear program (SNOPT, IPOPT),
   for cross-checks.
+* `vibration`: vibration-aware timing, the fastest motion whose flexible
+  appendages' simulated residual vibration meets the task's bound
+  (`PlanVibrationAware`, on the appendages' modal model).
 * `intervals`, `active_rows`: planning with the limits held inside the
   intervals, and on the rows that can bind.
 * `drake_toppra`: Drake's TOPPRA on the same problem, for comparison.
@@ -54,6 +57,7 @@ from spacebot.planning.limit_curve import CalcLimitCurve, LimitCurve
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import LoadTask, MakePathProblem, PathProblem
 from spacebot.planning.smooth import CheckMethodHoldsRates, PlanSmooth
+from spacebot.planning.vibration import PlanVibrationAware
 
 METHODS = ("bdg", "convex", "conventional", "smooth")
 """The planners `PlanPath` runs.  "smooth" (`spacebot.planning.smooth`) is the
@@ -87,6 +91,9 @@ def PlanPath(problem: PathProblem, method: Optional[str] = None,
         plan = PlanToAccuracy(problem, lambda p: _Plan(p, method, options), accuracy)
     else:
         plan = _Plan(problem, method, options)
+    if problem.max_residual_deflection_rad is not None:
+        # Re-timed until the appendages' simulated residual vibration meets it.
+        plan = PlanVibrationAware(plan)
     plan.clearance = clearance
     return plan
 
@@ -122,5 +129,6 @@ __all__ = [
     "PlanConvex",
     "PlanPath",
     "PlanSmooth",
+    "PlanVibrationAware",
     "PredictAccuracy",
 ]
