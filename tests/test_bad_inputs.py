@@ -1264,6 +1264,24 @@ SMOOTH_CASES = [
          ConfigError, ("method bdg cannot hold", "max_path_jerk 5", "method smooth")),
 ]
 
+VIBRATION_CASES = [
+    Case("cli-plan-residual-bound-without-appendages", "CLI",
+         "max_residual_deflection_rad on a system without appendages",
+         lambda c: ["plan", _cli_task(c, LINE + "mode: free\n"
+                                      "max_residual_deflection_rad: 0.01\n"),
+                    "--grid-points", "200"],
+         ConfigError, ("max_residual_deflection_rad", "has no appendages")),
+    Case("cli-plan-residual-bound-held", "CLI",
+         "max_residual_deflection_rad in held mode",
+         lambda c: ["plan", os.fspath(c.write(
+             (MODELS_DIR / "tasks" / "arm7_pose_flexible.yaml").read_text()
+             .replace("../arm7_flexible_system.yaml",
+                      os.fspath(MODELS_DIR / "arm7_flexible_system.yaml"))
+             .replace("mode: free", "mode: held")
+             + "max_residual_deflection_rad: 0.01\n")), "--grid-points", "300"],
+         ConfigError, ("max_residual_deflection_rad plans for mode free", "mode held")),
+]
+
 # --- flexible appendages (spacebot.system.appendages)
 FLEXIBLE_SYSTEM = MODELS_DIR / "arm7_flexible_system.yaml"
 
@@ -1317,7 +1335,7 @@ APPENDAGE_CASES = [
 
 CASES = (TASK_CASES + SYSTEM_CASES + API_CASES + CLI_CASES + SIZE_CHECK_CASES
          + MODE_CASES + POSE_CASES + MONTECARLO_CASES + PAYLOAD_CASES
-         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES + APPENDAGE_CASES + SMOOTH_CASES)
+         + MOVE_CASES + EXPORT_CASES + IN_FLIGHT_CASES + APPENDAGE_CASES + SMOOTH_CASES + VIBRATION_CASES)
 
 # Cases of tests/test_model.py, listed in docs/errors.md but not run again here.
 TEST_MODEL_CASES = [

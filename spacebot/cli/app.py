@@ -193,6 +193,16 @@ def _simulate(args):
     summary["margin"] = plan.problem.margin
     if options.pwm_hz is not None:
         summary["pwm_hz"] = options.pwm_hz
+    if args.figure:
+        if not result.appendage_names:
+            raise ConfigError("--figure draws the appendages' deflections; the system "
+                              f"{problem.robot.system_file} has no appendages")
+        from spacebot.plots.common import SaveFigure
+        from spacebot.plots.flexible import PlotAppendageDeflections
+
+        SaveFigure(PlotAppendageDeflections({args.variant: result})[0],
+                   os.path.splitext(args.figure)[0] if args.figure.endswith(
+                       (".png", ".svg")) else args.figure)
     if args.json:
         return summary
     head = f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"
@@ -204,6 +214,11 @@ def _simulate(args):
         [head]
         + [f"  {k}: {v:.6g}" for k, v in summary.items() if isinstance(v, float)]
         + ["  " + clearance.Describe(unit=problem.s_unit)]
+        + [f"  {name}: largest deflection {top:.4g} rad, residual {rest:.4g} rad over "
+           f"{summary['residual_window_s']:g} s after the motion"
+           for name, top, rest in zip(summary.get("appendages", []),
+                                      summary.get("max_appendage_deflection_rad", []),
+                                      summary.get("residual_appendage_deflection_rad", []))]
     )
 
 
@@ -440,6 +455,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--detection-delay", type=float, default=None, metavar="DT",
                           help="from the failure to the replanning [s] (default one "
                           "control period of the base hold, 0.02 s at 50 Hz)")
+    simulate.add_argument("--figure", default=None, metavar="STEM",
+                          help="write the appendages' deflections over time (PNG+SVG)")
     simulate.add_argument("--no-replan", action="store_true",
                           help="fly the old plan on with the jets failed (to compare)")
     AddSharedFlags(simulate, "grid-points-or-accuracy", "failed-jets", "mode", "margin",

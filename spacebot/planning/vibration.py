@@ -356,7 +356,7 @@ def PlanVibrationAware(plan: Plan, solver: str = ClarabelSolver.id().name(),
     (second- and third-order) all hold.  Raises ConfigError without a bound
     or appendages, InfeasibleError when the simulated residual stays above
     the bound after OUTER_ROUNDS flights."""
-    from spacebot.simulation import Simulate, SimulationOptions
+    from spacebot.simulation import Simulate, VariantOptions
 
     problem = plan.problem
     bound = problem.max_residual_deflection_rad
@@ -364,7 +364,8 @@ def PlanVibrationAware(plan: Plan, solver: str = ClarabelSolver.id().name(),
         raise ConfigError("the task asks no max_residual_deflection_rad")
     started = time.perf_counter()
     model = ModalModel.Of(problem)
-    options = simulate_options or SimulationOptions()
+    # The flights are `simulate`'s nominal ones of this plan's actuation.
+    options = simulate_options or VariantOptions("nominal", problem.actuation)
     first = Simulate(plan, options=options)
     start_residual = first.residual_appendage_deflection_rad
     d = VibrationDiagnostics(
