@@ -67,7 +67,7 @@ def test_ten_times_less_vibration_and_what_jerk_limits_alone_give(problem, faste
     assert max(d.simulated_residual_rad[-1]) <= bound
     assert aware.IntervalPeakUse().max() <= 1 + 1e-9
     slower = aware.duration / plan.duration - 1
-    assert 0 < slower <= 0.45, slower  # measured +36.5 % at N = 300
+    assert 0 < slower <= 0.30, slower  # measured +19.9 % at N = 300
     assert "vibration-aware" in aware.status
     # Jerk limits alone, at the same time: several times the vibration.
     J = 3.0

@@ -27,9 +27,9 @@ and kept inside a polygon of its bound, within a trust region; the bound is
 elastic (an exact l1 penalty) from a start that breaks it.  A round is
 accepted when the true time plus penalty falls, else the region shrinks.
 The answer is then flown in the flexible simulation (spacebot's nominal
-variant); where the simulated residual exceeds the bound (the model leaves
-out the arm's own flexing off the path), the model's bound is lowered by
-the ratio and the rounds go on, up to `OUTER_ROUNDS` times.
+variant).  The model's bound is tried from four times the bound split over
+the modes down (`MODEL_BOUND_SCALES`), each plan slower than the last, until
+a flight meets the bound: the first that does is the plan.
 """
 
 from __future__ import annotations
@@ -64,9 +64,10 @@ POLYGON_SIDES = 16
 inner approximation: a bound met by the polygon is met within cos(pi/16))."""
 
 MAX_ROUNDS = 60
-OUTER_ROUNDS = 6
-"""Flexible simulations at most: each lowers the model's bound by what the
-simulation showed above it."""
+MODEL_BOUND_SCALES = (4.0, 2.8, 2.0, 1.4, 1.0, 0.7, 0.5, 0.35, 0.25, 0.125)
+"""The model's bound, as multiples of the deflection bound split over the
+modes, tried in turn (each plan slower than the last) until a flight meets
+the bound: at most this many flexible simulations."""
 
 TIME_RTOL = 1e-5
 """The rounds stop once feasible and the time falls by less than this."""
@@ -355,7 +356,7 @@ def PlanVibrationAware(plan: Plan, solver: str = ClarabelSolver.id().name(),
     max_residual_deflection_rad (module text).  The start plan's limits
     (second- and third-order) all hold.  Raises ConfigError without a bound
     or appendages, InfeasibleError when the simulated residual stays above
-    the bound after OUTER_ROUNDS flights."""
+    the bound on every flight of MODEL_BOUND_SCALES."""
     from spacebot.simulation import Simulate, VariantOptions
 
     problem = plan.problem
@@ -377,14 +378,22 @@ def PlanVibrationAware(plan: Plan, solver: str = ClarabelSolver.id().name(),
                         f"within {bound:g} rad as planned")
         return plan
     # The model's bound per mode: the deflection bound over how much of it a
-    # unit mode amplitude puts on the worst appendage.
+    # unit mode amplitude puts on the worst appendage (conservative: phases
+    # ignored), tried from MODEL_BOUND_SCALES times that down: the first
+    # plan whose flight meets the bound is the fastest found.  (The flights
+    # do not answer the model's bound in proportion: the flown arm strays
+    # from the path the model follows, so a tighter model bound is not
+    # always a smaller simulated residual.)
     share = np.abs(model.phi).max(axis=0) * len(model.w)
-    rho = np.full(len(model.w), bound) / share
-    x = plan.sdot**2
+    rho0 = np.full(len(model.w), bound) / share
     simulated = start_residual
     candidate = plan
-    for outer in range(OUTER_ROUNDS):
-        x, rounds = _plan_to_model_bound(problem, model, x, rho, solver)
+    for scale in MODEL_BOUND_SCALES:
+        rho = rho0 * scale
+        # Each from the fastest plan (a start from the last, slower plan lands
+        # in other local optima: measured, 10x less vibration at +38 % where
+        # this finds it at +20 %).
+        x, rounds = _plan_to_model_bound(problem, model, plan.sdot**2, rho, solver)
         d.rounds += rounds
         d.model_bounds_rad.append(rho.tolist())
         candidate = Plan.FromSpeeds(problem, np.sqrt(x), plan.method, "")
@@ -398,21 +407,20 @@ def PlanVibrationAware(plan: Plan, solver: str = ClarabelSolver.id().name(),
         result = Simulate(candidate, options=options)
         simulated = result.residual_appendage_deflection_rad
         d.simulated_residual_rad.append(simulated)
-        _logger.info("vibration-aware flight %d: %.4g s, residual %s rad", outer + 1,
-                     candidate.duration, np.round(simulated, 6))
+        _logger.info("vibration-aware flight (model bound x%g): %.4g s, residual %s rad",
+                     scale, candidate.duration, np.round(simulated, 6))
         if max(simulated) <= bound:
             break
-        # The simulated residual answers the model's bound less than in
-        # proportion (the flown arm strays from the path the model follows):
-        # lower the bound by the cube of the excess, at most halving it.
-        rho = rho * max(0.5, (0.95 * bound / max(simulated)) ** 3)
-    else:
+    if max(simulated) > bound:
+        predicted = float(model.Residuals(candidate.sdot**2).max())
         raise InfeasibleError(
             f"{problem.name}: the residual appendage deflection stays above "
             f"max_residual_deflection_rad {bound:g} rad: {max(simulated):.3g} rad "
-            f"simulated after {OUTER_ROUNDS} vibration-aware plans "
-            f"({candidate.duration:.4g} s; the fastest plan rang {max(start_residual):.3g} "
-            "rad)")
+            f"simulated after {len(d.simulated_residual_rad)} vibration-aware plans "
+            f"({candidate.duration:.4g} s, where the modal model predicts "
+            f"{predicted:.3g} rad; the fastest plan rang {max(start_residual):.3g} rad). "
+            f"The flown arm strays {result.max_path_error_m:.3g} m from the path the "
+            "model follows (its feedforward is the rigid model's): that sets the floor")
     d.plan_time_s = time.perf_counter() - started
     status = (f"vibration-aware ({plan.method} start {plan.duration:.4g} s ringing "
               f"{max(start_residual):.3g} rad): residual {max(simulated):.3g} rad within "
