@@ -77,6 +77,47 @@ def test_clamped_mode_is_the_declared_frequency_and_damping():
             assert np.abs(q[:, joint.position_start()]).max() < 1e-12
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_seeded_random_appendages_have_their_declared_mode(tmp_path, seed):
+    # A random hinge (point, axis), mass, centre of mass, inertia, frequency
+    # and damping on the paper's spacecraft, clamped: the declared mode.
+    rng = np.random.default_rng(seed)
+    system = yaml.safe_load(open(MODELS_DIR / "paper_system.yaml"))
+    system["model"] = os.fspath(MODELS_DIR / "space_manipulator.sdf")
+    mass = float(rng.uniform(1.0, 10.0))
+    a, b, c = rng.uniform(0.1, 2.0, 3)  # a solid box's edges: a body's inertia
+    moments = mass / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+    declared = {"frequency_Hz": float(rng.uniform(0.1, 2.0)),
+                "damping_ratio": float(rng.uniform(0.0, 0.05))}
+    system["appendages"] = [{
+        "name": "wing", "body": system["base_body"],
+        "hinge_point_B_m": rng.uniform(-1, 1, 3).tolist(),
+        "hinge_axis_B": rng.normal(size=3).tolist(),
+        "mass_kg": mass,
+        "com_B_m": rng.uniform(-2, 2, 3).tolist(),
+        "inertia_kgm2": moments.tolist(), **declared}]
+    path = tmp_path / "system.yaml"
+    path.write_text(yaml.safe_dump(system))
+    robot = MakeSpaceRobot(path, flexible=True)
+    plant = MultibodyPlant(time_step=0.0)
+    plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    parser = Parser(plant)
+    ConfigureParser(parser)
+    parser.AddModels(system["model"])
+    base = plant.GetBodyByName(system["base_body"])
+    plant.WeldFrames(plant.world_frame(), base.body_frame(), RigidTransform())
+    joint, = AddAppendageBodies(plant, robot.appendages, base.model_instance(), True,
+                                os.fspath(path))
+    plant.Finalize()
+    q0 = np.zeros(plant.num_positions())
+    q0[joint.position_start()] = 0.01
+    periods = 8.0 / declared["frequency_Hz"]
+    t, q = _free_oscillation(plant, q0, periods, num=1601)
+    f, zeta = _measured_mode(t, q[:, joint.position_start()])
+    assert f == pytest.approx(declared["frequency_Hz"], rel=0.01)
+    assert zeta == pytest.approx(declared["damping_ratio"], rel=0.01, abs=2e-4)
+
+
 def test_free_floating_mode_is_stiffer_as_the_schur_complement_says():
     robot = MakeSpaceRobot(FLEXIBLE, flexible=True)
     q0 = robot.FullPositions(np.array(robot.config.nominal_posture))
