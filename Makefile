@@ -50,13 +50,14 @@ test-fast: $(STAMP)
 
 ## The property tests with a long budget (random seed, 200 examples a test),
 ## then the seeded random-task campaign with 120 tasks (tests/test_campaign.py),
-## 120 random reaction control systems (tests/test_thruster_campaign.py) and the
+## 120 random reaction control systems (tests/test_thruster_campaign.py), every
+## shipped task's Basilisk export (the move tasks too) and the
 ## path search on 30 random start/goal pairs (tests/test_search_campaign.py).
 test-long: $(STAMP)
 	HYPOTHESIS_PROFILE=long $(PY) -m pytest -q -rxX tests/test_properties.py \
 	  --hypothesis-show-statistics
 	$(PY) -m pytest -q -rxX tests/test_campaign.py tests/test_thruster_campaign.py \
-	  tests/test_check_campaign.py \
+	  tests/test_check_campaign.py "tests/test_basilisk.py::test_every_shipped_task_exports" \
 	  --campaign-tasks 120
 	$(PY) -m pytest -q -rxX -s tests/test_search_campaign.py --search-pairs 30
 

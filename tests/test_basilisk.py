@@ -302,11 +302,15 @@ def test_cli_export(tmp_path):
 
 
 @pytest.mark.parametrize("task", sorted(TASKS.glob("*.yaml")), ids=lambda p: p.stem)
-def test_every_shipped_task_exports(task, tmp_path):
+def test_every_shipped_task_exports(task, tmp_path, request):
     """Every shipped task (move tasks: their found path; the reaction-wheel
     tasks in held mode, as their own mode is refused) exports, its on-times
-    within the period and the spacecraft's mass the plant's."""
+    within the period and the spacecraft's mass the plant's.  The move tasks
+    (a path search each, 6-13 s) export in make test-long."""
     from spacebot.search import LoadTask as LoadAnyTask
+
+    if "move" in task.stem and not request.config.getoption("campaign_tasks"):
+        pytest.skip("the move tasks' exports run in make test-long (--campaign-tasks)")
 
     problem = LoadAnyTask(task)
     if problem.actuation.uses_wheels:

@@ -71,6 +71,12 @@ class Violation:
                 "capability": self.capability}
 
 
+RATE_KEYS = ("peak_path_jerk", "peak_joint_jerk_rad_s3", "peak_torque_rate_Nm_s",
+             "peak_rate_use")
+"""The third-order keys of a check's summary (`spacebot.dynamics.rates.RateSummary`;
+null for a motion that does not move forward along the path)."""
+
+
 @dataclasses.dataclass
 class CheckResult:
     """A motion checked against a task's limits.
@@ -333,7 +339,7 @@ class CheckResult:
             **(Clearance(checked=False).Summary() if self.clearance is None
                else self.clearance.Summary()),
             "clearance_violation": self.clearance_violation,
-            **(self.rates or {}),
+            **(self.rates or dict.fromkeys(RATE_KEYS)),
             "rate_violation": self.rate_violation,
         }
 

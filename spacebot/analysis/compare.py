@@ -108,9 +108,13 @@ def CompareModes(task: "str | os.PathLike", modes: Optional[Sequence[str]] = Non
              else [ParseActuation(m, "modes") for m in modes])
     plans, sims = [], []
     for mode in modes:
-        plan = PlanPath(LoadTask(task, num_points, mode=mode,
-                                 payload_mass_kg=payload_mass_kg).WithMargin(margin),
-                        method)
+        problem = LoadTask(task, num_points, mode=mode,
+                           payload_mass_kg=payload_mass_kg).WithMargin(margin)
+        if problem.actuation.name != "free":
+            # The residual bound is for the free-floating base the wings ring
+            # up on; held or on wheels the base is not free to swing them.
+            problem = dataclasses.replace(problem, max_residual_deflection_rad=None)
+        plan = PlanPath(problem, method)
         plans.append(plan)
         sims.append(Simulate(plan, "nominal"))
     return ModeComparison(os.fspath(task), modes, plans, sims)

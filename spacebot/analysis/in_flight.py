@@ -42,6 +42,7 @@ from spacebot.core.errors import ConfigError, SpacebotError
 from spacebot.planning import PlanPath
 from spacebot.planning.plan import Plan
 from spacebot.planning.resume import PlanFromState
+from spacebot.planning.smooth import PlanSmooth
 from spacebot.simulation.options import DEFAULT_PWM_HZ, SimulationOptions, VariantOptions
 from spacebot.simulation.result import SimulationResult
 from spacebot.simulation.run import Simulate
@@ -141,7 +142,10 @@ def Replan(plan: Plan, failure: JetFailure) -> Optional[Replanning]:
         return None
     problem = FailedProblem(plan.problem, failure)
     started = time.perf_counter()
-    rest = PlanFromState(problem, float(plan.s[index]), float(plan.sdot[index]))
+    # The rest by the planner that holds the task's limits: the smooth one
+    # under third-order limits (its braking holds the second-order ones only).
+    planner = PlanSmooth if problem.rate_limits else None
+    rest = PlanFromState(problem, float(plan.s[index]), float(plan.sdot[index]), planner)
     compute = time.perf_counter() - started
     flown = Plan(
         s=plan.s, sdot=np.concatenate([plan.sdot[:index], rest.sdot]),

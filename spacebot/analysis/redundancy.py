@@ -58,6 +58,11 @@ def CompareRedundancy(task: "str | os.PathLike | TaskConfig", num_points: int = 
     if planner is None:
         raise ConfigError(f"method must be 'bdg' or 'convex', got {method!r}")
     base = task if isinstance(task, TaskConfig) else load_task_config(task)
+    if any(getattr(base.limits, k) is not None for k in (
+            "max_path_jerk", "max_joint_jerk_rad_s3", "max_torque_rate_Nm_s")):
+        raise ConfigError("the redundancy comparison plans on the switching points or "
+                          "the convex program, which cannot hold the task's "
+                          "third-order limits; compare without them")
     plans, times, binding = {}, {}, {}
     for objective in REDUNDANCY_OBJECTIVES:
         config = dataclasses.replace(base, redundancy=objective)

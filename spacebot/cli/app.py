@@ -173,6 +173,9 @@ def _simulate(args):
     failure = _JetFailure(args)  # its flags checked before planning
     problem = _load(args, args.task)
     options = VariantOptions(args.variant, problem.actuation, **overrides)
+    if args.figure and not problem.robot.appendages:
+        raise ConfigError("--figure draws the appendages' deflections; the system "
+                          f"{problem.robot.system_file} has no appendages")
     plan = PlanPath(problem, args.method, _Accuracy(args))
     if failure is None:
         result = Simulate(plan, args.variant, options)
@@ -194,9 +197,6 @@ def _simulate(args):
     if options.pwm_hz is not None:
         summary["pwm_hz"] = options.pwm_hz
     if args.figure:
-        if not result.appendage_names:
-            raise ConfigError("--figure draws the appendages' deflections; the system "
-                              f"{problem.robot.system_file} has no appendages")
         from spacebot.plots.common import SaveFigure
         from spacebot.plots.flexible import PlotAppendageDeflections
 

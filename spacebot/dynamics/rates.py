@@ -132,7 +132,8 @@ class RateRows:
 
     def Rates(self, x: np.ndarray) -> np.ndarray:
         """The rows' rates (N, R) at the junctions of the profile x (N,)
-        [unit per s] (inf where the profile stops on both sides)."""
+        [unit per s] (0 where the profile stops on both sides: no time
+        passes to change in)."""
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.Changes(x) / JunctionTimes(self.s, x)[:, None]
 
@@ -183,6 +184,7 @@ def MakeRateRows(dynamics, limits: RateLimits, motor_names=None) -> Optional[Rat
     None when limits has none."""
     if not limits:
         return None
+    limits.Check()
     s = dynamics.s
     N = len(s)
     ms, bs, lims, names, groups = [], [], [], [], []

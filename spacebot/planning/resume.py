@@ -189,6 +189,8 @@ def BrakeFromState(tail: PathProblem, plan_function=None) -> Plan:
     final = rest_from(k, braking[-1], plan_function)
     if final is None:  # the search's plan, its limits held at the grid points only
         rest.status += " (the limits held at the grid points only)"
+    if tail.rate_limits:
+        rest.status += " (braking holds the second-order limits, not the third-order ones)"
     else:
         rest = final
     sdot = np.concatenate([braking[:-1], rest.sdot])

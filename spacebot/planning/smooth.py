@@ -15,11 +15,13 @@ is the convex-concave procedure of sequential convex programming for
 time-optimal path following (Debrouwere, Van Loock, Pipeleers et al.,
 "Time-optimal path following for robots with convex-concave constraints
 using sequential convex programming", IEEE T-RO 2013): each round solves
-the cone program of the traversal time (Drake's MathematicalProgram, Clarabel:
-the rotated cones of `convex_cone.AddTraversal`) on the rows and the
-linearised rate rows, about the last round's profile.  Every round's profile
-is feasible for the true problem, and the time falls round after round to a
-local optimum (rounds stop when it falls by less than `SMOOTH_RTOL`).
+a quadratic model of the traversal time (its Hessian scaled by
+`HESSIAN_SCALE`; Drake's MathematicalProgram, Clarabel) on the rows and the
+linearised rate rows, about the last round's profile, and a line search
+along the segment to its answer keeps the time falling.  Every round's
+profile is feasible for the true problem, and the time falls round after
+round to a local optimum (rounds stop when it falls by less than
+`SMOOTH_RTOL`).
 
 The first profile.  From rest to rest the bang-bang optimum scaled to speed
 lambda S' (lambda^2 x) meets every second-order row (the rows are linear in
@@ -85,8 +87,8 @@ CHUNK = 50
 """Intervals per block of the quadratic model's matrix (`_round`)."""
 
 RATE_TOLERANCE = 1e-6
-"""The largest excess of a rate row over its limit a plan is allowed (the
-solver's tolerance; the rounds keep the rate rows exactly otherwise)."""
+"""The rate rows hold to the solver's tolerance, about this fraction of their
+limits; the elastic rounds end once every excess is below a thousandth of it."""
 
 
 @dataclasses.dataclass
@@ -113,6 +115,8 @@ def PlanSmooth(problem: PathProblem, hold_inside_intervals: bool = True,
     if not problem.rate_limits:
         raise ConfigError("the smooth planner needs third-order limits (max_path_jerk, "
                           "max_joint_jerk_rad_s3 or max_torque_rate_Nm_s)")
+    problem.rate_limits.Check(problem.name)
+    CheckPositionDependent(problem, "third-order limits")
     CheckEndConditions(problem)
 
     last = {}  # the last grid plan: re-solves (tightened rows) start from it
@@ -138,6 +142,17 @@ def CheckMethodHoldsRates(problem: PathProblem, method: str) -> None:
             f"{problem.name}: method {method} cannot hold the task's third-order "
             f"limits ({problem.rate_limits.Describe()}): use method smooth (the "
             "default for a task with them)")
+
+
+def CheckPositionDependent(problem: PathProblem, what: str) -> None:
+    """Refuses (ConfigError) velocity-dependent limits (motor torque-speed
+    lines), which the convex rounds of the smooth and vibration-aware
+    planners cannot take."""
+    if problem.dynamics.velocity_dependent:
+        raise ConfigError(
+            f"{problem.name}: {what} are planned by convex rounds, which take "
+            "position-dependent limits only; this task's motor torque-speed lines "
+            "depend on S' (drop them, or the third-order limits and residual bound)")
 
 
 def CheckEndConditions(problem: PathProblem) -> None:

@@ -54,6 +54,8 @@ def PlanSmoothNlp(problem: PathProblem, solver: str = "ipopt") -> Plan:
     if solver not in NLP_SOLVERS:
         raise ConfigError(f"unknown solver {solver!r}; choose one of "
                           f"{', '.join(NLP_SOLVERS)}")
+    if not problem.rate_limits:
+        raise ConfigError("the smooth planner's program needs third-order limits")
     chosen = NLP_SOLVERS[solver]()
     if not chosen.available():
         raise ConfigError(f"{solver} is not available in this Drake")

@@ -53,6 +53,7 @@ from spacebot.planning.problem import PathProblem
 from spacebot.planning.smooth import (
     CHUNK,
     HESSIAN_SCALE,
+    CheckPositionDependent,
     TimeHessianBlocks,
     _rate_constraints,
 )
@@ -66,8 +67,9 @@ inner approximation: a bound met by the polygon is met within cos(pi/16))."""
 MAX_ROUNDS = 60
 MODEL_BOUND_SCALES = (4.0, 2.8, 2.0, 1.4, 1.0, 0.7, 0.5, 0.35, 0.25, 0.125)
 """The model's bound, as multiples of the deflection bound split over the
-modes, tried in turn (each plan slower than the last) until a flight meets
-the bound: at most this many flexible simulations."""
+modes, tried in turn (tighter and tighter, each plan from the fastest one)
+until a flight meets the bound: one flexible simulation each, after the
+fastest plan's."""
 
 TIME_RTOL = 1e-5
 """The rounds stop once feasible and the time falls by less than this."""
@@ -143,6 +145,13 @@ class ModalModel:
         w2, U = np.linalg.eigh(Li @ K @ Li.T)
         phi = Li.T @ U
         zeta = np.diag(phi.T @ Cd @ phi) / (2 * np.sqrt(w2))
+        if np.any(zeta >= 1.0):
+            i = int(np.argmax(zeta))
+            raise ConfigError(
+                f"{robot.system_file}: appendages: coupled to the free-floating "
+                f"spacecraft, a mode at {np.sqrt(w2[i]) / (2 * np.pi):.3g} Hz has a "
+                f"damping ratio of {zeta[i]:.3g} (>= 1: it does not ring); lower the "
+                "appendages' damping")
         return cls(names=[x.name for x in flex.appendages], s=problem.s.copy(),
                    h_m=h_m, h_b=h_b, w=np.sqrt(w2), zeta=zeta, phi=phi)
 
@@ -318,7 +327,8 @@ def _plan_to_model_bound(problem, model, x_start, rho, solver):
     solves = Solves(chosen)
     x_hat = np.clip(x_start, x_lower, x_upper)
     T_hat = ProfileTime(dyn.s, x_hat)
-    # The penalty outweighs the time: a radian of excess costs 100 motions.
+    # The penalty outweighs the time: an excess of the smallest bound costs
+    # 100 motions.
     weight = 100.0 * T_hat / max(float(rho.min()), 1e-12)
     # rho is a bound on 2 |xi|; the program bounds |xi| (the polygon's radius).
     half = 0.5 * rho
@@ -363,20 +373,31 @@ def PlanVibrationAware(plan: Plan, solver: str = ClarabelSolver.id().name(),
     bound = problem.max_residual_deflection_rad
     if bound is None:
         raise ConfigError("the task asks no max_residual_deflection_rad")
+    if problem.start_speed or problem.end_speed:
+        raise ConfigError(
+            f"{problem.name}: max_residual_deflection_rad times a motion from rest to "
+            "rest (the appendages' state at a moving end is not known); this one "
+            f"starts at S' = {problem.start_speed:g} and ends at {problem.end_speed:g}")
+    CheckPositionDependent(problem, "a residual deflection bound")
     started = time.perf_counter()
     model = ModalModel.Of(problem)
     # The flights are `simulate`'s nominal ones of this plan's actuation.
     options = simulate_options or VariantOptions("nominal", problem.actuation)
+    if not options.flexible_appendages:
+        raise ConfigError("vibration-aware timing flies the flexible appendages: "
+                          "simulation option flexible_appendages must be True")
     first = Simulate(plan, options=options)
     start_residual = first.residual_appendage_deflection_rad
     d = VibrationDiagnostics(
         bound_rad=bound, start_time_s=plan.duration, start_residual_rad=start_residual,
         mode_frequencies_Hz=model.frequencies_Hz.tolist())
     if max(start_residual) <= bound:
-        plan.diagnostics = dataclasses.replace(plan.diagnostics)  # unchanged
-        plan.status += (f"; residual appendage deflection {max(start_residual):.3g} rad "
-                        f"within {bound:g} rad as planned")
-        return plan
+        d.simulated_residual_rad.append(start_residual)
+        d.plan_time_s = plan.diagnostics.plan_time_s
+        return dataclasses.replace(
+            plan, diagnostics=d,
+            status=(f"{plan.status}; residual appendage deflection "
+                    f"{max(start_residual):.3g} rad within {bound:g} rad as planned"))
     # The model's bound per mode: the deflection bound over how much of it a
     # unit mode amplitude puts on the worst appendage (conservative: phases
     # ignored), tried from MODEL_BOUND_SCALES times that down: the first

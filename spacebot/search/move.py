@@ -49,6 +49,7 @@ from spacebot.core.errors import (
     SpacebotError,
 )
 from spacebot.core.files import atomic_write_text
+from spacebot.dynamics.rates import RateLimits
 from spacebot.path.curves import SplinePath
 from spacebot.planning import PlanPath
 from spacebot.planning.clearance import SceneOf
@@ -219,7 +220,12 @@ class _Timer:
         if key not in self._seen:
             self.evaluations += 1
             try:
-                problem = self.load(config)
+                # Candidates are timed by the switching points: a task's
+                # third-order limits and residual bound apply to the found
+                # path's own plan (`PlanPath` on the written task).
+                problem = dataclasses.replace(
+                    self.load(config), rate_limits=RateLimits(),
+                    max_residual_deflection_rad=None)
                 self._seen[key] = (PlanPath(problem, "bdg"), None)
             except SpacebotError as e:
                 self._seen[key] = (None, e)

@@ -124,7 +124,9 @@ class SimulationResult:
 
     @property
     def _after_motion(self) -> np.ndarray:
-        return self.t >= self.plan_duration_s - 1e-12
+        """The samples of the residual window after the motion."""
+        end = self.plan_duration_s
+        return (self.t >= end - 1e-12) & (self.t <= end + self.residual_window_s + 1e-12)
 
     @property
     def max_appendage_deflection_rad(self) -> list:

@@ -94,6 +94,13 @@ def TaskList(tasks: Sequence) -> list:
     tasks = list(tasks)
     if not tasks:
         raise ConfigError("sizing needs at least one task; the task set is empty")
+    for task in tasks:
+        problem = getattr(task, "problem", task)
+        if problem.rate_limits:
+            raise ConfigError(
+                f"{problem.name}: sizing plans on the switching points, which cannot "
+                f"hold the task's third-order limits ({problem.rate_limits.Describe()}); "
+                "size without them")
     return tasks
 
 
