@@ -7,6 +7,7 @@ seed (derandomized) and a small example budget; "long" is the on-demand run
 
 import os
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, settings
 
@@ -41,6 +42,16 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 def robot():
     """The paper's system (models/paper_system.yaml) as a standalone plant."""
     return MakeSpaceRobot()
+
+
+@pytest.fixture(scope="session")
+def workspace(robot):
+    """(shoulder, reach) of the paper's arm, as tests/test_campaign.py draws
+    its random tasks from."""
+    context = robot.plant.CreateDefaultContext()
+    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
+    tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
+    return shoulder, float(np.linalg.norm(tip - shoulder))
 
 
 def pytest_addoption(parser):

@@ -67,15 +67,6 @@ def shipped(robot):
     return {name: LoadTask(url, N, robot=robot) for name, url in TASKS.items()}
 
 
-@pytest.fixture(scope="module")
-def workspace(robot):
-    """(shoulder, reach) as tests/test_campaign.py draws its tasks from."""
-    context = robot.plant.CreateDefaultContext()
-    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
-    tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
-    return shoulder, float(np.linalg.norm(tip - shoulder))
-
-
 def _random_problem(seed, robot, workspace):
     task = campaign.RandomTask(seed, *workspace)
     try:

@@ -30,14 +30,6 @@ def reference(robot):
     return LoadTask(REFERENCE, 300, robot=robot)
 
 
-@pytest.fixture(scope="module")
-def workspace(robot):
-    context = robot.plant.CreateDefaultContext()
-    shoulder = robot.arm_joints[0].frame_on_child().CalcPoseInWorld(context).translation()
-    tip = robot.end_effector_frame.CalcPoseInWorld(context).translation()
-    return shoulder, float(np.linalg.norm(tip - shoulder))
-
-
 def _check_plan(plan):
     """Every rate row within its limit at every junction, every second-order
     limit inside every interval."""

@@ -175,7 +175,7 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER,
     def on_grid(q):
         if program == "socp":
             return _plan_on_grid(q, solver)
-        return _plan_lp(q, solver, fallback=program == "auto", prune=prune)
+        return PlanLinearProgramOnGrid(q, solver, fallback=program == "auto", prune=prune)
 
     def grid(p):
         # The linear program prunes the sides that cannot bind itself
@@ -188,7 +188,7 @@ def PlanConvex(problem: PathProblem, solver: str = DEFAULT_SOLVER,
     return SolveOnActiveRows(problem, solve, inside_intervals=hold_inside_intervals)
 
 
-def _start(problem: PathProblem, solver: str):
+def StartConvex(problem: PathProblem, solver: str):
     """What both programs check and compute first: (the chosen solver, the
     start time, the Limit Curve of both ends of every interval with the
     first-order bounds).  Raises ConfigError for velocity-dependent limits or
@@ -206,11 +206,33 @@ def _start(problem: PathProblem, solver: str):
     return chosen, started, curve
 
 
+def ProfileBounds(problem: PathProblem, curve):
+    """The bounds of x_k = S'^2 on the grid: (x_lower, x_upper, free) (N,)
+    each.  Between 0 and the Limit Curve (and the first-order bounds), the
+    end speeds fixed (free False there): the bounds every interval's polygon
+    is cut from."""
+    dyn = problem.dynamics
+    x_upper = np.minimum(np.where(np.isfinite(curve.x), curve.x, np.inf), dyn.v_max**2)
+    x_lower = np.zeros(dyn.num_points)
+    x_lower[0] = x_upper[0] = problem.start_speed**2
+    x_lower[-1] = x_upper[-1] = problem.end_speed**2
+    return x_lower, x_upper, x_lower < x_upper
+
+
+def PrunedSides(problem: PathProblem, x_lower: np.ndarray, x_upper: np.ndarray):
+    """The limit sides that can bind within the bounds, as the linear
+    program holds them: (sides, (A, lower, upper)) (`PruneSides`,
+    `LpConstraints`)."""
+    sides = IntervalSides.Of(problem.dynamics)
+    keep_lo, keep_hi = PruneSides(sides, x_lower, x_upper)
+    return sides, LpConstraints(sides, keep_lo, keep_hi, problem.dynamics.num_points)
+
+
 def _plan_on_grid(problem: PathProblem, solver: str) -> Plan:
     """`PlanConvex` with the limits held at the grid points (the cone program
     on every row)."""
     dyn = problem.dynamics
-    chosen, started, curve = _start(problem, solver)
+    chosen, started, curve = StartConvex(problem, solver)
     N = dyn.num_points
 
     prog = MathematicalProgram()
@@ -255,20 +277,15 @@ def _plan_on_grid(problem: PathProblem, solver: str) -> Plan:
 
 # ---- The linear program ------------------------------------------------------
 
-def _plan_lp(problem: PathProblem, solver: str, fallback: bool, prune: bool) -> Plan:
+def PlanLinearProgramOnGrid(problem: PathProblem, solver: str, fallback: bool,
+                            prune: bool) -> Plan:
     """`PlanConvex` by the linear program, with the limits held at the grid
     points; fallback: the cone program where it cannot be certified."""
     dyn = problem.dynamics
-    chosen, started, curve = _start(problem, solver)
+    chosen, started, curve = StartConvex(problem, solver)
     N = dyn.num_points
     CheckSpacing(np.diff(dyn.s))
-    # x_k = S'^2 between 0 and the curve (and the first-order bounds), the
-    # ends fixed: the bounds every interval's polygon is cut from.
-    x_upper = np.minimum(np.where(np.isfinite(curve.x), curve.x, np.inf), dyn.v_max**2)
-    x_lower = np.zeros(N)
-    x_lower[0] = x_upper[0] = problem.start_speed**2
-    x_lower[-1] = x_upper[-1] = problem.end_speed**2
-    free = x_lower < x_upper
+    x_lower, x_upper, free = ProfileBounds(problem, curve)
     sides = IntervalSides.Of(dyn)
     pruned = time.perf_counter()
     if prune:

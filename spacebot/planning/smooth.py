@@ -55,10 +55,10 @@ from spacebot.dynamics.rates import (
     RateRows,
 )
 from spacebot.planning.active_rows import SolveOnActiveRows
-from spacebot.planning.convex import _start
+from spacebot.planning.convex import ProfileBounds, PrunedSides, StartConvex
 from spacebot.planning.convex_cone import CheckSolved
-from spacebot.planning.convex_lp import LpConstraints, ProfileTime, Solves, TimeGradient
-from spacebot.planning.interval_sides import IntervalSides, PruneSides
+from spacebot.planning.convex_lp import ProfileTime, Solves, TimeGradient
+from spacebot.planning.interval_sides import IntervalSides
 from spacebot.planning.intervals import HoldInsideIntervals
 from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem
@@ -181,7 +181,7 @@ def _band_matrix(bands: np.ndarray) -> sp.csr_matrix:
                     shape=(N, N), format="csr")
 
 
-def _rate_constraints(rates: RateRows, x_hat: np.ndarray, free: np.ndarray):
+def LinearisedRateRows(rates: RateRows, x_hat: np.ndarray, free: np.ndarray):
     """The rate rows linearised at x_hat: (A, upper) with A x <= upper, two
     rows (+-) per junction and rate row, each scaled by its limit (seconds)."""
     s = rates.s
@@ -202,13 +202,13 @@ def _rate_constraints(rates: RateRows, x_hat: np.ndarray, free: np.ndarray):
     return sp.vstack(blocks).tocsc(), np.concatenate(uppers)
 
 
-def _first_profile(problem: PathProblem, rates: RateRows, solver: str):
+def FirstProfile(problem: PathProblem, rates: RateRows, solver: str):
     """The bang-bang profile on the grid (the convex planner's linear program,
     limits at the grid points) and the first profile of the rounds: it
     scaled to meet every rate row (rest to rest), else itself."""
-    from spacebot.planning.convex import _plan_lp
+    from spacebot.planning.convex import PlanLinearProgramOnGrid
 
-    bang = _plan_lp(problem, solver, fallback=True, prune=True)
+    bang = PlanLinearProgramOnGrid(problem, solver, fallback=True, prune=True)
     x = bang.sdot**2
     if problem.start_speed == 0 and problem.end_speed == 0:
         peak = float(rates.Use(x).max())
@@ -234,10 +234,41 @@ def TimeHessianBlocks(s: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.column_stack([h00, h01, h11])
 
 
+def AddTimeModel(prog, y, s: np.ndarray, x_hat: np.ndarray, D: np.ndarray,
+                 free: np.ndarray) -> None:
+    """Adds to prog the quadratic model of the traversal time about x_hat in
+    y = x / D: T(x_hat + D dy) ~ T + g.dy + dy' H dy / 2, H the time's
+    Hessian times HESSIAN_SCALE (fixed speeds left out).  H is tridiagonal:
+    it goes to the solver in dense blocks of CHUNK intervals (Drake takes a
+    quadratic cost's matrix dense; one N x N matrix costs ~20 ms a round at
+    N = 1000)."""
+    N = len(x_hat)
+    g = -TimeGradient(s, x_hat, free) * D
+    H = TimeHessianBlocks(s, x_hat) * HESSIAN_SCALE
+    Hs = H * np.column_stack([D[:-1] ** 2 * free[:-1],
+                              D[:-1] * D[1:] * free[:-1] * free[1:],
+                              D[1:] ** 2 * free[1:]])
+    y_hat = x_hat / D
+    for k0 in range(0, N - 1, CHUNK):
+        k1 = min(k0 + CHUNK, N - 1)  # intervals k0..k1-1, points k0..k1
+        n = k1 - k0 + 1
+        Q = np.zeros((n, n))
+        i = np.arange(k1 - k0)
+        Q[i, i] += Hs[k0:k1, 0]
+        Q[i + 1, i + 1] += Hs[k0:k1, 2]
+        Q[i, i + 1] = Q[i + 1, i] = Hs[k0:k1, 1]
+        b = -Q @ y_hat[k0:k1 + 1]
+        # Each point's gradient once: a block's first point is the last
+        # one's end, counted there (except the first block's).
+        first = 0 if k0 == 0 else 1
+        b[first:] += g[k0 + first:k1 + 1]
+        prog.AddQuadraticCost(Q, b, y[k0:k1 + 1], is_convex=True)
+
+
 def _round(prog_parts, x_hat, D, linearised, free, x_lower, x_upper, elastic, solves):
     """One round: the quadratic model of the time about x_hat (in y = x / D)
     on the rows and the rate rows linearised there (linearised: (A, upper),
-    `_rate_constraints`).  Returns (x of the model's minimum, its largest
+    `LinearisedRateRows`).  Returns (x of the model's minimum, its largest
     rate excess (elastic) or 0, result)."""
     s, A_rows, lo_rows, up_rows = prog_parts
     N = len(x_hat)
@@ -248,30 +279,7 @@ def _round(prog_parts, x_hat, D, linearised, free, x_lower, x_upper, elastic, so
     prog.AddLinearConstraint((A_rows @ Dm).tocsc(), lo_rows, up_rows, y)
     A_rate, up_rate = linearised
     A_rate = (A_rate @ Dm).tocsc()
-    g = -TimeGradient(s, x_hat, free) * D
-    H = TimeHessianBlocks(s, x_hat) * HESSIAN_SCALE
-    y_hat = x_hat / D
-    # T(x_hat + D dy) ~ T + g.dy + dy' H dy / 2: H is tridiagonal, given to
-    # the solver in dense blocks of CHUNK intervals (Drake takes a quadratic
-    # cost's matrix dense; one N x N matrix costs ~20 ms a round at N = 1000).
-    Hs = H * np.column_stack([D[:-1] ** 2 * free[:-1],
-                              D[:-1] * D[1:] * free[:-1] * free[1:],
-                              D[1:] ** 2 * free[1:]])
-    for k0 in range(0, N - 1, CHUNK):
-        k1 = min(k0 + CHUNK, N - 1)  # intervals k0..k1-1, points k0..k1
-        n = k1 - k0 + 1
-        Q = np.zeros((n, n))
-        i = np.arange(k1 - k0)
-        Q[i, i] += Hs[k0:k1, 0]
-        Q[i + 1, i + 1] += Hs[k0:k1, 2]
-        Q[i, i + 1] = Q[i + 1, i] = Hs[k0:k1, 1]
-        yk = y_hat[k0:k1 + 1]
-        b = -Q @ yk
-        if k0 == 0:
-            b = b + g[: k1 + 1]
-        else:
-            b[1:] += g[k0 + 1:k1 + 1]
-        prog.AddQuadraticCost(Q, b, y[k0:k1 + 1], is_convex=True)
+    AddTimeModel(prog, y, s, x_hat, D, free)
     if elastic:
         slack = prog.NewContinuousVariables(A_rate.shape[0], "excess")
         prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
@@ -307,17 +315,11 @@ def _scaled_into(x: np.ndarray, sides: IntervalSides, rates: RateRows):
 def _plan_on_grid(problem: PathProblem, solver: str, warm: Optional[Plan] = None
                   ) -> Plan:
     dyn = problem.dynamics
-    chosen, started, curve = _start(problem, solver)
+    chosen, started, curve = StartConvex(problem, solver)
     rates = problem.RateRows()
     N = dyn.num_points
-    x_upper = np.minimum(np.where(np.isfinite(curve.x), curve.x, np.inf), dyn.v_max**2)
-    x_lower = np.zeros(N)
-    x_lower[0] = x_upper[0] = problem.start_speed**2
-    x_lower[-1] = x_upper[-1] = problem.end_speed**2
-    free = x_lower < x_upper
-    sides = IntervalSides.Of(dyn)
-    keep_lo, keep_hi = PruneSides(sides, x_lower, x_upper)
-    A_rows, lo_rows, up_rows = LpConstraints(sides, keep_lo, keep_hi, N)
+    x_lower, x_upper, free = ProfileBounds(problem, curve)
+    sides, (A_rows, lo_rows, up_rows) = PrunedSides(problem, x_lower, x_upper)
     parts = (dyn.s, A_rows, lo_rows, up_rows)
     x_warm = None
     if warm is not None and len(warm.sdot) == N and not problem.start_speed \
@@ -328,7 +330,7 @@ def _plan_on_grid(problem: PathProblem, solver: str, warm: Optional[Plan] = None
         bang_time = warm.diagnostics.bang_bang_time_s
         x_hat, start, prior = x_warm, warm.diagnostics.start, warm.diagnostics.rounds
     else:
-        bang, x_hat, start = _first_profile(problem, rates, solver)
+        bang, x_hat, start = FirstProfile(problem, rates, solver)
         bang_time = bang.duration
     elastic = x_warm is None and start.endswith("elastic")
     solves = Solves(chosen)
@@ -337,7 +339,7 @@ def _plan_on_grid(problem: PathProblem, solver: str, warm: Optional[Plan] = None
     for rounds in range(1, MAX_ROUNDS + 1):
         D = np.where(free & (x_hat > 0), x_hat, np.maximum(x_upper, 1.0))
         D = np.where(np.isfinite(D), D, 1.0)
-        linearised = _rate_constraints(rates, x_hat, free)
+        linearised = LinearisedRateRows(rates, x_hat, free)
         x_new, excess, result = _round(parts, x_hat, D, linearised, free, x_lower,
                                        x_upper, elastic, solves)
         if x_new is None:

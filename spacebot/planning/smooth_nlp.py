@@ -26,12 +26,10 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver
 
 from spacebot.core.errors import ConfigError, PlannerError
-from spacebot.planning.convex import _start
-from spacebot.planning.convex_lp import LpConstraints
-from spacebot.planning.interval_sides import IntervalSides, PruneSides
+from spacebot.planning.convex import ProfileBounds, PrunedSides, StartConvex
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
-from spacebot.planning.smooth import SmoothDiagnostics, _first_profile
+from spacebot.planning.smooth import FirstProfile, SmoothDiagnostics
 
 NLP_SOLVERS = {"ipopt": IpoptSolver, "snopt": SnoptSolver}
 
@@ -60,19 +58,14 @@ def PlanSmoothNlp(problem: PathProblem, solver: str = "ipopt") -> Plan:
     if not chosen.available():
         raise ConfigError(f"{solver} is not available in this Drake")
     dyn = problem.dynamics
-    _, started, curve = _start(problem, "Clarabel")
+    _, started, curve = StartConvex(problem, "Clarabel")
     rates = problem.RateRows()
     N = dyn.num_points
     ds = np.diff(dyn.s)
-    x_upper = np.minimum(np.where(np.isfinite(curve.x), curve.x, np.inf), dyn.v_max**2)
-    x_lower = np.zeros(N)
-    x_lower[0] = x_upper[0] = problem.start_speed**2
-    x_lower[-1] = x_upper[-1] = problem.end_speed**2
-    sides = IntervalSides.Of(dyn)
-    keep_lo, keep_hi = PruneSides(sides, x_lower, x_upper)
-    A, lo, up = LpConstraints(sides, keep_lo, keep_hi, N)
+    x_lower, x_upper, _ = ProfileBounds(problem, curve)
+    _, (A, lo, up) = PrunedSides(problem, x_lower, x_upper)
     A = sp.csr_matrix(A)
-    _, x0, _ = _first_profile(problem, rates, "Clarabel")
+    _, x0, _ = FirstProfile(problem, rates, "Clarabel")
     bands = rates.ChangeBands() / rates.limit[None, :, None]
     R = rates.num_rows
     D = sp.vstack([sp.diags([bands[1:, r, 0], bands[:, r, 1], bands[:-1, r, 2]],

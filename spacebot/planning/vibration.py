@@ -45,17 +45,14 @@ from pydrake.multibody.tree import MultibodyForces
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from spacebot.core.errors import ConfigError, InfeasibleError
-from spacebot.planning.convex import _start
-from spacebot.planning.convex_lp import LpConstraints, ProfileTime, Solves, TimeGradient
-from spacebot.planning.interval_sides import IntervalSides, PruneSides
+from spacebot.planning.convex import ProfileBounds, PrunedSides, StartConvex
+from spacebot.planning.convex_lp import ProfileTime, Solves
 from spacebot.planning.plan import Plan, PlanDiagnostics
 from spacebot.planning.problem import PathProblem
 from spacebot.planning.smooth import (
-    CHUNK,
-    HESSIAN_SCALE,
+    AddTimeModel,
     CheckPositionDependent,
-    TimeHessianBlocks,
-    _rate_constraints,
+    LinearisedRateRows,
 )
 
 _logger = logging.getLogger(__name__)
@@ -259,26 +256,10 @@ def _model_round(parts, x_hat, rates, free, x_lower, x_upper, model, rho, delta,
     Dm = sp.diags(D)
     prog.AddLinearConstraint((A_rows @ Dm).tocsc(), lo_rows, up_rows, y)
     if rates is not None:
-        A_rate, up_rate = _rate_constraints(rates, x_hat, free)
+        A_rate, up_rate = LinearisedRateRows(rates, x_hat, free)
         prog.AddLinearConstraint((A_rate @ Dm).tocsc(), np.full(len(up_rate), -np.inf),
                                  up_rate, y)
-    g = -TimeGradient(s, x_hat, free) * D
-    H = TimeHessianBlocks(s, x_hat) * HESSIAN_SCALE
-    Hs = H * np.column_stack([D[:-1] ** 2 * free[:-1],
-                              D[:-1] * D[1:] * free[:-1] * free[1:],
-                              D[1:] ** 2 * free[1:]])
-    y_hat = x_hat / D
-    for k0 in range(0, N - 1, CHUNK):
-        k1 = min(k0 + CHUNK, N - 1)
-        n = k1 - k0 + 1
-        Q = np.zeros((n, n))
-        i = np.arange(k1 - k0)
-        Q[i, i] += Hs[k0:k1, 0]
-        Q[i + 1, i + 1] += Hs[k0:k1, 2]
-        Q[i, i + 1] = Q[i + 1, i] = Hs[k0:k1, 1]
-        b = -Q @ y_hat[k0:k1 + 1]
-        b[(0 if k0 == 0 else 1):] += g[k0 + (0 if k0 == 0 else 1):k1 + 1]
-        prog.AddQuadraticCost(Q, b, y[k0:k1 + 1], is_convex=True)
+    AddTimeModel(prog, y, s, x_hat, D, free)
     # Each mode's amplitude xi_hat + J (x - x_hat), inside the polygon of
     # rho cos(pi / P) (+ slack), as P half-planes Re(e^{-i theta} xi) <= ...
     xi_hat = model.Amplitudes(x_hat)
@@ -312,16 +293,9 @@ def _plan_to_model_bound(problem, model, x_start, rho, solver):
     """Rounds from x_start until every mode's 2 |xi| <= rho (n,) and the
     time settles: the profile x (N,) and the rounds."""
     dyn = problem.dynamics
-    chosen, _, curve = _start(problem, solver)
-    N = dyn.num_points
-    x_upper = np.minimum(np.where(np.isfinite(curve.x), curve.x, np.inf), dyn.v_max**2)
-    x_lower = np.zeros(N)
-    x_lower[0] = x_upper[0] = problem.start_speed**2
-    x_lower[-1] = x_upper[-1] = problem.end_speed**2
-    free = x_lower < x_upper
-    sides = IntervalSides.Of(dyn)
-    keep_lo, keep_hi = PruneSides(sides, x_lower, x_upper)
-    A_rows, lo_rows, up_rows = LpConstraints(sides, keep_lo, keep_hi, N)
+    chosen, _, curve = StartConvex(problem, solver)
+    x_lower, x_upper, free = ProfileBounds(problem, curve)
+    _, (A_rows, lo_rows, up_rows) = PrunedSides(problem, x_lower, x_upper)
     parts = (dyn.s, A_rows, lo_rows, up_rows)
     rates = problem.RateRows()
     solves = Solves(chosen)
