@@ -272,7 +272,7 @@ def _model_round(parts, x_hat, rates, free, x_lower, x_upper, model, rho, delta,
     rotate = np.exp(-1j * theta)
     inner = np.cos(np.pi / POLYGON_SIDES)
     for m in range(n_modes):
-        rows = np.real(rotate[:, None] * J[m][None, :]) @ np.diag(D)
+        rows = np.real(rotate[:, None] * J[m][None, :]) * D[None, :]
         rhs = rho[m] * inner - np.real(rotate * xi_hat[m]) + np.real(
             rotate[:, None] * J[m][None, :]) @ x_hat
         A = np.hstack([rows, -np.ones((POLYGON_SIDES, 1))])
