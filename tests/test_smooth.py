@@ -147,6 +147,12 @@ def test_check_reports_a_bang_bang_motion_over_a_jerk_limit(reference):
     result = CheckMotion(limited, bang, compute_optimal=False)
     assert result.rate_violation.startswith("path jerk at")
     assert result.status.startswith("third-order limit exceeded")
+    # Slowed by c the rates fall as 1 / c^3: the slow-down that fits them.
+    use = result.rates["peak_rate_use"]["path jerk"]
+    assert result.time_scale_limit == "path jerk"
+    assert result.min_time_scale == pytest.approx(use ** (1 / 3), rel=1e-6)
+    scaled = CheckMotion(limited, result.scaled_motion, compute_optimal=False)
+    assert scaled.rate_violation is None
     smooth = PlanPath(limited)
     assert CheckMotion(limited, smooth, compute_optimal=False).rate_violation is None
 
@@ -160,6 +166,14 @@ def test_a_jerk_limit_too_small_for_the_end_speeds_is_refused(reference):
     moving = dataclasses.replace(_with(reference, max_path_jerk=0.01), start_speed=0.5)
     with pytest.raises(InfeasibleError, match="too small for the path's end conditions"):
         PlanPath(moving)
+
+
+def test_a_start_state_too_fast_for_the_jerk_limit_is_refused_not_braked(reference):
+    from spacebot.planning.resume import PlanFromState
+
+    tiny = _with(reference, max_path_jerk=1e-5)
+    with pytest.raises(InfeasibleError, match="too small for the path's end conditions"):
+        PlanFromState(tiny, 0.5, 0.05, PlanSmooth)
 
 
 def test_a_moving_start_plans_from_the_elastic_rounds(reference):

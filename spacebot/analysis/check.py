@@ -189,6 +189,15 @@ def CheckMotion(
             f"{motion.source}: no slow-down meets limit {names[j]} at "
             f"t = {samples.t[i]:.6g} s (its capability is zero on the side demanded)"
         )
+    time_scale_limit = names[j]
+    rates = _MotionRates(problem, motion, samples)
+    if rates is not None and rates["peak_rate_use"]:
+        # Slowed by c, a motion's rates fall as 1 / c^3 (its S'' as 1 / c^2
+        # over intervals lasting c times as long).
+        rate_name = max(rates["peak_rate_use"], key=rates["peak_rate_use"].get)
+        rate_scale = rates["peak_rate_use"][rate_name] ** (1.0 / 3.0) * (1 + SCALE_MARGIN)
+        if rate_scale > min_scale:
+            min_scale, time_scale_limit = rate_scale, rate_name
     scaled = ScaleMotion(motion, min_scale) if min_scale > 0 else motion
     groups = list(rows_problem.dynamics.row_groups)
     groups += ["bound"] * (len(names) - len(groups))
@@ -202,14 +211,14 @@ def CheckMotion(
         # The fastest motion under the same limits (third-order ones too).
         optimal_plan = PlanSmooth(problem) if problem.rate_limits else PlanBdg(problem)
         optimal_plan.clearance = clearance
-    rates = _MotionRates(problem, motion, samples)
     result = CheckResult(
         motion=motion, problem=problem, t=samples.t, s=samples.s, sdot=samples.sdot,
         sddot=samples.sddot, Tstar=T[:, :rows.num_rows], use=use, time_scale=scale,
         limit_names=names,
         forces=forces_m * samples.sddot[:, None] + forces_b * (samples.sdot**2)[:, None],
         worst=worst, first_violation=first,
-        min_time_scale=min_scale, time_scale_limit=names[j], scaled_motion=scaled,
+        min_time_scale=min_scale, time_scale_limit=time_scale_limit,
+        scaled_motion=scaled,
         optimal_plan=optimal_plan, q=q_task, jet_use=jet_use, limit_groups=groups,
         clearance=clearance, rates=rates,
     )

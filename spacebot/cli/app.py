@@ -128,6 +128,13 @@ def _plan(args):
                          else f"{g.name} refused" for g in search.guesses))
     if summary["failed_jets"]:
         lines.append(f"  failed jets: {', '.join(summary['failed_jets'])}")
+    if summary["peak_rate_use"]:
+        lines.append("  third-order limits' use: " + ", ".join(
+            f"{name} {use:.4g}" for name, use in summary["peak_rate_use"].items()))
+    if "residual_appendage_deflection_rad" in summary:
+        lines.append("  residual appendage deflection [rad]: " + ", ".join(
+            f"{v:.4g}" for v in summary["residual_appendage_deflection_rad"])
+            + f" (bound {summary['max_residual_deflection_rad']:g})")
     if not problem.actuation.uses_jets:
         lines.append(f"  mode: {summary['mode']} (jets off)")
     if "peak_wheel_torque_Nm" in summary:

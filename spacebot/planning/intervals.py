@@ -79,7 +79,8 @@ def HoldInsideIntervals(problem: PathProblem, solve: Callable[[PathProblem], Pla
     if rounds:
         plan.status += (
             f"; limits tightened at the ends of {d.tightened_intervals} intervals "
-            f"({rounds} rounds) so that they hold inside them too"
+            f"({rounds} round{'s' if rounds != 1 else ''}) so that they hold inside "
+            "them too"
         )
         _logger.info("intervals: %d tightened in %d rounds, peak use %.12g",
                      d.tightened_intervals, rounds, peak)

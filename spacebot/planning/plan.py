@@ -281,6 +281,17 @@ class Plan(PlanFeedforward, PlanFiles):
         return RateSummary(problem.dynamics, self.sdot**2, problem.rate_limits,
                            problem.robot.motor_names)
 
+    def VibrationSummary(self) -> dict:
+        """With a residual-vibration bound (`spacebot.planning.vibration`): the
+        bound [rad] and each appendage's residual deflection in the plan's last
+        flexible flight [rad] (the plan's method stays its start's); else {}."""
+        bound = getattr(self.diagnostics, "bound_rad", None)
+        if bound is None:
+            return {}
+        return {"max_residual_deflection_rad": bound,
+                "residual_appendage_deflection_rad":
+                    list(self.diagnostics.simulated_residual_rad[-1])}
+
     def Summary(self, predict: bool = False) -> dict:
         """The plan's key numbers, as plain Python (for JSON); predict: with
         the plan's predicted errors (`PredictAccuracy`, as `plan --json`
@@ -305,6 +316,7 @@ class Plan(PlanFeedforward, PlanFiles):
             "predicted_path_error_m": None if accuracy is None else accuracy.path_error_m,
             **propellant,
             **self.RateSummary(),
+            **self.VibrationSummary(),
             **self.problem.actuation.Summary(self),
             **(self.clearance.Summary() if self.clearance is not None else {}),
         }

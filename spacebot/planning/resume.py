@@ -38,6 +38,7 @@ from spacebot.planning.limit_curve import (
 )
 from spacebot.planning.plan import Plan
 from spacebot.planning.problem import PathProblem
+from spacebot.planning.smooth import CheckEndConditions
 from spacebot.planning.timing import times_from_speeds
 
 ON_GRID_TOLERANCE = 1e-12
@@ -73,6 +74,10 @@ def PlanFromState(problem: PathProblem, start_at: float, start_speed: float,
     (InfeasibleError).  Raises ConfigError for a state outside the path."""
     plan_function = PlanBdg if plan_function is None else plan_function
     tail = TailProblem(problem, start_at, start_speed)
+    if tail.rate_limits:
+        # A jerk limit too small for the rest's end speeds is refused, not
+        # braked through (braking holds the second-order limits only).
+        CheckEndConditions(tail)
     dyn = tail.dynamics
     # The Limit Curve at S0 alone (the planner computes the rest's).
     first = TailOf(dyn, 0, dyn.num_points, stop=1)
@@ -211,9 +216,10 @@ def BrakeFromState(tail: PathProblem, plan_function=None) -> Plan:
     over_text = (f"{100 * (peak - 1):.3g} %" if peak < 2 else f"{peak:.3g}x")
     over_part = ("all the way" if abs(over_s - t[-1]) <= 1e-9 * max(1.0, t[-1])
                  else f"for {over_s:.4g} s of it")
+    excess = (f"over the limits {over_part}, by up to {over_text} ({worst})"
+              if over_s > 0 else f"within the limits ({worst} nearest)")
     plan.status = (f"braked from S' = {v0:.6g} at S = {s[0]:.6g} {tail.s_unit} for "
-                   f"{t[-1]:.4g} s, over the limits {over_part}, by up to {over_text} "
-                   f"({worst}); then {rest.status}")
+                   f"{t[-1]:.4g} s, {excess}; then {rest.status}")
     plan.diagnostics = dataclasses.replace(plan.diagnostics, braking_s=over_s,
                                            braking_overload=peak)
     return plan

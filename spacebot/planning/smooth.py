@@ -170,7 +170,8 @@ def CheckEndConditions(problem: PathProblem) -> None:
             f"max_path_jerk {J:g} is too small for the path's end conditions: from "
             f"S' = {V0:g} to {V1:g} with S'' = 0 at both ends takes at least "
             f"{need:.6g} {problem.s_unit} of path at that jerk, and the path is "
-            f"{problem.dynamics.length:.6g} long (raise max_path_jerk to at least "
+            f"{problem.dynamics.length:.6g} {problem.s_unit} long (raise max_path_jerk "
+            "to at least "
             f"{(V0 + V1) ** 2 * abs(V1 - V0) / problem.dynamics.length ** 2:.6g})")
 
 
@@ -383,7 +384,8 @@ def _plan_on_grid(problem: PathProblem, solver: str, warm: Optional[Plan] = None
     j, r = np.unravel_index(int(np.argmax(use)), use.shape)
     plan = Plan.FromSpeeds(
         problem, np.sqrt(x_hat), method="smooth",
-        status=(f"smooth ({problem.rate_limits.Describe()}): {prior + rounds} rounds of "
+        status=(f"smooth ({problem.rate_limits.Describe()}): {prior + rounds} "
+                f"round{'s' if prior + rounds != 1 else ''} of "
                 f"sequential convex programming from the {start} profile, "
                 f"{times[-1] / bang_time - 1:+.2%} on the bang-bang time{stopped}"),
         diagnostics=SmoothDiagnostics(

@@ -96,13 +96,14 @@ class ModalModel:
 
         robot = problem.robot
         if not robot.appendages:
-            raise ConfigError(f"max_residual_deflection_rad: the system "
-                              f"{robot.system_file} has no appendages")
+            raise ConfigError(f"{problem.name}: max_residual_deflection_rad: the "
+                              f"system {robot.system_file} has no appendages")
         if not problem.actuation.name == "free":
             raise ConfigError(
-                "max_residual_deflection_rad plans for mode free (the base reacting "
-                f"to the arm, which rings the appendages); this task is mode "
-                f"{problem.actuation.name}, where the base is held")
+                f"{problem.name}: max_residual_deflection_rad plans for mode free (the "
+                "base reacting to the arm, which rings the appendages); this task is "
+                f"planned in mode {problem.actuation.name}, where the base does not swing "
+                "them")
         flex = robot.cache.get("flexible")
         if flex is None:
             flex = robot.cache["flexible"] = MakeSpaceRobot(

@@ -131,7 +131,7 @@ def AddAppendageBodies(plant, appendages: list[Appendage], model_instance,
             raise ConfigError(f"{where}: body {a.body!r} is not a body of the model")
         if plant.HasBodyNamed(a.name, model_instance):
             raise ConfigError(f"{where}: name {a.name!r} is the name of a body of the "
-                              "model: give the appendage another")
+                              "model: give the appendage another name")
         parent = plant.GetBodyByName(a.body, model_instance)
         J = np.array(a.central_inertia_kgm2)
         M = SpatialInertia.MakeFromCentralInertia(
