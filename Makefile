@@ -52,7 +52,8 @@ test-fast: $(STAMP)
 ## then the seeded random-task campaign with 120 tasks (tests/test_campaign.py),
 ## 120 random reaction control systems (tests/test_thruster_campaign.py), every
 ## shipped task's Basilisk export (the move tasks too) and the
-## path search on 30 random start/goal pairs (tests/test_search_campaign.py).
+## path search on 30 random start/goal pairs (tests/test_search_campaign.py), then
+## the slow variants CI leaves out (tests marked long).
 test-long: $(STAMP)
 	HYPOTHESIS_PROFILE=long $(PY) -m pytest -q -rxX tests/test_properties.py \
 	  --hypothesis-show-statistics
@@ -60,6 +61,7 @@ test-long: $(STAMP)
 	  tests/test_check_campaign.py "tests/test_basilisk.py::test_every_shipped_task_exports" \
 	  --campaign-tasks 120
 	$(PY) -m pytest -q -rxX -s tests/test_search_campaign.py --search-pairs 30
+	$(PY) -m pytest -q -rxX -m long tests --campaign-tasks 120
 
 ## The README's Monte Carlo table: 852 closed-loop runs of the reference task at
 ## margins 0, 0.1 and 0.2 on 2 workers (a few minutes a margin), in campaign/.

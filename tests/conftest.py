@@ -65,3 +65,15 @@ def pytest_addoption(parser):
         help="number of seeded random start/goal pairs of tests/test_search_campaign.py "
         "(default: none, the campaign is skipped; make test-long runs 30)",
     )
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked long (slow variants of tests CI runs in a faster form)
+    run only with --campaign-tasks, as make test-long passes it."""
+    if config.getoption("campaign_tasks"):
+        return
+    skip = pytest.mark.skip(
+        reason="a slow variant: runs in make test-long (--campaign-tasks)")
+    for item in items:
+        if "long" in item.keywords:
+            item.add_marker(skip)

@@ -144,7 +144,8 @@ def test_near_singular_line_refined_to_a_tight_target(robot):
     assert np.sum(spacing < 0.99 * np.diff(problem.s)[0]) < 0.2 * len(spacing)
 
 
-@pytest.mark.parametrize("task", ["arm7_pose", "arm6_pose"])
+@pytest.mark.parametrize("task", ["arm7_pose", pytest.param("arm6_pose",
+                                                          marks=pytest.mark.long)])
 def test_pose_path_prediction_matches_its_simulation(task):
     """The 6- and 7-DOF pose tasks: the default prediction takes in the
     dynamics' response (the open loop alone says 2.4x and 10x less) and
@@ -229,7 +230,8 @@ def test_default_plan_near_singular_lines(robot, workspace, seed):
         result.max_base_displacement_m <= 3e-9)  # the integrator's own error
 
 
-@pytest.mark.parametrize("task, seed", [("arm7_pose", 2), ("arm6_pose", 1)])
+@pytest.mark.parametrize("task, seed", [
+    pytest.param("arm7_pose", 2, marks=pytest.mark.long), ("arm6_pose", 1)])
 def test_pose_prediction_on_a_perturbed_pose_task(task, seed, tmp_path):
     """A shipped pose task with its waypoints moved up to 8 cm and its
     orientation keys up to 0.1 rad (seeded): the default prediction of the

@@ -266,7 +266,8 @@ def _Close(theirs, ours, floor):
 
 
 @needs_basilisk
-@pytest.mark.parametrize("name", ["reference", "reference_rcs16", "arm7_pose"])
+@pytest.mark.parametrize("name", ["reference", "reference_rcs16",
+                                  pytest.param("arm7_pose", marks=pytest.mark.long)])
 def test_the_replay_flies_as_spacebots_on_off_simulation(exports, plans, name):
     plan = plans[name]
     replay = _Replay(exports[name].folder)

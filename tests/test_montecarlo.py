@@ -451,6 +451,7 @@ def test_an_interrupted_campaign_writes_nothing(tmp_path, monkeypatch, capsys):
 
 
 
+@pytest.mark.long
 def test_cli_campaign_in_fresh_pools_is_the_same(tmp_path, monkeypatch, capsys, serial):
     """The command line runs a campaign in chunks, each on a fresh pool of
     workers (pydrake leaks every simulated diagram): chunks of 2 runs on 2
