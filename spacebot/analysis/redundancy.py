@@ -17,6 +17,7 @@ import numpy as np
 
 from spacebot.config.task import TaskConfig, load_task_config
 from spacebot.core.errors import ConfigError
+from spacebot.dynamics.rates import RateLimits
 from spacebot.kinematics.pose_terms import PoseErrors
 from spacebot.path.orientation import REDUNDANCY_OBJECTIVES, PosePath
 from spacebot.planning import LoadTask, Plan, PlanBdg, PlanConvex
@@ -58,8 +59,7 @@ def CompareRedundancy(task: "str | os.PathLike | TaskConfig", num_points: int = 
     if planner is None:
         raise ConfigError(f"method must be 'bdg' or 'convex', got {method!r}")
     base = task if isinstance(task, TaskConfig) else load_task_config(task)
-    if any(getattr(base.limits, k) is not None for k in (
-            "max_path_jerk", "max_joint_jerk_rad_s3", "max_torque_rate_Nm_s")):
+    if RateLimits.FromConfig(base.limits):
         raise ConfigError("the redundancy comparison plans on the switching points or "
                           "the convex program, which cannot hold the task's "
                           "third-order limits; compare without them")

@@ -150,11 +150,10 @@ def _SceneFigures(plan, stem) -> None:
     with the closest approach; STEM_clearance.png/.svg: the clearance along
     it."""
     from spacebot.planning.clearance import SceneOf
-    from spacebot.plots.common import SaveFigure
+    from spacebot.plots.common import FigureStem, SaveFigure
     from spacebot.plots.geometry import PlotClearance, PlotScene
 
-    stem = os.fspath(stem)
-    stem = os.path.splitext(stem)[0] if stem.endswith((".png", ".svg")) else stem
+    stem = FigureStem(stem)
     problem = plan.problem
     q = problem.dynamics.kinematics.q
     poses = [q[i] for i in np.linspace(0, len(q) - 1, 5).round().astype(int)]
@@ -204,12 +203,11 @@ def _simulate(args):
     if options.pwm_hz is not None:
         summary["pwm_hz"] = options.pwm_hz
     if args.figure:
-        from spacebot.plots.common import SaveFigure
+        from spacebot.plots.common import FigureStem, SaveFigure
         from spacebot.plots.flexible import PlotAppendageDeflections
 
         SaveFigure(PlotAppendageDeflections({args.variant: result})[0],
-                   os.path.splitext(args.figure)[0] if args.figure.endswith(
-                       (".png", ".svg")) else args.figure)
+                   FigureStem(args.figure))
     if args.json:
         return summary
     head = f"{args.variant}: {plan.method} plan of {plan.duration:.4f} s simulated"
@@ -399,11 +397,9 @@ def _check(args):
         result.SaveFeedforwardCsv(args.csv)
     if args.figure:
         from spacebot.plots.check import PlotCheckPhasePlane
-        from spacebot.plots.common import SaveFigure
+        from spacebot.plots.common import FigureStem, SaveFigure
 
-        stem, ext = os.path.splitext(args.figure)  # OUT or OUT.png: OUT.png, OUT.svg
-        SaveFigure(PlotCheckPhasePlane(result)[0], stem if ext in (".png", ".svg")
-                   else args.figure)
+        SaveFigure(PlotCheckPhasePlane(result)[0], FigureStem(args.figure))
     summary = result.Summary()
     summary["task"] = os.fspath(args.task)
     summary["margin"] = problem.margin

@@ -61,6 +61,12 @@ class RateLimits:
     max_joint_jerk_rad_s3: Optional[float] = None
     max_torque_rate_Nm_s: Optional[float] = None
 
+    @classmethod
+    def FromConfig(cls, limits) -> "RateLimits":
+        """The third-order limits of a task's `LimitsConfig`."""
+        return cls(limits.max_path_jerk, limits.max_joint_jerk_rad_s3,
+                   limits.max_torque_rate_Nm_s)
+
     def __bool__(self) -> bool:
         return any(v is not None for v in dataclasses.astuple(self))
 
@@ -235,7 +241,9 @@ def RateSummary(dynamics, x: np.ndarray, limits: RateLimits, motor_names) -> dic
         "peak_rate_use": None,
     }
     if limits:
-        limited = MakeRateRows(dynamics, limits, motor_names)
-        out["peak_rate_use"] = dict(zip(limited.names,
-                                        limited.Use(x).max(axis=0).tolist()))
+        # The unit-limit rows' peaks over each limited group's limit.
+        limit = {PATH_JERK: limits.max_path_jerk, JOINT_JERK: limits.max_joint_jerk_rad_s3,
+                 TORQUE_RATE: limits.max_torque_rate_Nm_s}
+        out["peak_rate_use"] = {name: float(p / limit[g]) for name, p, g in
+                                zip(rows.names, peak, rows.groups) if limit[g] is not None}
     return out

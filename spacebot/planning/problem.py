@@ -446,9 +446,8 @@ def TaskProblem(config: TaskConfig, num_points: int = 1000,
         )
         if config.max_tip_speed_m_s is not None:
             problem = WithTipSpeedLimit(problem, config.max_tip_speed_m_s)
-        problem = dataclasses.replace(problem, rate_limits=RateLimits(
-            config.limits.max_path_jerk, config.limits.max_joint_jerk_rad_s3,
-            config.limits.max_torque_rate_Nm_s),
+        problem = dataclasses.replace(
+            problem, rate_limits=RateLimits.FromConfig(config.limits),
             max_residual_deflection_rad=config.max_residual_deflection_rad)
         CheckShapesFor(robot, config.clearance_m)
         CheckHeldPayload(robot, problem.dynamics.kinematics.q[0])

@@ -115,7 +115,6 @@ def PlanSmooth(problem: PathProblem, hold_inside_intervals: bool = True,
     if not problem.rate_limits:
         raise ConfigError("the smooth planner needs third-order limits (max_path_jerk, "
                           "max_joint_jerk_rad_s3 or max_torque_rate_Nm_s)")
-    problem.rate_limits.Check(problem.name)
     CheckPositionDependent(problem, "third-order limits")
     CheckEndConditions(problem)
 

@@ -318,10 +318,10 @@ def _plan_to_model_bound(problem, model, x_start, rho, solver):
                 break
             continue
         T_new = ProfileTime(dyn.s, x_new)
-        merit_new = T_new + weight * _excess(model, x_new, rho)
+        excess = _excess(model, x_new, rho)
+        merit_new = T_new + weight * excess
         if merit_new < merit:
-            settled = (_excess(model, x_new, rho) == 0.0
-                       and merit - merit_new <= TIME_RTOL * T_new)
+            settled = excess == 0.0 and merit - merit_new <= TIME_RTOL * T_new
             x_hat, T_hat, merit = x_new, T_new, merit_new
             delta = min(1.0, 1.5 * delta)
             if settled:

@@ -136,6 +136,14 @@ def _render_settled(fig: Figure, max_cycles: int = 8) -> dict[str, bytes]:
     return rendered
 
 
+def FigureStem(path: "str | os.PathLike") -> str:
+    """The stem `SaveFigure` takes from a name a user gave: OUT, OUT.png or
+    OUT.svg all mean OUT (written as OUT.png and OUT.svg)."""
+    path = os.fspath(path)
+    stem, ext = os.path.splitext(path)
+    return stem if ext in (".png", ".svg") else path
+
+
 def SaveFigure(fig: Figure, path_stem: "str | os.PathLike") -> tuple[Path, Path]:
     """Writes fig to ``<path_stem>.png`` and ``<path_stem>.svg``, reproducibly.
 
